@@ -1,0 +1,88 @@
+# sedtrans: build the patched LIGGGHTS engine, the column solver library and
+# the Python environment; run the tests and the demo.  See README.md.
+#
+#   make          build/liggghts, build/librans_column.so, .venv (incremental)
+#   make test     the whole test suite (pytest)
+#   make demo     the main job on its default scene
+#   make clean    remove build outputs (keeps the verified source in downloads/)
+#   make distclean  also remove .venv and downloads/
+
+SHELL := /bin/bash
+.SHELLFLAGS := -eu -o pipefail -c
+.DEFAULT_GOAL := all
+
+BUILD     := build
+DOWNLOADS := downloads
+TREE      := $(BUILD)/liggghts-src
+CMAKEDIR  := $(BUILD)/liggghts-cmake
+VENV      := .venv
+PY        := $(VENV)/bin/python
+PATCHDIR  := liggghts-src-patch
+PATCHES   := $(sort $(wildcard $(PATCHDIR)/patches/*.patch))
+FIXDIR    := fix_rans_column
+FIX_SRCS  := $(filter-out %capi.cpp %capi.h,$(wildcard $(FIXDIR)/*.cpp $(FIXDIR)/*.h))
+JOBS      ?= $(shell nproc 2>/dev/null || echo 2)
+
+# LIGGGHTS's own optimisation flags, in C++17.  -Wno-class-memaccess silences
+# ~600 identical notes about memset on LIGGGHTS's container classes (benign);
+# every other warning stays visible.
+LIGGGHTS_CXXFLAGS := -O2 -funroll-loops -fstrict-aliasing -fPIC -std=c++17 -Wall -Wno-class-memaccess
+SOLVER_CXXFLAGS   := -O2 -std=c++17 -Wall -Wextra -fPIC
+
+.PHONY: all engine test demo clean distclean FORCE
+
+all: engine $(BUILD)/librans_column.so $(VENV)/.installed
+
+$(BUILD)/.sysdeps: $(PATCHDIR)/sysdeps.sh
+	@mkdir -p $(BUILD)
+	$(PATCHDIR)/sysdeps.sh
+	@touch $@
+
+# Unpacked and patched upstream tree; redone when a patch or the scripts change.
+$(TREE)/.prepared: $(PATCHES) $(PATCHDIR)/fetch.sh $(PATCHDIR)/prepare.sh | $(BUILD)/.sysdeps
+	$(PATCHDIR)/fetch.sh $(DOWNLOADS)
+	$(PATCHDIR)/prepare.sh unpack $(DOWNLOADS) $(TREE)
+	@touch $@
+
+# The list of fix sources linked into the tree; rewritten only when it changes,
+# so that CMake re-globs the sources exactly when a file is added or removed.
+$(BUILD)/fix-files.list: FORCE | $(BUILD)/.sysdeps
+	@echo "$(notdir $(FIX_SRCS))" | cmp -s - $@ || echo "$(notdir $(FIX_SRCS))" > $@
+
+$(CMAKEDIR)/build.ninja: $(TREE)/.prepared $(BUILD)/fix-files.list
+	$(PATCHDIR)/prepare.sh link $(FIXDIR) $(TREE)
+	cmake -S $(TREE)/src -B $(CMAKEDIR) -G Ninja -DCMAKE_BUILD_TYPE=None \
+	  -DCMAKE_C_COMPILER=mpicc -DCMAKE_CXX_COMPILER=mpicxx \
+	  -DCMAKE_CXX_FLAGS="$(LIGGGHTS_CXXFLAGS)" > $(BUILD)/cmake-configure.log \
+	  || { cat $(BUILD)/cmake-configure.log; exit 1; }
+
+# Ninja decides what is out of date (a no-op build takes well under a second).
+engine: $(CMAKEDIR)/build.ninja
+	$(PATCHDIR)/prepare.sh link $(FIXDIR) $(TREE)
+	@ninja -C $(CMAKEDIR) -j $(JOBS) liggghts_bin | grep -v '^ninja: no work to do' || true
+	@test -x $(CMAKEDIR)/liggghts || { echo "error: LIGGGHTS build failed"; exit 1; }
+	@ln -sfn liggghts-cmake/liggghts $(BUILD)/liggghts
+
+$(BUILD)/librans_column.so: $(FIXDIR)/rans_column_solver.cpp $(FIXDIR)/rans_column_capi.cpp \
+                            $(FIXDIR)/rans_column_solver.h $(FIXDIR)/rans_column_capi.h | $(BUILD)/.sysdeps
+	g++ $(SOLVER_CXXFLAGS) -shared -o $@ $(FIXDIR)/rans_column_solver.cpp $(FIXDIR)/rans_column_capi.cpp
+
+$(VENV)/.installed: python/pyproject.toml | $(BUILD)/.sysdeps
+	test -x $(PY) || python3 -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -e 'python[test]'
+	@touch $@
+
+test: all
+	$(PY) -m pytest tests
+
+demo: all
+	$(PY) -m sedtrans.demo
+
+clean:
+	rm -rf $(BUILD)
+
+distclean: clean
+	rm -rf $(VENV) $(DOWNLOADS)
+
+FORCE:

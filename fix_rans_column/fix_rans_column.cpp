@@ -1,0 +1,486 @@
+/* fix rans/column: see fix_rans_column.h and fix_rans_column/README.md.
+ *
+ * The fix keeps the LAMMPS fix shape: the constructor parses and checks the
+ * keywords, init() checks the system, setup()/post_force() do per-atom work.
+ * All numerics live in rans_column::Column.  Equations: Duran, Andreotti &
+ * Claudin, Phys. Fluids 24, 103306 (2012). */
+
+#include "fix_rans_column.h"
+
+#include <mpi.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <cstring>
+#include <exception>
+#include <string>
+
+#include "atom.h"
+#include "comm.h"
+#include "domain.h"
+#include "error.h"
+#include "fix_gravity.h"
+#include "modify.h"
+#include "update.h"
+
+using namespace LAMMPS_NS;
+using namespace FixConst;
+
+namespace {
+
+const double kPi = 3.14159265358979323846;
+// Default grid: spacing a fraction of the smaller of lambda_b and nu/u_* (Sec. II.D.2c),
+// lambda_b from Eq. 23 at the paper's phi_b = 0.6.  0.2 keeps the RK4 error of the
+// exponential bed profile below 1e-6 relative (see the validation tests).
+const double kDzFraction = 0.2;
+const double kPhiBedRef = 0.6;
+const double kStretch = 1.05;         // geometric growth above the fine zone
+const double kFineMargin = 2.0;       // fine zone: bed top + 2 mean diameters
+// Fluid solve every 100 steps from 10 samples: with the DEM step ~ t_c/50 this
+// is ~0.06 sqrt(d/g), far below the drag relaxation time of a grain (>~1 sqrt(d/g)
+// for the paper's scenes), and the drag is implicit in u, so the coupling is stable.
+const int kUpdateEvery = 100;
+const int kSampleEvery = 10;
+
+}  // namespace
+
+/* ---------------------------------------------------------------------- */
+
+FixRansColumn::FixRansColumn(LAMMPS *lmp, int narg, char **arg)
+    : Fix(lmp, narg, arg), column_(NULL), zlo_(NAN), zhi_(NAN), dz_(-1.0), fine_(-1.0),
+      stretch_(kStretch), dzmax_(-1.0), update_every_(kUpdateEvery), sample_every_(kSampleEvery),
+      window_(1.0), buoyancy_(true), output_name_(NULL), output_every_(0), out_(NULL) {
+  gravity_[0] = gravity_[1] = gravity_[2] = 0.0;
+  params_.rho = params_.nu = params_.ustar = NAN;
+  parse(narg, arg);
+
+  if (!atom->radius_flag || !atom->rmass_flag)
+    error->all(FLERR, "fix rans/column needs spheres with radius and mass (atom_style sphere or granular)");
+  if (domain->dimension != 3) error->all(FLERR, "fix rans/column needs a 3d simulation");
+
+  // Defaults that depend on the grains present at creation.
+  double dmean, ztop, count;
+  grain_stats(dmean, ztop, count);
+  const double lambda_b = std::sqrt((1.0 - kPhiBedRef) / (18.0 * kPhiBedRef));  // Eq. 23, in units of d
+  if (dz_ < 0.0) {
+    double scale = count > 0 ? lambda_b * dmean : INFINITY;
+    if (params_.ustar > 0.0) scale = std::fmin(scale, params_.nu / params_.ustar);
+    if (!std::isfinite(scale))
+      error->all(FLERR, "fix rans/column: no grains and ustar 0: give the grid spacing with keyword dz");
+    dz_ = kDzFraction * scale;
+  }
+  if (fine_ < 0.0) fine_ = count > 0 ? std::fmax(ztop - zlo_, 0.0) + kFineMargin * dmean : 50.0 * dz_;
+  if (dzmax_ < 0.0) dzmax_ = count > 0 ? std::fmax(dmean, dz_) : INFINITY;
+  params_.bed_average = count > 0 ? dmean : 0.0;
+
+  try {
+    build_column(rans_column::Grid(zlo_, zhi_, dz_, fine_, stretch_, dzmax_));
+  } catch (const std::exception &e) {
+    fail(e.what());
+  }
+
+  array_flag = 1;
+  extarray = 0;
+  global_freq = update_every_;
+  restart_global = 1;
+
+  if (output_name_ && comm->me == 0) {
+    out_ = fopen(output_name_, "w");
+    if (!out_) {
+      std::string msg = std::string("fix rans/column: cannot open output file ") + output_name_;
+      error->one(FLERR, msg.c_str());
+    }
+    fprintf(out_, "step time z u ell tau_f tau_p phi fx\n");
+    fflush(out_);
+  }
+}
+
+FixRansColumn::~FixRansColumn() {
+  delete column_;
+  delete[] output_name_;
+  if (out_) fclose(out_);
+}
+
+int FixRansColumn::setmask() {
+  int mask = 0;
+  mask |= POST_FORCE;
+  return mask;
+}
+
+/* ---------------------------------------------------------------------- */
+
+void FixRansColumn::fail(const char *what) {
+  std::string msg = std::string("fix rans/column: ") + what;
+  error->all(FLERR, msg.c_str());
+}
+
+double FixRansColumn::keyword_number(int narg, char **arg, int iarg, const char *name) {
+  if (iarg + 1 >= narg) {
+    std::string msg = std::string("fix rans/column: keyword ") + name + " needs a value";
+    error->all(FLERR, msg.c_str());
+  }
+  char *end = NULL;
+  const double v = strtod(arg[iarg + 1], &end);
+  if (end == arg[iarg + 1] || *end != '\0' || !std::isfinite(v)) {
+    std::string msg = std::string("fix rans/column: keyword ") + name + " needs a finite number, got '" +
+                      arg[iarg + 1] + "'";
+    error->all(FLERR, msg.c_str());
+  }
+  return v;
+}
+
+void FixRansColumn::parse(int narg, char **arg) {
+  auto bad = [&](const std::string &msg) { fail(msg.c_str()); };
+  auto need = [&](const char *name, double v, bool ok, const char *range) {
+    if (!ok) {
+      char buf[512];
+      snprintf(buf, sizeof(buf), "%s = %g is out of range: must be %s", name, v, range);
+      bad(buf);
+    }
+  };
+  auto integer = [&](int iarg, const char *name) {
+    const double v = keyword_number(narg, arg, iarg, name);
+    need(name, v, v >= 1.0 && v == std::floor(v) && v < 2e9, "a whole number >= 1");
+    return static_cast<int>(v);
+  };
+  auto onoff = [&](int iarg, const char *name) {
+    if (iarg + 1 >= narg) bad(std::string("keyword ") + name + " needs on or off");
+    if (strcmp(arg[iarg + 1], "on") == 0) return true;
+    if (strcmp(arg[iarg + 1], "off") == 0) return false;
+    bad(std::string("keyword ") + name + " takes on or off, got '" + arg[iarg + 1] + "'");
+    return false;
+  };
+
+  int iarg = 3;
+  while (iarg < narg) {
+    const char *k = arg[iarg];
+    if (strcmp(k, "density") == 0) {
+      params_.rho = keyword_number(narg, arg, iarg, k);
+      need(k, params_.rho, params_.rho > 0.0, "> 0");
+      iarg += 2;
+    } else if (strcmp(k, "viscosity") == 0) {
+      params_.nu = keyword_number(narg, arg, iarg, k);
+      need(k, params_.nu, params_.nu > 0.0, "> 0");
+      iarg += 2;
+    } else if (strcmp(k, "ustar") == 0) {
+      params_.ustar = keyword_number(narg, arg, iarg, k);
+      need(k, params_.ustar, params_.ustar >= 0.0, ">= 0");
+      iarg += 2;
+    } else if (strcmp(k, "zlo") == 0) {
+      zlo_ = keyword_number(narg, arg, iarg, k);
+      iarg += 2;
+    } else if (strcmp(k, "zhi") == 0) {
+      zhi_ = keyword_number(narg, arg, iarg, k);
+      iarg += 2;
+    } else if (strcmp(k, "mixing") == 0) {
+      if (iarg + 1 >= narg) bad("keyword mixing needs differential or vandriest RVD");
+      if (strcmp(arg[iarg + 1], "differential") == 0) {
+        params_.mixing = rans_column::Mixing::differential;
+        iarg += 2;
+      } else if (strcmp(arg[iarg + 1], "vandriest") == 0) {
+        params_.mixing = rans_column::Mixing::vandriest;
+        params_.R_vd = keyword_number(narg, arg, iarg + 1, "mixing vandriest");
+        need("mixing vandriest RVD", params_.R_vd, params_.R_vd > 0.0, "> 0");
+        iarg += 3;
+      } else {
+        bad(std::string("keyword mixing takes differential or vandriest, got '") + arg[iarg + 1] + "'");
+      }
+    } else if (strcmp(k, "Rc") == 0) {
+      params_.Rc = keyword_number(narg, arg, iarg, k);
+      need(k, params_.Rc, params_.Rc > 0.0, "> 0");
+      iarg += 2;
+    } else if (strcmp(k, "kappa") == 0) {
+      params_.kappa = keyword_number(narg, arg, iarg, k);
+      need(k, params_.kappa, params_.kappa > 0.0, "> 0");
+      iarg += 2;
+    } else if (strcmp(k, "cdinf") == 0) {
+      params_.cd_inf = keyword_number(narg, arg, iarg, k);
+      need(k, params_.cd_inf, params_.cd_inf >= 0.0, ">= 0");
+      iarg += 2;
+    } else if (strcmp(k, "Ruc") == 0) {
+      params_.Ru_c = keyword_number(narg, arg, iarg, k);
+      need(k, params_.Ru_c, params_.Ru_c >= 0.0, ">= 0");
+      iarg += 2;
+    } else if (strcmp(k, "dz") == 0) {
+      dz_ = keyword_number(narg, arg, iarg, k);
+      need(k, dz_, dz_ > 0.0, "> 0");
+      iarg += 2;
+    } else if (strcmp(k, "fine") == 0) {
+      fine_ = keyword_number(narg, arg, iarg, k);
+      need(k, fine_, fine_ >= 0.0, ">= 0");
+      iarg += 2;
+    } else if (strcmp(k, "stretch") == 0) {
+      stretch_ = keyword_number(narg, arg, iarg, k);
+      need(k, stretch_, stretch_ >= 1.0 && stretch_ <= 2.0, "between 1 and 2");
+      iarg += 2;
+    } else if (strcmp(k, "dzmax") == 0) {
+      dzmax_ = keyword_number(narg, arg, iarg, k);
+      need(k, dzmax_, dzmax_ > 0.0, "> 0");
+      iarg += 2;
+    } else if (strcmp(k, "update") == 0) {
+      update_every_ = integer(iarg, k);
+      iarg += 2;
+    } else if (strcmp(k, "sample") == 0) {
+      sample_every_ = integer(iarg, k);
+      iarg += 2;
+    } else if (strcmp(k, "window") == 0) {
+      window_ = keyword_number(narg, arg, iarg, k);
+      need(k, window_, window_ >= 1.0, ">= 1");
+      iarg += 2;
+    } else if (strcmp(k, "archimedes") == 0) {
+      params_.archimedes = onoff(iarg, k);
+      iarg += 2;
+    } else if (strcmp(k, "buoyancy") == 0) {
+      buoyancy_ = onoff(iarg, k);
+      iarg += 2;
+    } else if (strcmp(k, "output") == 0) {
+      if (iarg + 2 >= narg) bad("keyword output needs FILE N");
+      delete[] output_name_;
+      output_name_ = new char[strlen(arg[iarg + 1]) + 1];
+      strcpy(output_name_, arg[iarg + 1]);
+      output_every_ = integer(iarg + 1, "output N");
+      iarg += 3;
+    } else {
+      bad(std::string("unknown keyword '") + k + "'");
+    }
+  }
+  if (std::isnan(params_.rho)) bad("missing required keyword density");
+  if (std::isnan(params_.nu)) bad("missing required keyword viscosity");
+  if (std::isnan(params_.ustar)) bad("missing required keyword ustar");
+  if (std::isnan(zlo_)) bad("missing required keyword zlo");
+  if (std::isnan(zhi_)) bad("missing required keyword zhi");
+  if (!(zhi_ > zlo_)) {
+    char buf[256];
+    snprintf(buf, sizeof(buf), "zhi = %g must be above zlo = %g", zhi_, zlo_);
+    bad(buf);
+  }
+  if (update_every_ % sample_every_ != 0) {
+    char buf[256];
+    snprintf(buf, sizeof(buf), "update = %d must be a multiple of sample = %d", update_every_, sample_every_);
+    bad(buf);
+  }
+  if (dzmax_ > 0.0 && dz_ > 0.0 && dzmax_ < dz_) {
+    char buf[256];
+    snprintf(buf, sizeof(buf), "dzmax = %g must be >= dz = %g", dzmax_, dz_);
+    bad(buf);
+  }
+}
+
+void FixRansColumn::grain_stats(double &dmean, double &ztop, double &count) {
+  double local[2] = {0.0, 0.0}, top = -INFINITY;
+  for (int i = 0; i < atom->nlocal; ++i) {
+    if (!(atom->mask[i] & groupbit)) continue;
+    local[0] += 2.0 * atom->radius[i];
+    local[1] += 1.0;
+    top = std::fmax(top, atom->x[i][2] + atom->radius[i]);
+  }
+  double sum[2];
+  MPI_Allreduce(local, sum, 2, MPI_DOUBLE, MPI_SUM, world);
+  MPI_Allreduce(&top, &ztop, 1, MPI_DOUBLE, MPI_MAX, world);
+  count = sum[1];
+  dmean = count > 0 ? sum[0] / count : 0.0;
+}
+
+void FixRansColumn::build_column(const rans_column::Grid &grid) {
+  delete column_;
+  column_ = NULL;
+  try {
+    column_ = new rans_column::Column(params_, grid);
+  } catch (const std::exception &e) {
+    fail(e.what());
+  }
+  size_array_rows = grid.nodes();
+  size_array_cols = kColumns;
+  table_.assign(static_cast<size_t>(grid.nodes()) * kColumns, 0.0);
+  for (int i = 0; i < grid.nodes(); ++i) table_[i * kColumns] = grid.z(i);
+}
+
+/* ---------------------------------------------------------------------- */
+
+void FixRansColumn::setup(int /*vflag*/) {
+  // Gravity (for buoyancy, Eq. 14) from fix gravity, read once all fixes are initialised.
+  gravity_[0] = gravity_[1] = gravity_[2] = 0.0;
+  if (buoyancy_) {
+    int found = 0;
+    for (int i = 0; i < modify->nfix; ++i) {
+      if (strcmp(modify->fix[i]->style, "gravity") == 0) {
+        static_cast<FixGravity *>(modify->fix[i])->get_gravity(gravity_);
+        ++found;
+      }
+    }
+    if (found != 1)
+      fail("buoyancy needs exactly one fix gravity (or set buoyancy off)");
+  }
+  // A fresh fix starts from a profile solved on the grains as they are; a restarted
+  // one continues with the fluid of its restart file.
+  if (column_->solves() == 0) {
+    sample();
+    column_->end_block(1.0);
+    solve_fluid();
+    if (output_every_ > 0 && update->ntimestep % output_every_ == 0) write_profile();
+  }
+  apply_forces();
+}
+
+void FixRansColumn::post_force(int /*vflag*/) {
+  const bigint step = update->ntimestep;
+  if (step % sample_every_ == 0) sample();
+  if (step % update_every_ == 0) {
+    column_->end_block(1.0 / window_);
+    solve_fluid();
+  }
+  if (output_every_ > 0 && step % output_every_ == 0) write_profile();
+  apply_forces();
+}
+
+double FixRansColumn::area() const { return domain->xprd * domain->yprd; }
+
+// Eqs. 8-11: volume and linearised drag of every grain, shared among the cells its
+// sphere crosses, summed over all ranks.
+void FixRansColumn::sample() {
+  double **x = atom->x, **v = atom->v, *radius = atom->radius;
+  const int *mask = atom->mask;
+  const double zlo = zlo_, zhi = column_->grid().zhi();
+  for (int i = 0; i < atom->nlocal; ++i) {
+    if (!(mask[i] & groupbit)) continue;
+    const double r = radius[i], z = x[i][2];
+    if (z + r <= zlo || z - r >= zhi) continue;
+    const double u = column_->velocity(z);
+    const double sx = u - v[i][0], sy = -v[i][1], sz = -v[i][2];
+    const double c = rans_column::drag_coefficient(params_, 2.0 * r, std::sqrt(sx * sx + sy * sy + sz * sz));
+    column_->add_grain(z, r, c, v[i][0]);
+  }
+  MPI_Allreduce(MPI_IN_PLACE, column_->sample_data(), column_->sample_size(), MPI_DOUBLE, MPI_SUM, world);
+  column_->end_sample(area());
+}
+
+void FixRansColumn::solve_fluid() {
+  try {
+    column_->solve();
+  } catch (const rans_column::SolverError &e) {
+    // Keep the solver's input, so a failure can be replayed (sedtrans.column.replay_failure).
+    char name[128];
+    snprintf(name, sizeof(name), "rans_column_failure_" BIGINT_FORMAT ".txt", update->ntimestep);
+    if (comm->me == 0) {
+      FILE *fp = fopen(name, "w");
+      if (fp) {
+        fprintf(fp, "# rho %.17g nu %.17g ustar %.17g kappa %.17g Rc %.17g R_vd %.17g cdinf %.17g Ruc %.17g "
+                    "bed_average %.17g mixing %d archimedes %d\n",
+                params_.rho, params_.nu, params_.ustar, params_.kappa, params_.Rc, params_.R_vd, params_.cd_inf,
+                params_.Ru_c, params_.bed_average, params_.mixing == rans_column::Mixing::vandriest ? 1 : 0,
+                params_.archimedes ? 1 : 0);
+        fprintf(fp, "z_lo z_hi phi beta gamma\n");
+        const rans_column::Grid &g = column_->grid();
+        for (int k = 0; k < g.cells(); ++k)
+          fprintf(fp, "%.17g %.17g %.17g %.17g %.17g\n", g.z(k), g.z(k + 1), column_->cell_phi()[k],
+                  column_->cell_beta()[k], column_->cell_gamma()[k]);
+        fclose(fp);
+      }
+    }
+    char buf[900];
+    snprintf(buf, sizeof(buf), "fix rans/column: step " BIGINT_FORMAT ": %s (solver input written to %s)",
+             update->ntimestep, e.what(), name);
+    error->all(FLERR, buf);
+  }
+  refresh_table();
+}
+
+void FixRansColumn::refresh_table() {
+  const std::vector<double> phi = column_->node_phi(), fx = column_->node_fx();
+  for (int i = 0; i < column_->grid().nodes(); ++i) {
+    double *row = &table_[static_cast<size_t>(i) * kColumns];
+    row[1] = column_->u()[i];
+    row[2] = column_->ell()[i];
+    row[3] = column_->tau_f()[i];
+    row[4] = column_->tau_p()[i];
+    row[5] = phi[i];
+    row[6] = fx[i];
+  }
+}
+
+// Eqs. 2-4 and 14 on every grain of the group: drag with the full slip velocity,
+// the fluid velocity being horizontal; buoyancy; horizontal Archimedes (pi/6) d^3 dtau/dz.
+// Grains below zlo feel the fluid at rest (buoyancy only).
+void FixRansColumn::apply_forces() {
+  double **x = atom->x, **v = atom->v, **f = atom->f, *radius = atom->radius;
+  const int *mask = atom->mask;
+  const double zlo = zlo_, zhi = column_->grid().zhi(), rho = params_.rho;
+  for (int i = 0; i < atom->nlocal; ++i) {
+    if (!(mask[i] & groupbit)) continue;
+    const double r = radius[i], z = x[i][2];
+    const double vol = 4.0 / 3.0 * kPi * r * r * r;
+    if (z > zhi) {
+      char buf[512];
+      snprintf(buf, sizeof(buf),
+               "fix rans/column: step " BIGINT_FORMAT ": grain %d at z = %g is above the column top zhi = %g",
+               update->ntimestep, atom->tag[i], z, zhi);
+      error->one(FLERR, buf);
+    }
+    double u = 0.0, dtau = 0.0;
+    if (z > zlo) column_->fluid_at(z, u, dtau);
+    const double sx = u - v[i][0], sy = -v[i][1], sz = -v[i][2];
+    const double c = rans_column::drag_coefficient(params_, 2.0 * r, std::sqrt(sx * sx + sy * sy + sz * sz));
+    double fx = c * sx, fy = c * sy, fz = c * sz;  // Eq. 3
+    if (params_.archimedes) fx += vol * dtau;      // Eq. 14, horizontal part
+    if (buoyancy_) {                               // Eq. 14, -rho_f V g
+      fx -= rho * vol * gravity_[0];
+      fy -= rho * vol * gravity_[1];
+      fz -= rho * vol * gravity_[2];
+    }
+    if (!std::isfinite(fx) || !std::isfinite(fy) || !std::isfinite(fz)) {
+      char buf[512];
+      snprintf(buf, sizeof(buf),
+               "fix rans/column: step " BIGINT_FORMAT ": non-finite fluid force on grain %d at z = %g "
+               "(u = %g, velocity %g %g %g)",
+               update->ntimestep, atom->tag[i], z, u, v[i][0], v[i][1], v[i][2]);
+      error->one(FLERR, buf);
+    }
+    f[i][0] += fx;
+    f[i][1] += fy;
+    f[i][2] += fz;
+  }
+}
+
+void FixRansColumn::write_profile() {
+  if (!out_) return;
+  const double time = update->atime + (update->ntimestep - update->atimestep) * update->dt;
+  const int nn = column_->grid().nodes();
+  for (int i = 0; i < nn; ++i) {
+    const double *row = &table_[static_cast<size_t>(i) * kColumns];
+    fprintf(out_, BIGINT_FORMAT " %.10g", update->ntimestep, time);
+    for (int j = 0; j < kColumns; ++j) fprintf(out_, " %.10g", row[j]);
+    fputc('\n', out_);
+  }
+  fflush(out_);
+}
+
+double FixRansColumn::compute_array(int i, int j) {
+  if (i < 0 || i >= size_array_rows || j < 0 || j >= kColumns) return 0.0;
+  return table_[static_cast<size_t>(i) * kColumns + j];
+}
+
+/* ---------------------------------------------------------------------- */
+
+void FixRansColumn::write_restart(FILE *fp) {
+  std::vector<double> state = column_->pack_state();
+  state.insert(state.begin(), static_cast<double>(state.size()));
+  if (comm->me == 0) {
+    const int size = static_cast<int>(state.size() * sizeof(double));
+    fwrite(&size, sizeof(int), 1, fp);
+    fwrite(state.data(), sizeof(double), state.size(), fp);
+  }
+}
+
+void FixRansColumn::restart(char *buf) {
+  const double *list = reinterpret_cast<const double *>(buf);
+  const size_t n = static_cast<size_t>(list[0]);
+  const std::vector<double> state(list + 1, list + 1 + n);
+  try {
+    // The stored grid wins: defaults derived from the restarted grains may differ.
+    build_column(rans_column::Column::state_grid(state));
+    column_->unpack_state(state);
+  } catch (const std::exception &e) {
+    fail((std::string("cannot restore the fluid from the restart file: ") + e.what()).c_str());
+  }
+  refresh_table();
+}

@@ -1,0 +1,66 @@
+/* fix rans/column: LIGGGHTS glue around the column solver
+ * (rans_column_solver.h).  Documentation: fix_rans_column/README.md.
+ * Duran, Andreotti & Claudin, Phys. Fluids 24, 103306 (2012), Eqs. 2-26. */
+
+#ifdef FIX_CLASS
+
+FixStyle(rans/column,FixRansColumn)
+
+#else
+
+#ifndef LMP_FIX_RANS_COLUMN_H
+#define LMP_FIX_RANS_COLUMN_H
+
+#include <cstdio>
+#include <vector>
+
+#include "fix.h"
+#include "rans_column_solver.h"
+
+namespace LAMMPS_NS {
+
+class FixRansColumn : public Fix {
+ public:
+  FixRansColumn(class LAMMPS *, int, char **);
+  ~FixRansColumn();
+  int setmask();
+  void setup(int);
+  void post_force(int);
+  double compute_array(int, int);
+  void write_restart(FILE *);
+  void restart(char *);
+
+  // Number of columns of the global array and the output table.
+  static const int kColumns = 7;
+
+ private:
+  void parse(int narg, char **arg);
+  double keyword_number(int narg, char **arg, int iarg, const char *name);
+  void build_column(const rans_column::Grid &grid);
+  void grain_stats(double &dmean, double &ztop, double &count);
+  void sample();
+  void solve_fluid();
+  void refresh_table();
+  void apply_forces();
+  void write_profile();
+  double area() const;
+  void fail(const char *what);
+
+  rans_column::Params params_;
+  rans_column::Column *column_;
+  // grid keywords (negative = derive the default in the constructor)
+  double zlo_, zhi_, dz_, fine_, stretch_, dzmax_;
+  int update_every_, sample_every_;
+  double window_;
+  bool buoyancy_;
+  double gravity_[3];
+  char *output_name_;
+  int output_every_;
+  FILE *out_;
+  std::vector<double> table_;  // node rows x kColumns, refreshed after each solve
+};
+
+}  // namespace LAMMPS_NS
+
+#endif
+#endif

@@ -1,0 +1,67 @@
+/* C API of the column solver (rans_column_solver.h), for Python (ctypes) and
+ * any other caller that cannot use C++.  Built as build/librans_column.so.
+ *
+ * Functions that can fail return 0 on success and 1 on failure, with a
+ * message (naming the quantity, height and value) written to err[0..errlen).
+ * Arrays are caller-allocated: per node (rc_nodes) or per cell (rc_cells). */
+#ifndef SEDTRANS_RANS_COLUMN_CAPI_H
+#define SEDTRANS_RANS_COLUMN_CAPI_H
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#define RC_MIXING_DIFFERENTIAL 0
+#define RC_MIXING_VANDRIEST 1
+
+typedef struct rc_params {
+  double rho, nu, ustar;   /* fluid density, kinematic viscosity, shear velocity */
+  double kappa, Rc, R_vd;  /* Eq. 20 / Eq. 21 constants */
+  double cd_inf, Ru_c;     /* Eq. 4 constants */
+  double bed_average;      /* thickness averaged by the bottom asymptote */
+  int mixing;              /* RC_MIXING_* */
+  int archimedes;          /* 1: Eq. 18b, 0: Eq. 18a without the Archimedes term */
+} rc_params;
+
+typedef struct rc_grid {
+  double zlo, zhi, dz, fine, stretch, dzmax;
+} rc_grid;
+
+typedef struct rc_column rc_column;
+
+/* Paper defaults for everything but rho, nu, ustar (set to 0). */
+void rc_default_params(rc_params *p);
+rc_column *rc_create(const rc_params *p, const rc_grid *g, char *err, int errlen);
+/* The same, on explicit node heights (strictly increasing). */
+rc_column *rc_create_nodes(const rc_params *p, int n, const double *z, char *err, int errlen);
+void rc_destroy(rc_column *c);
+
+int rc_nodes(const rc_column *c);
+int rc_cells(const rc_column *c);
+void rc_node_heights(const rc_column *c, double *z);
+
+int rc_set_cells(rc_column *c, const double *phi, const double *beta, const double *gamma, char *err,
+                 int errlen);
+void rc_add_grains(rc_column *c, int n, const double *zc, const double *radius, const double *drag_coeff,
+                   const double *ux);
+void rc_end_sample(rc_column *c, double area);
+void rc_end_block(rc_column *c, double weight);
+void rc_cell_data(const rc_column *c, double *phi, double *beta, double *gamma);
+
+int rc_solve(rc_column *c, char *err, int errlen);
+/* Profiles at nodes; any pointer may be NULL. */
+void rc_profile(const rc_column *c, double *u, double *dudz, double *ell, double *tau_f, double *tau_p,
+                double *phi, double *fx);
+double rc_velocity(const rc_column *c, double z);
+double rc_dtau_dz(const rc_column *c, double z);
+int rc_bed_mode(const rc_column *c);
+double rc_lambda_b(const rc_column *c);
+int rc_iterations(const rc_column *c);
+
+/* Eqs. 3-4: c with f_drag = c (u - u^p), for a grain of diameter d at slip speed |u - u^p|. */
+double rc_drag_coefficient(const rc_params *p, double diameter, double slip_speed);
+
+#ifdef __cplusplus
+}
+#endif
+#endif

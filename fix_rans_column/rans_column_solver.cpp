@@ -1,0 +1,539 @@
+/* Horizontally averaged RANS column: see rans_column_solver.h.
+ * Equation numbers refer to Duran, Andreotti & Claudin, Phys. Fluids 24,
+ * 103306 (2012). */
+#include "rans_column_solver.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <sstream>
+
+namespace rans_column {
+
+namespace {
+
+const double kPi = 3.14159265358979323846;
+const double kInf = std::numeric_limits<double>::infinity();
+// Grains over the lowest `bed_average` of the column make it a bed when their
+// mean volume fraction exceeds this; below it zlo is a smooth no-slip wall.
+const double kBedPhi = 0.05;
+// Convergence: Newton on u for fixed l, then l and u alternated until both settle
+// to near round-off.
+const double kNewtonRelTol = 1e-13;
+const double kOuterRelTol = 1e-11;
+const int kMaxNewton = 60;
+const int kMaxOuter = 400;
+const int kMaxNodes = 10000000;
+// State layout version for restart files.
+const double kStateVersion = 1.0;
+
+std::string format_number(double v) {
+  std::ostringstream s;
+  s.precision(10);
+  s << v;
+  return s.str();
+}
+
+}  // namespace
+
+SolverError::SolverError(const std::string &q, double z, double v, const std::string &why)
+    : std::runtime_error(q + " = " + format_number(v) + " at z = " + format_number(z) + ": " + why),
+      quantity(q), height(z), value(v) {}
+
+// ---------------------------------------------------------------------------
+// Grid (Sec. II.D.2c): linear inside and just above the bed, geometric above.
+
+Grid::Grid(double zlo, double zhi, double dz, double fine, double stretch, double dzmax) {
+  if (!(std::isfinite(zlo) && std::isfinite(zhi) && zhi > zlo))
+    throw std::invalid_argument("grid: need zhi > zlo, got zlo = " + format_number(zlo) +
+                                ", zhi = " + format_number(zhi));
+  if (!(dz > 0.0) || !std::isfinite(dz))
+    throw std::invalid_argument("grid: dz must be > 0, got " + format_number(dz));
+  if (!(fine >= 0.0))
+    throw std::invalid_argument("grid: fine must be >= 0, got " + format_number(fine));
+  if (!(stretch >= 1.0) || !std::isfinite(stretch))
+    throw std::invalid_argument("grid: stretch must be >= 1, got " + format_number(stretch));
+  if (!(dzmax >= dz))
+    throw std::invalid_argument("grid: dzmax must be >= dz, got dzmax = " + format_number(dzmax) +
+                                ", dz = " + format_number(dz));
+  if ((zhi - zlo) / dz > kMaxNodes && stretch == 1.0)
+    throw std::invalid_argument("grid: more than 1e7 cells; increase dz or stretch");
+
+  z_.push_back(zlo);
+  double step = dz;
+  while (z_.back() < zhi) {
+    if (z_.back() - zlo >= fine) step = std::min(step * stretch, dzmax);
+    z_.push_back(z_.back() + step);
+    if (static_cast<int>(z_.size()) > kMaxNodes)
+      throw std::invalid_argument("grid: more than 1e7 cells; increase dz or stretch");
+  }
+  z_.back() = zhi;
+  // A last cell shorter than half its neighbour is merged into it.
+  const int n = static_cast<int>(z_.size());
+  if (n > 2 && (z_[n - 1] - z_[n - 2]) < 0.5 * (z_[n - 2] - z_[n - 3])) z_.erase(z_.end() - 2);
+  build_lookup();
+}
+
+Grid::Grid(const std::vector<double> &nodes) : z_(nodes) {
+  if (z_.size() < 2) throw std::invalid_argument("grid: need at least two nodes");
+  for (size_t i = 0; i + 1 < z_.size(); ++i)
+    if (!(z_[i + 1] > z_[i]) || !std::isfinite(z_[i + 1]))
+      throw std::invalid_argument("grid: node heights must be finite and strictly increasing");
+  build_lookup();
+}
+
+void Grid::build_lookup() {
+  const double zlo = z_.front(), zhi = z_.back();
+  dmin_ = kInf;
+  for (int k = 0; k < cells(); ++k) dmin_ = std::min(dmin_, h(k));
+  const int nlook = static_cast<int>(std::ceil((zhi - zlo) / dmin_)) + 2;
+  lookup_.resize(nlook);
+  int k = 0;
+  for (int j = 0; j < nlook; ++j) {
+    const double zz = zlo + j * dmin_;
+    while (k < cells() - 1 && zz >= z_[k + 1]) ++k;
+    lookup_[j] = k;
+  }
+}
+
+int Grid::locate(double zz) const {
+  int j = static_cast<int>((zz - z_.front()) / dmin_);
+  j = std::max(0, std::min(j, static_cast<int>(lookup_.size()) - 1));
+  int k = lookup_[j];
+  const int last = cells() - 1;
+  while (k < last && zz >= z_[k + 1]) ++k;
+  while (k > 0 && zz < z_[k]) --k;
+  return k;
+}
+
+// ---------------------------------------------------------------------------
+// Grain-scale formulas
+
+double drag_coefficient(const Params &p, double d, double slip) {
+  // Eqs. 3-4: f = (pi/8) rho d^2 C_d |du| du with C_d = (sqrt(Cd_inf) + sqrt(Ru_c/R_u))^2,
+  // R_u = |du| d / nu.  C_d |du| = (sqrt(Cd_inf |du|) + sqrt(Ru_c nu / d))^2 is finite at 0.
+  const double a = std::sqrt(p.cd_inf * slip) + std::sqrt(p.Ru_c * p.nu / d);
+  return 0.125 * kPi * p.rho * d * d * a * a;
+}
+
+double sphere_volume_below(double zc, double r, double zz) {
+  const double h = zz - (zc - r);
+  if (h <= 0.0) return 0.0;
+  if (h >= 2.0 * r) return 4.0 / 3.0 * kPi * r * r * r;
+  return kPi * h * h * (3.0 * r - h) / 3.0;
+}
+
+// ---------------------------------------------------------------------------
+// Column
+
+Column::Column(const Params &params, const Grid &grid) : p_(params), g_(grid) {
+  if (!(p_.rho > 0.0)) throw std::invalid_argument("density must be > 0, got " + format_number(p_.rho));
+  if (!(p_.nu > 0.0)) throw std::invalid_argument("viscosity must be > 0, got " + format_number(p_.nu));
+  if (!(p_.ustar >= 0.0) || !std::isfinite(p_.ustar))
+    throw std::invalid_argument("ustar must be >= 0, got " + format_number(p_.ustar));
+  if (!(p_.kappa > 0.0)) throw std::invalid_argument("kappa must be > 0, got " + format_number(p_.kappa));
+  if (!(p_.Rc > 0.0)) throw std::invalid_argument("Rc must be > 0, got " + format_number(p_.Rc));
+  if (!(p_.R_vd > 0.0)) throw std::invalid_argument("R_vd must be > 0, got " + format_number(p_.R_vd));
+  if (!(p_.cd_inf >= 0.0)) throw std::invalid_argument("cdinf must be >= 0, got " + format_number(p_.cd_inf));
+  if (!(p_.Ru_c >= 0.0)) throw std::invalid_argument("Ruc must be >= 0, got " + format_number(p_.Ru_c));
+  if (!(p_.bed_average >= 0.0))
+    throw std::invalid_argument("bed averaging thickness must be >= 0, got " + format_number(p_.bed_average));
+  const int nc = g_.cells(), nn = g_.nodes();
+  for (auto *v : {&phi_, &beta_, &gamma_, &b_phi_, &b_beta_, &b_gamma_}) v->assign(nc, 0.0);
+  sample_.assign(3 * nc, 0.0);
+  for (auto *v : {&u_, &dudz_, &ell_, &tauf_, &taup_, &src_a_, &src_b_, &res_, &jl_, &jd_, &ju_})
+    v->assign(nn, 0.0);
+  for (auto *v : {&ellc_, &tauc_, &dtauc_}) v->assign(nc, 0.0);
+}
+
+void Column::add_grain(double zc, double r, double c, double ux) {
+  const double zb = std::max(zc - r, g_.zlo()), zt = std::min(zc + r, g_.zhi());
+  if (zt <= zb) return;
+  const double vgrain = 4.0 / 3.0 * kPi * r * r * r;
+  const double cv = c / vgrain, cuv = c * ux / vgrain;
+  const int k0 = g_.locate(zb), k1 = g_.locate(zt), nc = g_.cells();
+  double *vol = sample_.data(), *bet = vol + nc, *gam = bet + nc;
+  double below = sphere_volume_below(zc, r, zb);
+  for (int k = k0; k <= k1; ++k) {
+    const double top = sphere_volume_below(zc, r, std::min(g_.z(k + 1), zt));
+    const double v = top - below;
+    below = top;
+    vol[k] += v;
+    bet[k] += cv * v;
+    gam[k] += cuv * v;
+  }
+}
+
+void Column::end_sample(double area) {
+  const int nc = g_.cells();
+  for (int k = 0; k < nc; ++k) {
+    const double vol = area * g_.h(k);
+    b_phi_[k] += sample_[k] / vol;
+    b_beta_[k] += sample_[nc + k] / vol;
+    b_gamma_[k] += sample_[2 * nc + k] / vol;
+  }
+  std::fill(sample_.begin(), sample_.end(), 0.0);
+  ++nsamples_;
+}
+
+void Column::end_block(double weight) {
+  if (nsamples_ == 0) return;
+  const double w = have_average_ ? weight : 1.0;
+  const double inv = 1.0 / nsamples_;
+  for (int k = 0; k < g_.cells(); ++k) {
+    phi_[k] = (1.0 - w) * phi_[k] + w * b_phi_[k] * inv;
+    beta_[k] = (1.0 - w) * beta_[k] + w * b_beta_[k] * inv;
+    gamma_[k] = (1.0 - w) * gamma_[k] + w * b_gamma_[k] * inv;
+    b_phi_[k] = b_beta_[k] = b_gamma_[k] = 0.0;
+  }
+  nsamples_ = 0;
+  have_average_ = true;
+}
+
+void Column::set_cells(const std::vector<double> &phi, const std::vector<double> &beta,
+                       const std::vector<double> &gamma) {
+  const size_t nc = static_cast<size_t>(g_.cells());
+  if (phi.size() != nc || beta.size() != nc || gamma.size() != nc)
+    throw std::invalid_argument("set_cells: arrays must have one value per cell (" +
+                                std::to_string(nc) + ")");
+  phi_ = phi;
+  beta_ = beta;
+  gamma_ = gamma;
+  have_average_ = true;
+}
+
+void Column::check_cells() const {
+  for (int k = 0; k < g_.cells(); ++k) {
+    const double zm = 0.5 * (g_.z(k) + g_.z(k + 1));
+    if (!std::isfinite(phi_[k])) throw SolverError("phi", zm, phi_[k], "non-finite volume fraction");
+    if (phi_[k] < 0.0) throw SolverError("phi", zm, phi_[k], "negative volume fraction");
+    if (phi_[k] >= 1.0)
+      throw SolverError("phi", zm, phi_[k], "volume fraction >= 1 (overlapping grains?)");
+    if (!std::isfinite(beta_[k]) || beta_[k] < 0.0)
+      throw SolverError("beta", zm, beta_[k], "drag coefficient density must be finite and >= 0");
+    if (!std::isfinite(gamma_[k])) throw SolverError("gamma", zm, gamma_[k], "non-finite grain momentum term");
+  }
+}
+
+// Eq. 19 solved for du/dz: tau/rho = (nu + l^2 |u'|) u'.  This root form is
+// exact as l -> 0 (u' = tau/(rho nu)) and holds for either sign of tau.
+double Column::closure_dudz(double tau, double ell) const {
+  const double s = tau / p_.rho;
+  return 2.0 * s / (p_.nu + std::sqrt(p_.nu * p_.nu + 4.0 * ell * ell * std::fabs(s)));
+}
+
+// Eq. 21 (van Driest), distance measured from zlo.
+double Column::mixing_vandriest(double zz) const {
+  const double y = zz - g_.zlo();
+  return p_.kappa * y * (-std::expm1(-y * p_.ustar / (p_.nu * p_.R_vd)));
+}
+
+double Column::mixing_rate(double u, double ell) const {
+  const double re = std::fabs(u) * std::max(ell, 0.0) / (p_.nu * p_.Rc);
+  return -p_.kappa * std::expm1(-std::sqrt(re));  // Eq. 20
+}
+
+void Column::prepare_bottom() {
+  // Bed or wall at zlo, from the grains over the lowest bed_average of the column.
+  double hsum = 0.0, phis = 0.0, betas = 0.0, gammas = 0.0;
+  for (int k = 0; k < g_.cells(); ++k) {
+    if (k > 0 && g_.z(k) >= g_.zlo() + p_.bed_average) break;
+    hsum += g_.h(k);
+    phis += phi_[k] * g_.h(k);
+    betas += beta_[k] * g_.h(k);
+    gammas += gamma_[k] * g_.h(k);
+  }
+  phis /= hsum;
+  betas /= hsum;
+  gammas /= hsum;
+  bed_mode_ = phis > kBedPhi && betas > 0.0;
+  if (bed_mode_) {
+    // Eq. 23 generalised to the measured drag: u'' = beta/(rho nu (1-phi)) (u - u_inf);
+    // for Stokes drag on monodisperse grains beta = 18 rho nu phi/d^2 and this is Eq. 23.
+    const double ratio = p_.archimedes ? (1.0 - phis) : 1.0;
+    lambda_b_ = std::sqrt(p_.rho * p_.nu * ratio / betas);
+    u_inf_ = gammas / betas;
+    if (!std::isfinite(lambda_b_) || !(lambda_b_ > 0.0))
+      throw SolverError("lambda_b", g_.zlo(), lambda_b_, "bed penetration length (Eq. 23) is not positive");
+  } else {
+    lambda_b_ = 0.0;
+    u_inf_ = 0.0;
+  }
+}
+
+// Mixing length for the current u: Eq. 21 where asked, else Eq. 20 integrated upwards
+// (two RK4 half steps per cell, u linear within a cell as in the finite volumes), from
+// Eq. 26 on a bed or from the near-wall asymptote on a wall.
+void Column::compute_mixing() {
+  const int nc = g_.cells();
+  if (p_.mixing == Mixing::vandriest) {
+    for (int i = 0; i <= nc; ++i) ell_[i] = mixing_vandriest(g_.z(i));
+    for (int k = 0; k < nc; ++k) ellc_[k] = mixing_vandriest(0.5 * (g_.z(k) + g_.z(k + 1)));
+    return;
+  }
+  int k0 = 0;
+  if (bed_mode_) {
+    ell_[0] = p_.kappa * p_.kappa * lambda_b_ * lambda_b_ * std::fabs(u_[0]) / (p_.nu * p_.Rc);  // Eq. 26
+  } else {
+    // Near-wall asymptote of Eq. 20 in the viscous sub-layer u = a y:
+    // dl/dy ~ kappa sqrt(a y l/(nu Rc))  =>  l = kappa^2 a y^3/(9 nu Rc).  Used over the first
+    // cell, because l = 0 is also a solution of Eq. 20 and would stay laminar.
+    const double h = g_.h(0), a = std::fabs(u_[1] - u_[0]) / h;
+    const double c = p_.kappa * p_.kappa * a / (9.0 * p_.nu * p_.Rc);
+    ell_[0] = 0.0;
+    ellc_[0] = c * 0.125 * h * h * h;
+    ell_[1] = c * h * h * h;
+    k0 = 1;
+  }
+  for (int k = k0; k < nc; ++k) {
+    const double z0 = g_.z(k), h = g_.h(k), u0 = u_[k], du = (u_[k + 1] - u_[k]) / h;
+    double ell = ell_[k];
+    for (int half = 0; half < 2; ++half) {
+      const double s = 0.5 * h, za = z0 + half * s - z0;
+      const double k1 = mixing_rate(u0 + du * za, ell);
+      const double k2 = mixing_rate(u0 + du * (za + 0.5 * s), ell + 0.5 * s * k1);
+      const double k3 = mixing_rate(u0 + du * (za + 0.5 * s), ell + 0.5 * s * k2);
+      const double k4 = mixing_rate(u0 + du * (za + s), ell + s * k3);
+      ell += s / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
+      if (half == 0) ellc_[k] = ell;
+    }
+    ell_[k + 1] = ell;
+  }
+}
+
+// Finite volumes for Eq. 15 with the closure Eq. 19: u at nodes, tau^f at cell centres
+// from the cell's slope, one control volume per node (between the neighbouring cell
+// centres).  Node i balances  tau_i - tau_{i-1} = S_i = a_i u_i - b_i,  the force density of
+// Eqs. 8-9 (divided by 1 - phi, Eq. 18b) integrated over its control volume.  Top: tau = rho u_*^2
+// (Eq. 16).  Bottom: no slip on a wall (Sec. II.D.1), or on a bed the asymptote of Eqs. 22-24,
+// tau = rho nu (u - u_inf)/lambda_b.  Solved by Newton's method (tridiagonal) for fixed l.
+void Column::newton_velocity(double T) {
+  const int nc = g_.cells(), nn = g_.nodes();
+  const int first = bed_mode_ ? 0 : 1;
+  if (!bed_mode_) u_[0] = 0.0;
+  for (int it = 0;; ++it) {
+    if (it > kMaxNewton)
+      throw SolverError("u", g_.zhi(), u_.back(), "profile fails to converge (Newton iterations exhausted)");
+    double rmax = 0.0;
+    for (int k = 0; k < nc; ++k) {
+      const double g = (u_[k + 1] - u_[k]) / g_.h(k), l2 = ellc_[k] * ellc_[k];
+      tauc_[k] = p_.rho * (p_.nu + l2 * std::fabs(g)) * g;  // Eq. 19
+      dtauc_[k] = p_.rho * (p_.nu + 2.0 * l2 * std::fabs(g)) / g_.h(k);
+    }
+    for (int i = first; i < nn; ++i) {
+      const double upper = (i == nn - 1) ? T : tauc_[i];
+      double lower, dlower;
+      if (i == 0) {
+        lower = p_.rho * p_.nu * (u_[0] - u_inf_) / lambda_b_;
+        dlower = p_.rho * p_.nu / lambda_b_;
+      } else {
+        lower = tauc_[i - 1];
+        dlower = 0.0;
+      }
+      res_[i] = upper - lower - (src_a_[i] * u_[i] - src_b_[i]);
+      rmax = std::max(rmax, std::fabs(res_[i]));
+      // Jacobian row: d/du_{i-1}, d/du_i, d/du_{i+1}
+      jl_[i] = (i > 0) ? dtauc_[i - 1] : 0.0;
+      ju_[i] = (i < nn - 1) ? dtauc_[i] : 0.0;
+      jd_[i] = -((i < nn - 1) ? dtauc_[i] : 0.0) - ((i > 0) ? dtauc_[i - 1] : 0.0) - dlower - src_a_[i];
+    }
+    if (!std::isfinite(rmax)) throw SolverError("tau_f", g_.zhi(), rmax, "non-finite momentum residual");
+    // Thomas algorithm on rows first..nn-1 (diagonally dominant: jd < 0, |jd| >= |jl| + |ju|).
+    for (int i = first + 1; i < nn; ++i) {
+      const double m = jl_[i] / jd_[i - 1];
+      jd_[i] -= m * ju_[i - 1];
+      res_[i] -= m * res_[i - 1];
+    }
+    double dmax = 0.0, umax = 0.0;
+    res_[nn - 1] /= jd_[nn - 1];
+    for (int i = nn - 2; i >= first; --i) res_[i] = (res_[i] - ju_[i] * res_[i + 1]) / jd_[i];
+    for (int i = first; i < nn; ++i) {
+      u_[i] -= res_[i];
+      dmax = std::max(dmax, std::fabs(res_[i]));
+      umax = std::max(umax, std::fabs(u_[i]));
+    }
+    ++iterations_;
+    if (!std::isfinite(dmax)) throw SolverError("u", g_.zhi(), dmax, "non-finite Newton update");
+    if (dmax <= kNewtonRelTol * std::max(umax, std::numeric_limits<double>::min()) || dmax == 0.0) break;
+  }
+}
+
+void Column::solve() {
+  check_cells();
+  prepare_bottom();
+  const double T = p_.rho * p_.ustar * p_.ustar;  // Eq. 16: tau^f -> rho u_*^2 above the grains
+  const int nc = g_.cells(), nn = g_.nodes();
+  // Control-volume integrals of F_x/(1 - phi): S_i = a_i u_i - b_i.
+  for (int i = 0; i < nn; ++i) src_a_[i] = src_b_[i] = 0.0;
+  for (int k = 0; k < nc; ++k) {
+    const double w = 0.5 * g_.h(k) / (p_.archimedes ? 1.0 - phi_[k] : 1.0);
+    src_a_[k] += w * beta_[k];
+    src_a_[k + 1] += w * beta_[k];
+    src_b_[k] += w * gamma_[k];
+    src_b_[k + 1] += w * gamma_[k];
+  }
+  iterations_ = 0;
+  std::vector<double> u_prev, ell_prev;
+  const double tiny = std::numeric_limits<double>::min();
+  for (int outer = 0;; ++outer) {
+    if (outer > kMaxOuter)
+      throw SolverError("ell", g_.zhi(), ell_.back(),
+                        "profile fails to converge (mixing length and velocity do not settle)");
+    ell_prev = ell_;
+    compute_mixing();
+    u_prev = u_;
+    newton_velocity(T);
+    double du = 0.0, umax = 0.0, dl = 0.0, lmax = 0.0;
+    for (int i = 0; i < nn; ++i) {
+      du = std::max(du, std::fabs(u_[i] - u_prev[i]));
+      umax = std::max(umax, std::fabs(u_[i]));
+      dl = std::max(dl, std::fabs(ell_[i] - ell_prev[i]));
+      lmax = std::max(lmax, ell_[i]);
+    }
+    if (outer > 0 && du <= kOuterRelTol * std::max(umax, tiny) && dl <= kOuterRelTol * std::max(lmax, tiny)) break;
+  }
+  // l is kept as Newton used it, so the discrete momentum balance holds exactly.
+  finish_profile(T);
+  ++solves_;
+}
+
+void Column::finish_profile(double T) {
+  const int nc = g_.cells(), nn = g_.nodes();
+  for (int k = 0; k < nc; ++k) {
+    const double g = (u_[k + 1] - u_[k]) / g_.h(k);
+    tauc_[k] = p_.rho * (p_.nu + ellc_[k] * ellc_[k] * std::fabs(g)) * g;
+  }
+  // tau^p (Eq. 18b) at cell centres, summed from the top over the control volumes above:
+  // with the discrete balance satisfied, tau^f + tau^p = rho u_*^2 (Eq. 16) to round-off.
+  std::vector<double> taupc(nc);
+  double sum = src_a_[nn - 1] * u_[nn - 1] - src_b_[nn - 1];
+  for (int k = nc - 1; k >= 0; --k) {
+    taupc[k] = sum;
+    sum += src_a_[k] * u_[k] - src_b_[k];
+  }
+  // At nodes: linear interpolation between cell centres; the ends take the boundary values.
+  tauf_[nn - 1] = T;
+  taup_[nn - 1] = 0.0;
+  const double s0 = src_a_[0] * u_[0] - src_b_[0];
+  tauf_[0] = tauc_[0] - s0;
+  taup_[0] = taupc[0] + s0;
+  for (int i = 1; i < nn - 1; ++i) {
+    const double hl = g_.h(i - 1), hr = g_.h(i);
+    tauf_[i] = (tauc_[i - 1] * hr + tauc_[i] * hl) / (hl + hr);
+    taup_[i] = (taupc[i - 1] * hr + taupc[i] * hl) / (hl + hr);
+  }
+  for (int i = 0; i < nn; ++i) {
+    dudz_[i] = closure_dudz(tauf_[i], ell_[i]);
+    if (!std::isfinite(u_[i])) throw SolverError("u", g_.z(i), u_[i], "non-finite fluid velocity");
+    if (!std::isfinite(tauf_[i])) throw SolverError("tau_f", g_.z(i), tauf_[i], "non-finite fluid stress");
+    if (!std::isfinite(dudz_[i])) throw SolverError("dudz", g_.z(i), dudz_[i], "non-finite shear rate");
+    if (!(ell_[i] >= 0.0) || !std::isfinite(ell_[i]))
+      throw SolverError("ell", g_.z(i), ell_[i], "mixing length must be finite and >= 0");
+  }
+}
+
+double Column::velocity(double zz) const {
+  if (zz <= g_.zlo()) return 0.0;
+  if (zz >= g_.zhi()) return u_.back();
+  double u, dtau;
+  fluid_at(zz, u, dtau);
+  return u;
+}
+
+double Column::dtau_dz(double zz) const {
+  double u, dtau;
+  fluid_at(zz, u, dtau);
+  return dtau;
+}
+
+void Column::fluid_at(double zz, double &u, double &dtau) const {
+  if (zz <= g_.zlo() || zz >= g_.zhi()) {
+    u = velocity(zz);
+    dtau = 0.0;
+    return;
+  }
+  const int k = g_.locate(zz);
+  const double h = g_.h(k), t = (zz - g_.z(k)) / h, t2 = t * t, t3 = t2 * t;
+  u = (2.0 * t3 - 3.0 * t2 + 1.0) * u_[k] + (t3 - 2.0 * t2 + t) * h * dudz_[k] +
+      (-2.0 * t3 + 3.0 * t2) * u_[k + 1] + (t3 - t2) * h * dudz_[k + 1];
+  const double fx = beta_[k] * u - gamma_[k];  // Eq. 15 with Eqs. 8-9
+  dtau = p_.archimedes ? fx / (1.0 - phi_[k]) : fx;
+}
+
+namespace {
+// Half-cell weighted average at nodes of a per-cell quantity q(k).
+template <class F>
+std::vector<double> to_nodes(const Grid &g, F q) {
+  std::vector<double> out(g.nodes());
+  const int nc = g.cells();
+  out[0] = q(0, 0);
+  out[nc] = q(nc - 1, nc);
+  for (int i = 1; i < nc; ++i) {
+    const double hl = g.h(i - 1), hr = g.h(i);
+    out[i] = (q(i - 1, i) * hl + q(i, i) * hr) / (hl + hr);
+  }
+  return out;
+}
+}  // namespace
+
+std::vector<double> Column::node_phi() const {
+  return to_nodes(g_, [&](int k, int) { return phi_[k]; });
+}
+
+std::vector<double> Column::node_fx() const {
+  return to_nodes(g_, [&](int k, int i) { return beta_[k] * u_[i] - gamma_[k]; });
+}
+
+std::vector<double> Column::pack_state() const {
+  std::vector<double> b;
+  b.push_back(kStateVersion);
+  b.push_back(g_.nodes());
+  b.insert(b.end(), g_.nodes_z().begin(), g_.nodes_z().end());
+  b.push_back(have_average_ ? 1.0 : 0.0);
+  b.push_back(nsamples_);
+  b.push_back(solves_);
+  for (const auto *v : {&phi_, &beta_, &gamma_, &b_phi_, &b_beta_, &b_gamma_, &u_, &dudz_, &ell_, &ellc_,
+                        &tauf_, &taup_})
+    b.insert(b.end(), v->begin(), v->end());
+  b.push_back(bed_mode_ ? 1.0 : 0.0);
+  b.push_back(lambda_b_);
+  b.push_back(u_inf_);
+  return b;
+}
+
+Grid Column::state_grid(const std::vector<double> &b) {
+  if (b.size() < 2 || b[0] != kStateVersion) throw std::invalid_argument("restart state has an unknown layout version");
+  const size_t nn = static_cast<size_t>(b[1]);
+  if (b.size() < 2 + nn) throw std::invalid_argument("restart state is truncated");
+  return Grid(std::vector<double>(b.begin() + 2, b.begin() + 2 + nn));
+}
+
+void Column::unpack_state(const std::vector<double> &b) {
+  size_t n = 0;
+  auto next = [&]() {
+    if (n >= b.size()) throw std::invalid_argument("restart state is truncated");
+    return b[n++];
+  };
+  if (next() != kStateVersion) throw std::invalid_argument("restart state has an unknown layout version");
+  const int nn = static_cast<int>(next());
+  if (nn != g_.nodes())
+    throw std::invalid_argument("restart grid has " + std::to_string(nn) + " nodes, this fix's grid " +
+                                std::to_string(g_.nodes()) + ": grid keywords changed since the restart");
+  for (int i = 0; i < nn; ++i) {
+    const double zz = next();
+    if (std::fabs(zz - g_.z(i)) > 1e-12 * (std::fabs(g_.zhi()) + std::fabs(g_.zlo()) + 1.0))
+      throw std::invalid_argument("restart grid node " + std::to_string(i) + " differs from this fix's grid");
+  }
+  have_average_ = next() != 0.0;
+  nsamples_ = static_cast<int>(next());
+  solves_ = static_cast<int>(next());
+  for (auto *v : {&phi_, &beta_, &gamma_, &b_phi_, &b_beta_, &b_gamma_, &u_, &dudz_, &ell_, &ellc_, &tauf_,
+                  &taup_})
+    for (auto &x : *v) x = next();
+  bed_mode_ = next() != 0.0;
+  lambda_b_ = next();
+  u_inf_ = next();
+  if (n != b.size()) throw std::invalid_argument("restart state has trailing data");
+}
+
+}  // namespace rans_column

@@ -1,0 +1,192 @@
+/* Horizontally averaged RANS column with a mixing-length closure.
+ *
+ * The fluid part of Duran, Andreotti & Claudin, "Numerical simulation of
+ * turbulent sediment transport, from bed load to saltation", Phys. Fluids 24,
+ * 103306 (2012), Secs. II.B-II.D (Eqs. 2-26).  Pure C++: no LIGGGHTS type
+ * appears here, so the solver is tested on its own and called from Python
+ * through rans_column_capi.h.
+ *
+ * Units: whatever consistent units the caller uses (the deck's own).  Below,
+ * "stress" is force/area, "force density" force/volume, rho the fluid density,
+ * nu the kinematic viscosity.
+ *
+ * The column spans [zlo, zhi] on a grid of nodes z_0 = zlo < ... < z_N = zhi;
+ * cell k is [z_k, z_{k+1}].  Per cell the grains enter through three averages
+ * (Eqs. 8-11, with the drag linearised in the fluid velocity so the coupling
+ * is implicit in u):
+ *   phi_k    volume fraction of grains (Eq. 10)
+ *   beta_k   sum over grains of c_p * (volume share) / (cell volume), where
+ *            f_drag,x = c_p (u - u_x^p) is the grain's drag (Eq. 3) and
+ *            c_p = (pi/8) rho d^2 C_d |u - u^p| is taken from the last state
+ *   gamma_k  sum of c_p u_x^p * (volume share) / (cell volume)
+ * so that the horizontal drag force density on the grains is
+ *   F_x(z) = beta_k u(z) - gamma_k  (Eqs. 8-9).
+ */
+#ifndef SEDTRANS_RANS_COLUMN_SOLVER_H
+#define SEDTRANS_RANS_COLUMN_SOLVER_H
+
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace rans_column {
+
+enum class Mixing { differential, vandriest };
+
+struct Params {
+  double rho = 0.0;       // fluid density rho_f
+  double nu = 0.0;        // kinematic viscosity
+  double ustar = 0.0;     // imposed shear velocity u_* (Eq. 16); 0 = still fluid
+  double kappa = 0.4;     // von Karman constant (Eq. 20)
+  double Rc = 7.0;        // critical mixing-length Reynolds number (Eq. 20), paper's fit to van Driest
+  double R_vd = 26.0;     // van Driest constant (Eq. 21), only with Mixing::vandriest
+  double cd_inf = 0.5;    // C_d^infinity (Eq. 4)
+  double Ru_c = 24.0;     // R_u^c (Eq. 4): Stokes drag 3 pi rho nu d as R_u -> 0
+  Mixing mixing = Mixing::differential;
+  // true: tau^p = int phi/(1-phi) F dz (Eq. 18b), i.e. the horizontal
+  // Archimedes term of Eq. 14 is applied to the grains; false: Eq. 18a without it.
+  bool archimedes = true;
+  // Thickness over which the bottom asymptote (Eqs. 22-26) averages the bed:
+  // a single thin cell of a layered packing is not representative.
+  double bed_average = 0.0;
+};
+
+// Raised for any non-finite or unphysical value; names height and quantity.
+class SolverError : public std::runtime_error {
+ public:
+  SolverError(const std::string &quantity, double height, double value, const std::string &why);
+  std::string quantity;
+  double height;
+  double value;
+};
+
+// Grid of Sec. II.D.2c: uniform spacing dz from zlo up to zlo + fine, then
+// growing geometrically by `stretch` per cell up to at most dzmax, ending
+// exactly at zhi.
+class Grid {
+ public:
+  Grid(double zlo, double zhi, double dz, double fine, double stretch, double dzmax);
+  // A grid from explicit node heights (strictly increasing), e.g. from a restart file.
+  explicit Grid(const std::vector<double> &nodes);
+  int cells() const { return static_cast<int>(z_.size()) - 1; }
+  int nodes() const { return static_cast<int>(z_.size()); }
+  double z(int i) const { return z_[i]; }
+  double h(int k) const { return z_[k + 1] - z_[k]; }
+  double zlo() const { return z_.front(); }
+  double zhi() const { return z_.back(); }
+  // Cell containing height zz (zlo <= zz <= zhi), O(1).
+  int locate(double zz) const;
+  const std::vector<double> &nodes_z() const { return z_; }
+
+ private:
+  void build_lookup();
+  std::vector<double> z_;
+  std::vector<int> lookup_;  // cell at zlo + j*dmin_
+  double dmin_;
+};
+
+// Drag coefficient c_p with f_drag = c_p (u - u^p) (Eqs. 3-4), written in a
+// form that stays finite as the slip speed -> 0 (Stokes: 3 pi rho nu d).
+double drag_coefficient(const Params &p, double diameter, double slip_speed);
+
+// Volume of the part of a sphere (centre zc, radius r) below height zz.
+double sphere_volume_below(double zc, double r, double zz);
+
+class Column {
+ public:
+  Column(const Params &params, const Grid &grid);
+
+  const Params &params() const { return p_; }
+  const Grid &grid() const { return g_; }
+
+  // ---- grain sampling (Eqs. 8-11) --------------------------------------
+  // Add one grain to the current sample: its volume, c_p and c_p u_x^p are
+  // shared among the cells its sphere crosses by exact slice volumes.  The
+  // part of the sphere outside [zlo, zhi] is not counted.
+  void add_grain(double zc, double radius, double c, double ux);
+  // The open sample as one contiguous array of 3*cells() sums (volume, c_p share,
+  // c_p u_x^p share per cell), for summing it over MPI ranks before end_sample().
+  double *sample_data() { return sample_.data(); }
+  int sample_size() const { return static_cast<int>(sample_.size()); }
+  // Close the current sample (area = horizontal extent of the domain).
+  void end_sample(double area);
+  // Close an averaging block: the block mean of the samples is blended into
+  // the running average with weight `weight` (1 = block average only).
+  void end_block(double weight);
+  // Set the averaged cell data directly (for validation and Python).
+  void set_cells(const std::vector<double> &phi, const std::vector<double> &beta,
+                 const std::vector<double> &gamma);
+  int samples_in_block() const { return nsamples_; }
+
+  // ---- fluid solve -----------------------------------------------------
+  // Solve Eqs. 15-20 for u, l, tau^f on the grid from the averaged cell data,
+  // with tau^f(zhi) = rho u_*^2 (Eq. 16).  Throws SolverError.
+  void solve();
+  bool bed_mode() const { return bed_mode_; }
+  double lambda_b() const { return lambda_b_; }
+  int last_iterations() const { return iterations_; }
+  int solves() const { return solves_; }
+
+  // ---- profile access --------------------------------------------------
+  // Fluid velocity at zz by cubic Hermite interpolation (node values and
+  // slopes of the solve); 0 below zlo (fluid at rest), u(zhi) above zhi.
+  double velocity(double zz) const;
+  // d tau^f / dz at zz (Eq. 15) in the cell containing zz; 0 outside [zlo, zhi].
+  double dtau_dz(double zz) const;
+  // Both at once (one cell lookup), for the per-grain force.
+  void fluid_at(double zz, double &u, double &dtau) const;
+
+  const std::vector<double> &u() const { return u_; }
+  const std::vector<double> &dudz() const { return dudz_; }
+  const std::vector<double> &ell() const { return ell_; }
+  const std::vector<double> &tau_f() const { return tauf_; }
+  const std::vector<double> &tau_p() const { return taup_; }
+  const std::vector<double> &cell_phi() const { return phi_; }
+  const std::vector<double> &cell_beta() const { return beta_; }
+  const std::vector<double> &cell_gamma() const { return gamma_; }
+  // Cell values at nodes: average over [z_i - h_{i-1}/2, z_i + h_i/2].
+  std::vector<double> node_phi() const;
+  // Horizontal fluid force density on the grains, F_x = beta u - gamma, at nodes.
+  std::vector<double> node_fx() const;
+
+  // ---- state for restart files -----------------------------------------
+  // Everything needed to continue bit for bit: grid, profiles, running
+  // averages and the open block.  Layout is private to this class; the grid
+  // of a state is read back with state_grid().
+  std::vector<double> pack_state() const;
+  void unpack_state(const std::vector<double> &buf);
+  static Grid state_grid(const std::vector<double> &buf);
+
+ private:
+  void prepare_bottom();
+  void compute_mixing();
+  void newton_velocity(double T);
+  double mixing_rate(double u, double ell) const;
+  double closure_dudz(double tau, double ell) const;
+  double mixing_vandriest(double zz) const;
+  void check_cells() const;
+  void finish_profile(double T);
+
+  Params p_;
+  Grid g_;
+  // averaged cell data used by the solve
+  std::vector<double> phi_, beta_, gamma_;
+  // current sample, and the sum of closed samples in the open block
+  std::vector<double> sample_;
+  std::vector<double> b_phi_, b_beta_, b_gamma_;
+  int nsamples_ = 0;
+  bool have_average_ = false;
+  // profile at nodes
+  std::vector<double> u_, dudz_, ell_, tauf_, taup_;
+  // mixing length and fluid stress at cell centres (the finite-volume faces)
+  std::vector<double> ellc_, tauc_, dtauc_;
+  // control-volume source S_i = src_a_ u_i - src_b_, Newton work arrays
+  std::vector<double> src_a_, src_b_, res_, jl_, jd_, ju_;
+  bool bed_mode_ = false;
+  double lambda_b_ = 0.0, u_inf_ = 0.0;
+  int iterations_ = 0, solves_ = 0;
+};
+
+}  // namespace rans_column
+
+#endif

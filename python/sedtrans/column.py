@@ -1,0 +1,296 @@
+"""The fluid column of ``fix rans/column``, called from Python.
+
+This module loads ``build/librans_column.so`` (the very solver compiled into
+LIGGGHTS) through ctypes, so analysis code computes clear-fluid and static-bed
+reference profiles with the same numerics as a run.  Equation numbers refer to
+Durán, Andreotti & Claudin, Phys. Fluids 24, 103306 (2012).
+"""
+from __future__ import annotations
+
+import ctypes
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+__all__ = [
+    "ColumnParams",
+    "ColumnGrid",
+    "Column",
+    "ColumnError",
+    "drag_coefficient",
+    "library_path",
+    "replay_failure",
+]
+
+_DOUBLE_P = ctypes.POINTER(ctypes.c_double)
+
+
+class ColumnError(RuntimeError):
+    """The column solver refused its input or failed to converge."""
+
+
+class _Params(ctypes.Structure):
+    _fields_ = [(n, ctypes.c_double) for n in
+                ("rho", "nu", "ustar", "kappa", "Rc", "R_vd", "cd_inf", "Ru_c", "bed_average")] + [
+        ("mixing", ctypes.c_int), ("archimedes", ctypes.c_int)]
+
+
+class _Grid(ctypes.Structure):
+    _fields_ = [(n, ctypes.c_double) for n in ("zlo", "zhi", "dz", "fine", "stretch", "dzmax")]
+
+
+def library_path() -> Path:
+    """Path of the solver library: ``$SEDTRANS_LIBRANS`` or ``build/librans_column.so``."""
+    env = os.environ.get("SEDTRANS_LIBRANS")
+    if env:
+        return Path(env)
+    return Path(__file__).resolve().parents[2] / "build" / "librans_column.so"
+
+
+_lib = None
+
+
+def _load():
+    global _lib
+    if _lib is not None:
+        return _lib
+    path = library_path()
+    if not path.exists():
+        raise ColumnError(f"column solver library not found at {path}: run `make` at the repository root")
+    lib = ctypes.CDLL(str(path))
+    P, G, H = ctypes.POINTER(_Params), ctypes.POINTER(_Grid), ctypes.c_void_p
+    err = (ctypes.c_char_p, ctypes.c_int)
+    sig = {
+        "rc_default_params": (None, [P]),
+        "rc_create": (H, [P, G, *err]),
+        "rc_create_nodes": (H, [P, ctypes.c_int, _DOUBLE_P, *err]),
+        "rc_destroy": (None, [H]),
+        "rc_nodes": (ctypes.c_int, [H]),
+        "rc_cells": (ctypes.c_int, [H]),
+        "rc_node_heights": (None, [H, _DOUBLE_P]),
+        "rc_set_cells": (ctypes.c_int, [H, _DOUBLE_P, _DOUBLE_P, _DOUBLE_P, *err]),
+        "rc_add_grains": (None, [H, ctypes.c_int, _DOUBLE_P, _DOUBLE_P, _DOUBLE_P, _DOUBLE_P]),
+        "rc_end_sample": (None, [H, ctypes.c_double]),
+        "rc_end_block": (None, [H, ctypes.c_double]),
+        "rc_cell_data": (None, [H, _DOUBLE_P, _DOUBLE_P, _DOUBLE_P]),
+        "rc_solve": (ctypes.c_int, [H, *err]),
+        "rc_profile": (None, [H] + [_DOUBLE_P] * 7),
+        "rc_velocity": (ctypes.c_double, [H, ctypes.c_double]),
+        "rc_dtau_dz": (ctypes.c_double, [H, ctypes.c_double]),
+        "rc_bed_mode": (ctypes.c_int, [H]),
+        "rc_lambda_b": (ctypes.c_double, [H]),
+        "rc_iterations": (ctypes.c_int, [H]),
+        "rc_drag_coefficient": (ctypes.c_double, [P, ctypes.c_double, ctypes.c_double]),
+    }
+    for name, (res, args) in sig.items():
+        fn = getattr(lib, name)
+        fn.restype, fn.argtypes = res, args
+    _lib = lib
+    return lib
+
+
+def _ptr(a: np.ndarray):
+    return a.ctypes.data_as(_DOUBLE_P)
+
+
+@dataclass(frozen=True)
+class ColumnParams:
+    """Fluid parameters, in any consistent units.
+
+    Defaults are the paper's: κ = 0.4, R_c = 7 (Eq. 20), R_vD = 26 (Eq. 21),
+    C_d^∞ = 0.5 and R_u^c = 24 (Eq. 4).  ``mixing`` is ``"differential"``
+    (Eq. 20) or ``"vandriest"`` (Eq. 21); ``archimedes`` selects Eq. 18b (True)
+    or Eq. 18a without the Archimedes term (False); ``bed_average`` is the
+    thickness over which the bottom asymptote (Eqs. 22-26) averages the bed.
+    """
+
+    rho: float
+    nu: float
+    ustar: float
+    kappa: float = 0.4
+    Rc: float = 7.0
+    R_vd: float = 26.0
+    cd_inf: float = 0.5
+    Ru_c: float = 24.0
+    bed_average: float = 0.0
+    mixing: str = "differential"
+    archimedes: bool = True
+
+    def _c(self) -> _Params:
+        if self.mixing not in ("differential", "vandriest"):
+            raise ColumnError(f"mixing must be 'differential' or 'vandriest', got {self.mixing!r}")
+        p = _Params()
+        for name, _ in _Params._fields_[:9]:
+            setattr(p, name, float(getattr(self, name)))
+        p.mixing = 1 if self.mixing == "vandriest" else 0
+        p.archimedes = 1 if self.archimedes else 0
+        return p
+
+
+@dataclass(frozen=True)
+class ColumnGrid:
+    """Grid of Sec. II.D.2c: spacing ``dz`` up to ``zlo + fine``, then growing by
+    ``stretch`` per cell up to ``dzmax``, ending at ``zhi``."""
+
+    zlo: float
+    zhi: float
+    dz: float
+    fine: float = 0.0
+    stretch: float = 1.05
+    dzmax: float = float("inf")
+
+    def _c(self) -> _Grid:
+        return _Grid(*(float(getattr(self, n)) for n, _ in _Grid._fields_))
+
+
+def drag_coefficient(params: ColumnParams, diameter, slip_speed):
+    """Drag coefficient c with f_drag = c (u - u^p), Eqs. 3-4.
+
+    Parameters
+    ----------
+    params : ColumnParams
+    diameter, slip_speed : float or array_like
+        Grain diameter and slip speed |u - u^p|.
+
+    Returns
+    -------
+    float or ndarray
+        (π/8) ρ_f d² C_d(R_u) |u - u^p|, which tends to 3πρ_f ν d as the slip vanishes.
+    """
+    lib, cp = _load(), params._c()
+    f = np.vectorize(lambda d, s: lib.rc_drag_coefficient(ctypes.byref(cp), float(d), float(s)))
+    out = f(diameter, slip_speed)
+    return float(out) if np.ndim(out) == 0 else out
+
+
+@dataclass
+class Profile:
+    """Fluid profile at the grid nodes, in the units of the parameters."""
+
+    z: np.ndarray
+    u: np.ndarray
+    dudz: np.ndarray
+    ell: np.ndarray
+    tau_f: np.ndarray
+    tau_p: np.ndarray
+    phi: np.ndarray
+    fx: np.ndarray
+    bed_mode: bool = False
+    lambda_b: float = 0.0
+    iterations: int = 0
+    extra: dict = field(default_factory=dict)
+
+
+class Column:
+    """One fluid column: grid, grain averages, solve (Eqs. 15-20).
+
+    Examples
+    --------
+    >>> col = Column(ColumnParams(rho=1.0, nu=1.0, ustar=1.0), ColumnGrid(0.0, 1e3, 0.1, 10.0))
+    >>> prof = col.solve()          # clear fluid over a smooth wall (Sec. II.D.1)
+    """
+
+    def __init__(self, params: ColumnParams, grid: ColumnGrid | None = None, *, nodes=None):
+        self._lib = _load()
+        self.params, self.grid = params, grid
+        err = ctypes.create_string_buffer(512)
+        if nodes is not None:
+            z = np.ascontiguousarray(nodes, dtype=float)
+            self._h = self._lib.rc_create_nodes(ctypes.byref(params._c()), len(z), _ptr(z), err, 512)
+        else:
+            self._h = self._lib.rc_create(ctypes.byref(params._c()), ctypes.byref(grid._c()), err, 512)
+        if not self._h:
+            raise ColumnError(err.value.decode())
+        self.z = np.empty(self._lib.rc_nodes(self._h))
+        self._lib.rc_node_heights(self._h, _ptr(self.z))
+
+    @classmethod
+    def from_nodes(cls, params: ColumnParams, nodes) -> "Column":
+        """A column on explicit node heights (e.g. the grid of a run)."""
+        return cls(params, nodes=nodes)
+
+    def __del__(self):
+        h = getattr(self, "_h", None)
+        if h:
+            self._lib.rc_destroy(h)
+            self._h = None
+
+    @property
+    def cells(self) -> int:
+        return len(self.z) - 1
+
+    @property
+    def z_mid(self) -> np.ndarray:
+        """Cell centres."""
+        return 0.5 * (self.z[1:] + self.z[:-1])
+
+    def set_cells(self, phi, beta, gamma=None) -> None:
+        """Set the averaged cell data: volume fraction φ (Eq. 10), drag coefficient
+        density β and grain momentum term γ, so that F_x = β u - γ."""
+        n = self.cells
+        arrs = [np.ascontiguousarray(np.broadcast_to(np.asarray(a, float), (n,)))
+                for a in (phi, beta, np.zeros(n) if gamma is None else gamma)]
+        err = ctypes.create_string_buffer(512)
+        if self._lib.rc_set_cells(self._h, *(_ptr(a) for a in arrs), err, 512):
+            raise ColumnError(err.value.decode())
+
+    def add_grains(self, zc, radius, drag_coeff, ux) -> None:
+        """Add grains to the current sample (exact slice volumes)."""
+        arrs = [np.ascontiguousarray(a, dtype=float) for a in np.broadcast_arrays(zc, radius, drag_coeff, ux)]
+        self._lib.rc_add_grains(self._h, len(arrs[0]), *(_ptr(a) for a in arrs))
+
+    def end_sample(self, area: float) -> None:
+        self._lib.rc_end_sample(self._h, float(area))
+
+    def end_block(self, weight: float = 1.0) -> None:
+        self._lib.rc_end_block(self._h, float(weight))
+
+    def cell_data(self):
+        """Averaged (φ, β, γ) per cell."""
+        out = [np.empty(self.cells) for _ in range(3)]
+        self._lib.rc_cell_data(self._h, *(_ptr(a) for a in out))
+        return tuple(out)
+
+    def solve(self) -> Profile:
+        """Solve the column and return its profile; raises ColumnError."""
+        err = ctypes.create_string_buffer(512)
+        if self._lib.rc_solve(self._h, err, 512):
+            raise ColumnError(err.value.decode())
+        return self.profile()
+
+    def profile(self) -> Profile:
+        arr = {k: np.empty(len(self.z)) for k in ("u", "dudz", "ell", "tau_f", "tau_p", "phi", "fx")}
+        self._lib.rc_profile(self._h, *(_ptr(arr[k]) for k in ("u", "dudz", "ell", "tau_f", "tau_p", "phi", "fx")))
+        return Profile(z=self.z.copy(), bed_mode=bool(self._lib.rc_bed_mode(self._h)),
+                       lambda_b=self._lib.rc_lambda_b(self._h),
+                       iterations=self._lib.rc_iterations(self._h), **arr)
+
+    def velocity(self, z):
+        """Fluid velocity at heights z (cubic Hermite interpolation, as the fix)."""
+        return np.vectorize(lambda x: self._lib.rc_velocity(self._h, float(x)))(z)
+
+    def dtau_dz(self, z):
+        """∂zτ^f at heights z (Eq. 15), as applied to grains by the fix."""
+        return np.vectorize(lambda x: self._lib.rc_dtau_dz(self._h, float(x)))(z)
+
+
+def replay_failure(path) -> Column:
+    """Rebuild the column of a ``rans_column_failure_STEP.txt`` file written by the
+    fix when its solve failed, with its cell data set, ready for ``solve()``."""
+    path = Path(path)
+    with path.open() as fh:
+        words = fh.readline().lstrip("#").split()
+    kv = dict(zip(words[::2], words[1::2]))
+    params = ColumnParams(rho=float(kv["rho"]), nu=float(kv["nu"]), ustar=float(kv["ustar"]),
+                          kappa=float(kv["kappa"]), Rc=float(kv["Rc"]), R_vd=float(kv["R_vd"]),
+                          cd_inf=float(kv["cdinf"]), Ru_c=float(kv["Ruc"]),
+                          bed_average=float(kv["bed_average"]),
+                          mixing="vandriest" if kv["mixing"] == "1" else "differential",
+                          archimedes=kv["archimedes"] == "1")
+    data = np.loadtxt(path, skiprows=2)
+    nodes = np.append(data[:, 0], data[-1, 1])
+    col = Column.from_nodes(params, nodes)
+    col.set_cells(data[:, 2], data[:, 3], data[:, 4])
+    return col
