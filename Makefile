@@ -39,9 +39,12 @@ $(BUILD)/.sysdeps: $(PATCHDIR)/sysdeps.sh
 	@touch $@
 
 # Unpacked and patched upstream tree; redone when a patch or the scripts change.
+# The engine build directory goes with it: tar restores upstream mtimes, so a file
+# whose patch was dropped would look older than its stale object.
 $(TREE)/.prepared: $(PATCHES) $(PATCHDIR)/fetch.sh $(PATCHDIR)/prepare.sh | $(BUILD)/.sysdeps
 	$(PATCHDIR)/fetch.sh $(DOWNLOADS)
 	$(PATCHDIR)/prepare.sh unpack $(DOWNLOADS) $(TREE)
+	rm -rf $(CMAKEDIR)
 	@touch $@
 
 # The list of fix sources linked into the tree; rewritten only when it changes,

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Check the system tools the build needs; install the missing ones with apt-get
-# when running as root, otherwise name them and stop.
+# when running as root, otherwise (or with SEDTRANS_NO_INSTALL set) name them and stop.
 set -euo pipefail
 
 # tool -> Debian package that provides it
@@ -23,7 +23,7 @@ fi
 
 pkgs=$(for t in "${missing[@]}"; do echo "${PKG[$t]}"; done | sort -u | tr '\n' ' ')
 echo "sysdeps.sh: missing tools: ${missing[*]} (Debian packages: $pkgs)"
-if [ "$(id -u)" -ne 0 ]; then
+if [ "$(id -u)" -ne 0 ] || [ -n "${SEDTRANS_NO_INSTALL:-}" ]; then
   echo "sysdeps.sh: error: not root, cannot install them; run: sudo apt-get install -y $pkgs" >&2
   exit 1
 fi

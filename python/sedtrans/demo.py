@@ -1,0 +1,14 @@
+"""``make demo``: the project's main job on its default scene."""
+from __future__ import annotations
+
+import sys
+
+from . import cli
+
+
+def main() -> int:
+    return cli.main(["demo"])
+
+
+if __name__ == "__main__":
+    sys.exit(main())
