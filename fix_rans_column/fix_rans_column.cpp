@@ -35,7 +35,7 @@ const double kPi = 3.14159265358979323846;
 const double kDzFraction = 0.2;
 const double kPhiBedRef = 0.6;
 const double kStretch = 1.05;         // geometric growth above the fine zone
-const double kFineMargin = 2.0;       // fine zone: bed top + 2 mean diameters
+const double kFineMargin = 2.0;       // fine zone: top of the highest grain at creation + 2 mean diameters
 // Fluid solve every 100 steps from 10 samples: with the DEM step ~ t_c/50 this
 // is ~0.06 sqrt(d/g), far below the drag relaxation time of a grain (>~1 sqrt(d/g)
 // for the paper's scenes), and the drag is implicit in u, so the coupling is stable.
@@ -345,6 +345,11 @@ void FixRansColumn::sample() {
     if (!(mask[i] & groupbit)) continue;
     const double r = radius[i], z = x[i][2];
     if (z + r <= zlo || z - r >= zhi) continue;
+    if (z <= zlo) {
+      // feels no drag (fluid at rest below zlo): occupies volume, exchanges no momentum
+      column_->add_grain(z, r, 0.0, 0.0);
+      continue;
+    }
     const double u = column_->velocity(z);
     const double sx = u - v[i][0], sy = -v[i][1], sz = -v[i][2];
     const double c = rans_column::drag_coefficient(params_, 2.0 * r, std::sqrt(sx * sx + sy * sy + sz * sz));
@@ -361,9 +366,11 @@ void FixRansColumn::solve_fluid() {
     // Keep the solver's input, so a failure can be replayed (sedtrans.column.replay_failure).
     char name[128];
     snprintf(name, sizeof(name), "rans_column_failure_" BIGINT_FORMAT ".txt", update->ntimestep);
+    int written = 0;
     if (comm->me == 0) {
       FILE *fp = fopen(name, "w");
       if (fp) {
+        written = 1;
         fprintf(fp, "# rho %.17g nu %.17g ustar %.17g kappa %.17g Rc %.17g R_vd %.17g cdinf %.17g Ruc %.17g "
                     "bed_average %.17g mixing %d archimedes %d\n",
                 params_.rho, params_.nu, params_.ustar, params_.kappa, params_.Rc, params_.R_vd, params_.cd_inf,
@@ -377,9 +384,10 @@ void FixRansColumn::solve_fluid() {
         fclose(fp);
       }
     }
+    MPI_Bcast(&written, 1, MPI_INT, 0, world);
     char buf[900];
-    snprintf(buf, sizeof(buf), "fix rans/column: step " BIGINT_FORMAT ": %s (solver input written to %s)",
-             update->ntimestep, e.what(), name);
+    snprintf(buf, sizeof(buf), "fix rans/column: step " BIGINT_FORMAT ": %s (solver input %s %s)",
+             update->ntimestep, e.what(), written ? "written to" : "could not be written to", name);
     error->all(FLERR, buf);
   }
   refresh_table();
@@ -400,7 +408,7 @@ void FixRansColumn::refresh_table() {
 
 // Eqs. 2-4 and 14 on every grain of the group: drag with the full slip velocity,
 // the fluid velocity being horizontal; buoyancy; horizontal Archimedes (pi/6) d^3 dtau/dz.
-// Grains below zlo feel the fluid at rest (buoyancy only).
+// Grains centred below zlo (deep bed, rough base) feel buoyancy only.
 void FixRansColumn::apply_forces() {
   double **x = atom->x, **v = atom->v, **f = atom->f, *radius = atom->radius;
   const int *mask = atom->mask;
@@ -416,12 +424,17 @@ void FixRansColumn::apply_forces() {
                update->ntimestep, atom->tag[i], z, zhi);
       error->one(FLERR, buf);
     }
-    double u = 0.0, dtau = 0.0;
-    if (z > zlo) column_->fluid_at(z, u, dtau);
-    const double sx = u - v[i][0], sy = -v[i][1], sz = -v[i][2];
-    const double c = rans_column::drag_coefficient(params_, 2.0 * r, std::sqrt(sx * sx + sy * sy + sz * sz));
-    double fx = c * sx, fy = c * sy, fz = c * sz;  // Eq. 3
-    if (params_.archimedes) fx += vol * dtau;      // Eq. 14, horizontal part
+    double u = 0.0, fx = 0.0, fy = 0.0, fz = 0.0;
+    if (z > zlo) {
+      double dtau;
+      column_->fluid_at(z, u, dtau);
+      const double sx = u - v[i][0], sy = -v[i][1], sz = -v[i][2];
+      const double c = rans_column::drag_coefficient(params_, 2.0 * r, std::sqrt(sx * sx + sy * sy + sz * sz));
+      fx = c * sx;                                  // Eq. 3
+      fy = c * sy;
+      fz = c * sz;
+      if (params_.archimedes) fx += vol * dtau;     // Eq. 14, horizontal part
+    }
     if (buoyancy_) {                               // Eq. 14, -rho_f V g
       fx -= rho * vol * gravity_[0];
       fy -= rho * vol * gravity_[1];

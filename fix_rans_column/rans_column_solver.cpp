@@ -234,10 +234,14 @@ double Column::mixing_rate(double u, double ell) const {
 }
 
 void Column::prepare_bottom() {
-  // Bed or wall at zlo, from the grains over the lowest bed_average of the column.
+  // Bed or wall at zlo, from the grains in [zlo + a/2, zlo + 3a/2], a = bed_average: one
+  // layer of the deep bed, clear of the grains centred below zlo that add volume but no drag.
   double hsum = 0.0, phis = 0.0, betas = 0.0, gammas = 0.0;
+  const double lo = g_.zlo() + 0.5 * p_.bed_average, hi = g_.zlo() + 1.5 * p_.bed_average;
   for (int k = 0; k < g_.cells(); ++k) {
-    if (k > 0 && g_.z(k) >= g_.zlo() + p_.bed_average) break;
+    const double zm = 0.5 * (g_.z(k) + g_.z(k + 1));
+    if (zm > hi && hsum > 0.0) break;
+    if (zm < lo && p_.bed_average > 0.0 && g_.z(k + 1) < hi) continue;
     hsum += g_.h(k);
     phis += phi_[k] * g_.h(k);
     betas += beta_[k] * g_.h(k);

@@ -46,8 +46,9 @@ struct Params {
   // true: tau^p = int phi/(1-phi) F dz (Eq. 18b), i.e. the horizontal
   // Archimedes term of Eq. 14 is applied to the grains; false: Eq. 18a without it.
   bool archimedes = true;
-  // Thickness over which the bottom asymptote (Eqs. 22-26) averages the bed:
-  // a single thin cell of a layered packing is not representative.
+  // Thickness a of the bed layer [zlo + a/2, zlo + 3a/2] whose mean grain data set
+  // the bottom asymptote (Eqs. 22-26): a single thin cell of a layered packing is
+  // not representative.  0: the lowest cell alone.
   double bed_average = 0.0;
 };
 

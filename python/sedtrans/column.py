@@ -22,6 +22,9 @@ __all__ = [
     "drag_coefficient",
     "library_path",
     "replay_failure",
+    "clear_fluid_profile",
+    "static_bed_profile",
+    "Profile",
 ]
 
 _DOUBLE_P = ctypes.POINTER(ctypes.c_double)
@@ -294,3 +297,51 @@ def replay_failure(path) -> Column:
     col = Column.from_nodes(params, nodes)
     col.set_cells(data[:, 2], data[:, 3], data[:, 4])
     return col
+
+
+def clear_fluid_profile(params: ColumnParams, grid: ColumnGrid) -> Profile:
+    """Grain-free column over a smooth no-slip wall at ``grid.zlo`` (Sec. II.D.1)."""
+    return Column(params, grid).solve()
+
+
+def static_bed_profile(column: Column, z, radius, area: float, *, max_iterations: int = 100,
+                       rtol: float = 1e-10) -> Profile:
+    """Fluid over grains at rest, with the drag law of Eqs. 3-4 made self-consistent.
+
+    Each grain's drag coefficient depends on its slip speed |u(z_p)|, so the column
+    is solved, the coefficients updated from the new profile, and so on until the
+    velocity settles (what ``fix rans/column`` does over successive updates when
+    the grains do not move).  Grains centred below ``zlo`` add volume but no drag,
+    as in the fix.
+
+    Parameters
+    ----------
+    column : Column
+        An empty column (its cell data are replaced).
+    z, radius : array_like
+        Grain centres and radii.
+    area : float
+        Horizontal area of the domain.
+
+    Returns
+    -------
+    Profile
+        With ``extra["drag_iterations"]``.
+    """
+    z = np.asarray(z, float)
+    r = np.asarray(radius, float)
+    inside = z > column.z[0]
+    u = np.zeros_like(z)
+    prev = None
+    for it in range(1, max_iterations + 1):
+        c = np.where(inside, drag_coefficient(column.params, 2 * r, np.abs(u)), 0.0)
+        column.add_grains(z, r, c, 0.0)
+        column.end_sample(area)
+        column.end_block(1.0)
+        prof = column.solve()
+        u = np.where(inside, column.velocity(z), 0.0)
+        if prev is not None and np.max(np.abs(prof.u - prev)) <= rtol * max(np.max(np.abs(prof.u)), 1e-300):
+            prof.extra["drag_iterations"] = it
+            return prof
+        prev = prof.u
+    raise ColumnError(f"static bed: drag coefficients did not settle in {max_iterations} iterations")

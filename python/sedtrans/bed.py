@@ -1,0 +1,250 @@
+"""The settled bed: generated, poured and settled once per bed key, then cached.
+
+The bed is prepared dry (it does not depend on the fluid), so every scene with
+the same grains, contacts and box shares it: the cache key is
+:meth:`sedtrans.scene.Scene.bed_key`.  A bed directory is written under a
+temporary name and renamed when complete, under a lock, so a killed or
+concurrent preparation never leaves a half-made bed in the cache.
+"""
+from __future__ import annotations
+
+import fcntl
+import json
+import math
+import os
+import shutil
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from . import decks, engine, units
+from .column import Column, ColumnGrid, ColumnParams
+from .scene import Scene
+
+__all__ = ["BedError", "Bed", "cache_dir", "initial_packing", "write_data_file", "prepare_bed",
+           "load_dump", "volume_fraction_profile", "surface_height"]
+
+#: Mean kinetic energy per grain (m g d) below which a bed counts as settled:
+#: an rms speed of about 1.4e-3 sqrt(gd), far below any transport velocity.
+SETTLED_KE = 1e-6
+#: Version of the bed layout, part of the cache key (bump when generation changes).
+LAYOUT_VERSION = 1
+
+
+class BedError(RuntimeError):
+    pass
+
+
+def cache_dir() -> Path:
+    """``$SEDTRANS_CACHE`` or ``~/.cache/sedtrans``."""
+    env = os.environ.get("SEDTRANS_CACHE")
+    return Path(env) if env else Path.home() / ".cache" / "sedtrans"
+
+
+# ---------------------------------------------------------------------------
+# generation
+
+def initial_packing(scene: Scene):
+    """Grains of a fresh bed: a rough base and a loose lattice of mobile grains above it.
+
+    Returns
+    -------
+    dict with arrays ``type`` (1 mobile, 2 base), ``diameter``, ``x``, ``y``, ``z``.
+
+    Notes
+    -----
+    Diameters are uniform in [(1-p) d, (1+p) d] (paper Sec. II.A: largest grain
+    about 20% above the mean).  The base is one row of fixed grains resting on
+    z = 0, one per mean diameter of length; the gaps between them are smaller
+    than the smallest grain.  Mobile grains start on a lattice with spacing
+    1.02 (1+p) d, odd layers shifted by half a spacing, so none overlap.
+    """
+    rng = np.random.default_rng(scene.seed)
+    L, W, p = scene.length, scene.width, scene.polydispersity
+    lo, hi = 1.0 - p, 1.0 + p
+
+    n_base = max(1, int(math.floor(L)))
+    step = L / n_base
+    d_base = rng.uniform(lo, hi, n_base)
+    x_base = (np.arange(n_base) + 0.5) * step + rng.uniform(-0.1, 0.1, n_base) * step
+    y_base = rng.uniform(0.0, W, n_base)
+    z_base = 0.5 * d_base
+
+    a = 1.02 * hi
+    per_layer = int(math.floor(L / a))
+    if per_layer < 1:
+        raise BedError(f"box length {L} d holds no lattice site of spacing {a:.3g} d")
+    n = scene.n_grains
+    layers = -(-n // per_layer)
+    ix = np.arange(n) % per_layer
+    iz = np.arange(n) // per_layer
+    x = ((ix + 0.5 * (iz % 2)) * (L / per_layer) + rng.uniform(-0.05, 0.05, n)) % L
+    z0 = 2.0 * hi + 0.5 * a
+    z = z0 + iz * a
+    d = rng.uniform(lo, hi, n)
+    y = rng.uniform(0.0, W, n)
+    top = z0 + (layers - 1) * a + 0.5 * hi
+    if top > scene.box_height - 1.0:
+        raise BedError(f"the loose initial packing reaches z = {top:.1f} d, above the box height "
+                       f"{scene.box_height:.1f} d less 1 d: make the box taller or the bed shallower")
+    return {"type": np.concatenate([np.ones(n, int), np.full(n_base, 2)]),
+            "diameter": np.concatenate([d, d_base]),
+            "x": np.concatenate([x, x_base % L]),
+            "y": np.concatenate([y, y_base]),
+            "z": np.concatenate([z, z_base])}
+
+
+def write_data_file(path: Path, scene: Scene, grains: dict) -> Path:
+    """LIGGGHTS data file (atom_style granular: id type diameter density x y z)."""
+    n = len(grains["type"])
+    lines = [f"LIGGGHTS data file: sedtrans bed {scene.bed_key()} (seed {scene.seed})", "",
+             f"{n} atoms", "2 atom types", "",
+             f"0 {scene.length!r} xlo xhi", f"0 {scene.width!r} ylo yhi", f"0 {scene.box_height!r} zlo zhi",
+             "", "Atoms", ""]
+    rho = units.GRAIN_DENSITY
+    for i in range(n):
+        vals = (float(grains[k][i]) for k in ("diameter", "x", "y", "z"))
+        d, x, y, z = (repr(v) for v in vals)
+        lines.append(f"{i + 1} {int(grains['type'][i])} {d} {rho!r} {x} {y} {z}")
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+# ---------------------------------------------------------------------------
+# reading and measuring
+
+def load_dump(path: Path) -> dict:
+    """One snapshot of a LIGGGHTS text dump (``ITEM: ATOMS`` columns by name)."""
+    with open(path) as fh:
+        lines = fh.read().splitlines()
+    try:
+        k = next(i for i, line in enumerate(lines) if line.startswith("ITEM: ATOMS"))
+    except StopIteration:
+        raise BedError(f"{path} is not a LIGGGHTS dump (no ITEM: ATOMS)") from None
+    names = lines[k].split()[2:]
+    data = np.loadtxt(lines[k + 1:], ndmin=2) if len(lines) > k + 1 else np.empty((0, len(names)))
+    step = int(lines[lines.index("ITEM: TIMESTEP") + 1])
+    out = {name: data[:, j] for j, name in enumerate(names)}
+    out["step"] = step
+    return out
+
+
+def volume_fraction_profile(z, radius, area, zlo, zhi, dz=0.02):
+    """Exact-slice volume fraction φ(z) of spheres (Eq. 10), on cells of size dz.
+
+    The very routine of ``fix rans/column`` (through the C API).
+    Returns the cell centres and φ.
+    """
+    col = Column(ColumnParams(rho=1.0, nu=1.0, ustar=0.0), ColumnGrid(zlo, zhi, dz, zhi - zlo, 1.0))
+    col.add_grains(np.asarray(z, float), np.asarray(radius, float), 0.0, 0.0)
+    col.end_sample(area)
+    col.end_block(1.0)
+    phi, _, _ = col.cell_data()
+    return col.z_mid, phi
+
+
+def surface_height(zc, phi, phi_bed):
+    """Height where φ falls through φ_b/2, the paper's reference z = 0 (Sec. II.D.3)."""
+    half = 0.5 * phi_bed
+    above = np.nonzero(phi < half)[0]
+    idx = above[np.searchsorted(above, int(np.argmax(phi)))] if len(above) else len(phi) - 1
+    # last crossing from above half to below half, scanning upwards from the densest layer
+    below = np.nonzero(phi >= half)[0]
+    if len(below) == 0:
+        raise BedError("no bed: the volume fraction never reaches half of its bed value")
+    i = below[-1]
+    if i + 1 >= len(phi):
+        return float(zc[-1])
+    z1, z2, p1, p2 = zc[i], zc[i + 1], phi[i], phi[i + 1]
+    del idx
+    return float(z1 + (half - p1) * (z2 - z1) / (p2 - p1))
+
+
+@dataclass(frozen=True)
+class Bed:
+    """A settled bed in the cache."""
+
+    path: Path
+    info: dict
+
+    @property
+    def restart(self) -> Path:
+        return self.path / "bed.restart"
+
+    @property
+    def surface(self) -> float:
+        """z where φ = φ_b/2 (the paper's z = 0)."""
+        return self.info["surface"]
+
+    @property
+    def phi_bed(self) -> float:
+        return self.info["phi_bed"]
+
+    def grains(self) -> dict:
+        return load_dump(self.path / "bed_settled.dump")
+
+
+def _measure(scene: Scene, dump: dict) -> dict:
+    mobile = dump["type"] == 1
+    z, r = dump["z"][mobile], dump["radius"][mobile]
+    area = scene.length * scene.width
+    zc, phi = volume_fraction_profile(z, r, area, 0.0, float(np.max(z + r)) + 1.0)
+    base_top = 2.0 * (1.0 + scene.polydispersity)
+    top = float(np.max(z + r))
+    inner = (zc > base_top + 1.0) & (zc < top - 3.0)
+    if inner.sum() < 10:
+        raise BedError(f"bed too shallow to measure its packing (grains reach z = {top:.2f} d only)")
+    phi_bed = float(np.mean(phi[inner]))
+    ke = 0.5 * np.sum(units.GRAIN_DENSITY * np.pi / 6 * (2 * r) ** 3
+                      * (dump["vx"][mobile] ** 2 + dump["vy"][mobile] ** 2 + dump["vz"][mobile] ** 2))
+    return {"phi_bed": phi_bed, "surface": surface_height(zc, phi, phi_bed), "top": top,
+            "base_top": base_top, "n_mobile": int(mobile.sum()), "n_base": int((~mobile).sum()),
+            "ke_per_grain": float(ke / mobile.sum())}
+
+
+def contact_values(scene: Scene) -> dict:
+    """Template values of inputs/contacts.in for a scene (code units, Sec. II.E)."""
+    return {"kn": scene.stiffness, "kt": scene.stiffness * scene.tangential_stiffness,
+            "gn": scene.damping, "gt": scene.damping * scene.tangential_damping, "mu": scene.friction}
+
+
+def prepare_bed(scene: Scene, *, settle_time: float = 15.0, nprocs: int = 1, on_line=None,
+                cache: Path | None = None) -> Bed:
+    """Return the settled bed of ``scene``, preparing it when it is not cached.
+
+    Raises
+    ------
+    BedError
+        When the grains are still moving after ``settle_time`` (mean kinetic energy
+        per grain above :data:`SETTLED_KE`), or the packing does not fit the box.
+    """
+    scene.validate()
+    root = (cache or cache_dir()) / "beds"
+    root.mkdir(parents=True, exist_ok=True)
+    key = f"{scene.bed_key()}-v{LAYOUT_VERSION}"
+    final = root / key
+    with open(root / f"{key}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if (final / "bed.json").exists():
+            return Bed(final, json.loads((final / "bed.json").read_text()))
+        work = root / f"{key}.partial"
+        shutil.rmtree(work, ignore_errors=True)
+        work.mkdir()
+        write_data_file(work / "bed_initial.data", scene, initial_packing(scene))
+        steps = int(math.ceil(settle_time / scene.timestep))
+        header = "Bed preparation for sedtrans\n" + json.dumps(scene.bed_dict(), sort_keys=True)
+        decks.write_deck(work / "bed_prepare.in", "bed_prepare.in",
+                         {"dt": scene.timestep, "steps": steps, **contact_values(scene)}, header)
+        engine.run_deck("bed_prepare.in", work, nprocs=nprocs, on_line=on_line)
+        info = _measure(scene, load_dump(work / "bed_settled.dump"))
+        if info["ke_per_grain"] > SETTLED_KE:
+            raise BedError(f"bed not settled after {settle_time:g} sqrt(d/g): kinetic energy per grain "
+                           f"{info['ke_per_grain']:.3g} m g d > {SETTLED_KE:g}; increase settle_time "
+                           f"(log in {work})")
+        info.update({"key": key, "scene": scene.bed_dict(), "settle_time": settle_time, "steps": steps,
+                     "timestep": scene.timestep})
+        (work / "bed.json").write_text(json.dumps(info, indent=1, sort_keys=True))
+        (work / "bed_initial.data").unlink()
+        work.rename(final)
+        return Bed(final, info)

@@ -1,0 +1,288 @@
+"""A scene: the paper's dimensionless numbers plus the numerical set-up, validated.
+
+A :class:`Scene` is everything that defines one transport simulation (Sec. II.E,
+Table I): density ratio s = ρ_p/ρ_f, Shields number Θ (Eq. 27), grain Reynolds
+number R_e (Eq. 28), contact parameters, polydispersity and box.  Defaults are
+the paper's.  :class:`RunControl` says how long to run and what to record.
+Every value is checked by :meth:`Scene.validate` before anything runs.
+"""
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+from dataclasses import dataclass, field, fields
+
+from . import units
+
+__all__ = ["SceneError", "Scene", "RunControl", "BED_PACKING_GUESS"]
+
+#: Volume fraction used to turn a bed depth into a number of grains before the
+#: bed exists (a settled random packing is 0.55-0.6; Sec. II.D.2 quotes φ_b ≈ 0.6).
+BED_PACKING_GUESS = 0.58
+
+
+class SceneError(ValueError):
+    """A parameter is out of its allowed range; the message names it, its value and the range."""
+
+    def __init__(self, name: str, value, allowed: str):
+        super().__init__(f"{name} = {value!r} is out of range: {allowed}")
+        self.name, self.value, self.allowed = name, value, allowed
+
+
+def _finite(x) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+
+
+@dataclass(frozen=True)
+class Scene:
+    """One steady, homogeneous transport scene in code units (d, g, ρ_p; Table I).
+
+    Parameters
+    ----------
+    density_ratio : float
+        s = ρ_p/ρ_f > 1 (2 water-like, 2000 air-like; paper range 2-2000).
+    shields : float
+        Θ ≥ 0 of Eq. 27 (0 = still fluid; paper range 0.003-0.5).
+    reynolds : float
+        R_e of Eq. 28; the paper's figures all use 10.
+    stiffness, damping : float
+        Normal contact stiffness k [mg/d] and damping γ [m√(g/d)]: the paper's 5000 and 4.7.
+    friction : float
+        Microscopic friction coefficient μ: the paper's 0.5.
+    tangential_stiffness : float
+        k_t/k_n.  The paper does not give it; 2/7 makes the tangential and normal
+        oscillation periods of a sphere equal (the usual DEM choice).
+    tangential_damping : float
+        γ_t/γ_n, likewise not in the paper; 1 (the LIGGGHTS default of equal damping).
+    polydispersity : float
+        Diameters uniform in [(1-p) d, (1+p) d]: the paper's largest grain is about
+        20% above the mean, p = 0.2.
+    length, width : float
+        Periodic box length (flow direction, x) and width (y) in d.  Paper: 1000 x 1;
+        the width must exceed the largest diameter (1+p) so that no grain touches its
+        own periodic image, hence 1.3 for p = 0.2.
+    height : float or None
+        Box height in d; ``None`` picks ``bed_depth + 2 * hop_allowance`` (1030 d
+        for s = 2000, as the paper's 1000 d).
+    bed_depth : float
+        Depth of the mobile bed in d above the rough base (paper: ~15000 grains in
+        1000 d x 1 d, about 10 d).
+    bed_grains : int or None
+        Number of mobile grains; overrides ``bed_depth`` when given.
+    column_depth : float
+        How far below the settled bed surface the fluid column starts, in d
+        (paper Sec. II.D.2: "typically 4-5 grains depth is enough").
+    steps_per_contact : float
+        DEM time step dt = t_c / steps_per_contact, t_c the contact time of two
+        mean grains (Sec. II.E); 50 resolves a contact of the smallest pair
+        ((1-p) d) with more than 35 steps.
+    fluid_update, fluid_sample : int
+        Steps between fluid solves and between drag samples of ``fix rans/column``
+        (its defaults, see fix_rans_column/README.md).
+    seed : int
+        Seed of the random bed (diameters and initial positions).
+    """
+
+    density_ratio: float
+    shields: float
+    reynolds: float = 10.0
+    stiffness: float = 5000.0
+    damping: float = 4.7
+    friction: float = 0.5
+    tangential_stiffness: float = 2.0 / 7.0
+    tangential_damping: float = 1.0
+    polydispersity: float = 0.2
+    length: float = 1000.0
+    width: float = 1.3
+    height: float | None = None
+    bed_depth: float = 10.0
+    bed_grains: int | None = None
+    column_depth: float = 5.0
+    steps_per_contact: float = 50.0
+    fluid_update: int = 100
+    fluid_sample: int = 10
+    seed: int = 1
+
+    # ---- derived quantities (code units) -------------------------------
+    @property
+    def fluid_density(self) -> float:
+        return units.fluid_density(self.density_ratio)
+
+    @property
+    def viscosity(self) -> float:
+        return units.viscosity(self.density_ratio, self.reynolds)
+
+    @property
+    def shear_velocity(self) -> float:
+        return units.shear_velocity(self.density_ratio, self.shields)
+
+    @property
+    def max_diameter(self) -> float:
+        return 1.0 + self.polydispersity
+
+    @property
+    def min_diameter(self) -> float:
+        return 1.0 - self.polydispersity
+
+    @property
+    def contact_time(self) -> float:
+        """t_c of two mean grains (m* = 1/2), Sec. II.E."""
+        return units.contact_time(self.stiffness, self.damping, 0.5)
+
+    @property
+    def timestep(self) -> float:
+        return self.contact_time / self.steps_per_contact
+
+    @property
+    def hop_allowance(self) -> float:
+        """Room above the bed for grain hops, in d: 10 d plus a quarter of the drag
+        length s d (Sec. III.C: the transport layer scales on s d for saltation,
+        λ ≈ 50 d at s = 2000)."""
+        return 10.0 + 0.25 * self.density_ratio
+
+    @property
+    def box_height(self) -> float:
+        return self.height if self.height is not None else self.bed_depth + 2.0 * self.hop_allowance
+
+    @property
+    def mean_grain_volume(self) -> float:
+        """E[π d³/6] for diameters uniform in [1-p, 1+p]."""
+        a, b = self.min_diameter, self.max_diameter
+        mean_d3 = (b**4 - a**4) / (4.0 * (b - a)) if b > a else a**3
+        return math.pi / 6.0 * mean_d3
+
+    @property
+    def n_grains(self) -> int:
+        if self.bed_grains is not None:
+            return int(self.bed_grains)
+        return max(1, round(self.bed_depth * self.length * self.width * BED_PACKING_GUESS
+                            / self.mean_grain_volume))
+
+    @property
+    def mobile_bed_depth(self) -> float:
+        """Expected bed depth in d (from the number of grains when that is given)."""
+        return self.n_grains * self.mean_grain_volume / (self.length * self.width * BED_PACKING_GUESS)
+
+    # ---- validation ----------------------------------------------------
+    def validate(self) -> "Scene":
+        """Check every value; raise :class:`SceneError` naming the first bad one."""
+        def need(name, ok, allowed):
+            if not ok:
+                raise SceneError(name, getattr(self, name), allowed)
+
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if v is None and f.name in ("height", "bed_grains"):
+                continue
+            need(f.name, _finite(v), "must be a finite number")
+        need("density_ratio", self.density_ratio > 1.0, "must be > 1 (grains denser than the fluid)")
+        need("shields", self.shields >= 0.0, "must be >= 0")
+        need("reynolds", self.reynolds > 0.0, "must be > 0")
+        need("stiffness", self.stiffness > 0.0, "must be > 0 (mg/d)")
+        need("damping", self.damping >= 0.0, "must be >= 0 (m sqrt(g/d))")
+        # underdamped for the lightest pair, so that a collision has a restitution at all
+        m_small = self.min_diameter**3 / 2.0 if self.polydispersity < 1 else 0.0
+        need("damping", m_small > 0 and self.stiffness / m_small > (self.damping / (2 * m_small)) ** 2,
+             f"must leave the contact of the smallest pair underdamped (< {2 * math.sqrt(self.stiffness * m_small):.4g})")
+        need("friction", self.friction >= 0.0, "must be >= 0")
+        need("tangential_stiffness", 0.0 < self.tangential_stiffness <= 1.0, "must be in (0, 1] (k_t/k_n)")
+        need("tangential_damping", 0.0 <= self.tangential_damping <= 1.0, "must be in [0, 1] (gamma_t/gamma_n)")
+        need("polydispersity", 0.0 <= self.polydispersity < 0.5, "must be in [0, 0.5)")
+        need("width", self.width > self.max_diameter,
+             f"must exceed the largest grain diameter {self.max_diameter:g} (no grain may touch its own periodic image)")
+        need("length", self.length >= 4.0 * self.max_diameter,
+             f"must be >= 4 largest diameters ({4 * self.max_diameter:g})")
+        if self.bed_grains is not None:
+            need("bed_grains", self.bed_grains >= 1 and float(self.bed_grains).is_integer(), "must be a whole number >= 1")
+        need("bed_depth", self.bed_depth >= 2.0, "must be >= 2 (d)")
+        need("column_depth", 1.0 <= self.column_depth <= self.mobile_bed_depth,
+             f"must be in [1, bed depth {self.mobile_bed_depth:.3g}] (d)")
+        min_height = self.mobile_bed_depth + self.hop_allowance
+        if self.height is not None:
+            need("height", self.height >= min_height,
+                 f"must be >= bed depth + hop allowance = {min_height:.4g} d (10 d + s d/4 above the bed)")
+        need("steps_per_contact", self.steps_per_contact >= 10.0, "must be >= 10")
+        need("fluid_update", self.fluid_update >= 1 and float(self.fluid_update).is_integer(), "must be a whole number >= 1")
+        need("fluid_sample", self.fluid_sample >= 1 and float(self.fluid_sample).is_integer()
+             and self.fluid_update % self.fluid_sample == 0, "must be a whole number dividing fluid_update")
+        need("seed", self.seed >= 1 and float(self.seed).is_integer(), "must be a whole number >= 1")
+        return self
+
+    # ---- identity ------------------------------------------------------
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "Scene":
+        names = {f.name for f in fields(cls)}
+        unknown = set(d) - names
+        if unknown:
+            raise SceneError(sorted(unknown)[0], d[sorted(unknown)[0]], "is not a scene parameter")
+        return cls(**d)
+
+    def bed_dict(self) -> dict:
+        """The parameters the settled bed depends on (it is prepared dry, so no fluid)."""
+        keys = ("stiffness", "damping", "friction", "tangential_stiffness", "tangential_damping",
+                "polydispersity", "length", "width", "steps_per_contact", "seed")
+        d = {k: getattr(self, k) for k in keys}
+        d["n_grains"] = self.n_grains
+        d["box_height"] = self.box_height
+        return d
+
+    def bed_key(self) -> str:
+        """Cache key of the settled bed."""
+        blob = json.dumps(self.bed_dict(), sort_keys=True).encode()
+        return hashlib.sha256(blob).hexdigest()[:16]
+
+    def key(self) -> str:
+        """Identity of the whole scene (run directories, sweep rows)."""
+        blob = json.dumps(self.to_dict(), sort_keys=True).encode()
+        return hashlib.sha256(blob).hexdigest()[:16]
+
+    @property
+    def label(self) -> str:
+        return f"s{self.density_ratio:g}_shields{self.shields:g}_Re{self.reynolds:g}"
+
+
+@dataclass(frozen=True)
+class RunControl:
+    """How long a transport run lasts and what it records (times in √(d/g)).
+
+    The run goes on in segments of ``segment_time`` until the flux is steady
+    (see :func:`sedtrans.analysis.steady_start`), then for ``average_time`` more,
+    and stops at ``max_time`` whatever happens.
+    """
+
+    settle_time: float = 15.0
+    max_time: float = 1000.0
+    average_time: float = 200.0
+    min_transient: float = 20.0
+    segment_time: float = 50.0
+    block_time: float = 5.0
+    timeseries_interval: float = 0.1
+    profile_interval: float = 1.0
+    snapshot_interval: float = 2.0
+    profile_bin: float = 0.1
+    nprocs: int = 1
+
+    def validate(self) -> "RunControl":
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if not _finite(v) or v <= 0:
+                raise SceneError(f.name, v, "must be a finite number > 0")
+        if not float(self.nprocs).is_integer():
+            raise SceneError("nprocs", self.nprocs, "must be a whole number >= 1")
+        if self.average_time + self.min_transient > self.max_time:
+            raise SceneError("max_time", self.max_time,
+                             f"must be >= min_transient + average_time = {self.min_transient + self.average_time:g}")
+        if self.block_time * 4 > self.average_time:
+            raise SceneError("block_time", self.block_time, "must be <= average_time / 4 (at least 4 blocks)")
+        for name in ("timeseries_interval", "profile_interval", "snapshot_interval"):
+            if getattr(self, name) > self.segment_time:
+                raise SceneError(name, getattr(self, name), f"must be <= segment_time = {self.segment_time:g}")
+        return self
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)

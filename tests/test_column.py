@@ -1,0 +1,190 @@
+"""The column solver on its own (through build/librans_column.so): analytic
+limits and the paper's validation cases, Sec. II.D.  Wall units: ν = u_* = ρ_f = 1,
+so u⁺ = u and z⁺ = z."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from sedtrans.column import (Column, ColumnError, ColumnGrid, ColumnParams, clear_fluid_profile,
+                             drag_coefficient, static_bed_profile)
+
+KAPPA = 0.4
+WALL = ColumnParams(rho=1.0, nu=1.0, ustar=1.0)
+WALL_GRID = ColumnGrid(0.0, 2e4, 0.02, 2.0, 1.02)
+
+
+@pytest.fixture(scope="module")
+def wall_profiles():
+    return {mix: clear_fluid_profile(ColumnParams(rho=1.0, nu=1.0, ustar=1.0, mixing=mix), WALL_GRID)
+            for mix in ("differential", "vandriest")}
+
+
+@pytest.mark.parametrize("mixing", ["differential", "vandriest"])
+def test_viscous_sublayer_is_linear(wall_profiles, mixing):
+    p = wall_profiles[mixing]
+    m = (p.z > 0) & (p.z <= 1.0)
+    # turbulent stress at z+ = 1 is l+^2 ~ 1e-4 of the total, so u+ = z+ to 1e-4
+    np.testing.assert_allclose(p.u[m], p.z[m], rtol=1e-4)
+
+
+@pytest.mark.parametrize("mixing", ["differential", "vandriest"])
+def test_log_law_with_smooth_wall_roughness(wall_profiles, mixing):
+    p = wall_profiles[mixing]
+    m = (p.z > 300) & (p.z < 3000)
+    slope = np.polyfit(np.log(p.z[m]), p.u[m], 1)[0]
+    assert slope * KAPPA == pytest.approx(1.0, abs=0.02)       # u+ = ln(z/z0)/kappa
+    z0 = np.exp(np.mean(np.log(p.z[m]) - KAPPA * p.u[m]))
+    # Sec. II.D.1: z0 ~ 0.1 nu/u_* for a smooth wall (classical B = 5.2-5.5: z0+ = 0.11-0.12)
+    assert 0.10 < z0 < 0.14
+
+
+def test_differential_mixing_length_matches_van_driest(wall_profiles):
+    """Fig. 1: Eq. 20 with R_c = 7 against Eq. 21 with R_vD = 26.  Measured: the
+    largest difference is |u+| = 0.37 at z+ = 42 (2.5% of u+ there), and 0.06 at z+ = 1e4."""
+    a, b = wall_profiles["differential"], wall_profiles["vandriest"]
+    diff = np.abs(a.u - b.u)
+    assert 0.30 < diff.max() < 0.45
+    assert 20 < a.z[np.argmax(diff)] < 80
+    assert diff[a.z > 1e4].max() < 0.1
+
+
+def test_mixing_length_grows_as_kappa_z_far_from_the_wall(wall_profiles):
+    p = wall_profiles["differential"]
+    m = p.z > 1000
+    np.testing.assert_allclose(np.gradient(p.ell[m], p.z[m]), KAPPA, rtol=1e-3)
+
+
+def test_profile_is_converged_in_the_grid():
+    """Halving dz and the stretching moves u+ at z+ = 1000 by less than 1e-4 relative."""
+    coarse = clear_fluid_profile(WALL, ColumnGrid(0.0, 2e4, 0.04, 2.0, 1.04))
+    fine = clear_fluid_profile(WALL, WALL_GRID)
+    uc, uf = np.interp(1000, coarse.z, coarse.u), np.interp(1000, fine.z, fine.u)
+    assert abs(uc - uf) / uf < 1e-4
+
+
+def test_still_fluid_without_grains_stays_at_rest():
+    p = clear_fluid_profile(ColumnParams(rho=1.0, nu=1.0, ustar=0.0), ColumnGrid(0.0, 10.0, 0.1))
+    assert np.all(p.u == 0.0) and np.all(p.tau_f == 0.0)
+
+
+# ---------------------------------------------------------------------------
+# grains
+
+def test_drag_coefficient_limits():
+    p = ColumnParams(rho=2.0, nu=0.3, ustar=0.0)
+    # R_u -> 0: Stokes drag 3 pi rho nu d (Eq. 4 with R_u^c = 24)
+    assert drag_coefficient(p, 1.5, 0.0) == pytest.approx(3 * math.pi * 2.0 * 0.3 * 1.5, rel=1e-14)
+    # R_u -> infinity: (pi/8) rho d^2 C_d^inf |du|
+    big = 1e12
+    assert drag_coefficient(p, 1.5, big) / big == pytest.approx(math.pi / 8 * 2.0 * 1.5**2 * 0.5, rel=1e-5)
+
+
+def test_slice_volumes_add_up_to_the_grain_volumes():
+    rng = np.random.default_rng(3)
+    z, r = rng.uniform(1, 9, 200), rng.uniform(0.3, 0.7, 200)
+    col = Column(WALL, ColumnGrid(0.0, 10.0, 0.013, 4.0, 1.1, 0.5))
+    col.add_grains(z, r, 1.0, 0.0)
+    col.end_sample(2.0)
+    col.end_block()
+    phi, _, _ = col.cell_data()
+    total = np.sum(phi * 2.0 * np.diff(col.z))
+    assert total == pytest.approx(np.sum(4 / 3 * np.pi * r**3), rel=1e-12)
+
+
+def _uniform_bed(phi_b, zlo=-6.0, zhi=40.0, dz=0.01):
+    """Monodisperse static bed of volume fraction phi_b below z = 0 (cells), d = 1."""
+    params = ColumnParams(rho=1.0, nu=0.1, ustar=0.3, bed_average=1.0)
+    col = Column(params, ColumnGrid(zlo, zhi, dz, -zlo + 2.0, 1.05, 1.0))
+    phi = np.where(col.z_mid < 0.0, phi_b, 0.0)
+    u = np.zeros(col.cells)
+    for _ in range(30):  # drag coefficients consistent with the slip speed (Eq. 4)
+        beta = phi * drag_coefficient(params, 1.0, np.abs(u)) / (math.pi / 6)
+        col.set_cells(phi, beta)
+        prof = col.solve()
+        u = col.velocity(col.z_mid)
+    return col, prof
+
+
+@pytest.mark.parametrize("phi_b", [0.5, 0.6])
+def test_velocity_decays_in_a_static_bed_with_the_penetration_length(phi_b):
+    """Eqs. 22-23: u ~ exp(z/lambda_b), lambda_b = d sqrt((1-phi_b)/(18 phi_b))."""
+    col, prof = _uniform_bed(phi_b)
+    m = (prof.z > -4.0) & (prof.z < -1.0)
+    lam = 1.0 / np.polyfit(prof.z[m], np.log(prof.u[m]), 1)[0]
+    expected = math.sqrt((1 - phi_b) / (18 * phi_b))
+    assert lam == pytest.approx(expected, rel=2e-3)
+    # the solver's own lambda_b (from the measured drag at the slip speed ~1e-10 there)
+    assert prof.lambda_b == pytest.approx(expected, rel=1e-4) and prof.bed_mode
+
+
+def test_profile_does_not_depend_on_where_the_column_starts():
+    """Sec. II.D.2: integration may start anywhere well inside the bed."""
+    _, deep = _uniform_bed(0.6, zlo=-6.0)
+    _, shallow = _uniform_bed(0.6, zlo=-3.0)
+    z = np.array([-1.0, 0.0, 1.0, 5.0, 30.0])
+    np.testing.assert_allclose(np.interp(z, shallow.z, shallow.u), np.interp(z, deep.z, deep.u), rtol=1e-6)
+
+
+def test_momentum_budget_holds_to_round_off_in_a_transport_layer():
+    """Eq. 16: tau_f + tau_p = rho u_*^2 at every height, for grains that move
+    (gamma > 0) over a bed; and tau_f falls towards 0 deep in the bed."""
+    params = ColumnParams(rho=0.5, nu=0.1, ustar=0.4, bed_average=1.0)
+    col = Column(params, ColumnGrid(-6.0, 60.0, 0.02, 10.0, 1.05, 1.0))
+    zm = col.z_mid
+    phi = 0.3 * (1 - np.tanh(zm / 0.7))                        # bed below 0, transport layer above
+    up = np.clip(2.0 * (zm + 1.0), 0.0, None)                  # grain velocity growing from the bed
+    beta = phi * drag_coefficient(params, 1.0, 0.5) / (math.pi / 6)
+    col.set_cells(phi, beta, beta * up)
+    p = col.solve()
+    T = params.rho * params.ustar**2
+    assert np.max(np.abs(p.tau_f + p.tau_p - T)) < 1e-12 * T
+    assert abs(p.tau_f[0]) < 1e-3 * T
+    assert p.tau_f[-1] == pytest.approx(T, rel=1e-13)
+
+
+@pytest.mark.parametrize("bad,quantity", [("phi", "phi"), ("beta", "beta")])
+def test_unphysical_cell_data_is_an_error_naming_quantity_and_height(bad, quantity):
+    col = Column(WALL, ColumnGrid(0.0, 10.0, 0.5, stretch=1.0))
+    phi, beta = np.zeros(col.cells), np.zeros(col.cells)
+    if bad == "phi":
+        phi[4] = 1.0
+    else:
+        beta[4] = -1.0
+    col.set_cells(phi, beta)
+    with pytest.raises(ColumnError, match=rf"{quantity} = .* at z = 2\.25"):
+        col.solve()
+
+
+@pytest.mark.parametrize("grid,message", [
+    (ColumnGrid(1.0, 1.0, 0.1), "zhi > zlo"),
+    (ColumnGrid(0.0, 1.0, 0.0), "dz must be > 0"),
+    (ColumnGrid(0.0, 1.0, 0.1, stretch=0.9), "stretch must be >= 1"),
+    (ColumnGrid(0.0, 1.0, 0.1, dzmax=0.05), "dzmax must be >= dz"),
+])
+def test_bad_grid_is_rejected(grid, message):
+    with pytest.raises(ColumnError, match=message):
+        Column(WALL, grid)
+
+
+def test_velocity_interpolation_passes_through_nodes_with_their_slopes():
+    col = Column(WALL, ColumnGrid(0.0, 100.0, 0.2, 1.0, 1.1))
+    p = col.solve()
+    np.testing.assert_allclose(col.velocity(p.z[1:-1]), p.u[1:-1], rtol=1e-13)
+    h = 1e-6
+    zz = p.z[5:40]
+    np.testing.assert_allclose((col.velocity(zz + h) - col.velocity(zz - h)) / (2 * h), p.dudz[5:40], rtol=1e-5)
+
+
+def test_static_bed_helper_settles_the_drag_coefficients():
+    rng = np.random.default_rng(0)
+    # a loose random monolayer-ish bed of spheres between z = 0 and 4
+    z = rng.uniform(0.5, 3.5, 400)
+    r = np.full(400, 0.5)
+    params = ColumnParams(rho=1.0, nu=0.1, ustar=0.3, bed_average=1.0)
+    col = Column(params, ColumnGrid(1.0, 30.0, 0.02, 4.0, 1.05, 1.0))
+    p = static_bed_profile(col, z, r, area=200.0)
+    assert p.extra["drag_iterations"] < 30
+    assert np.max(np.abs(p.tau_f + p.tau_p - 0.09)) < 1e-12
