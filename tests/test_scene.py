@@ -1,0 +1,79 @@
+"""Scenes: the paper's defaults and one test per validation rule."""
+from __future__ import annotations
+
+import dataclasses
+
+import pytest
+
+from sedtrans.scene import RunControl, Scene, SceneError
+
+
+def test_defaults_are_the_papers():
+    s = Scene(density_ratio=2.0, shields=0.3)
+    assert (s.reynolds, s.stiffness, s.damping, s.friction) == (10.0, 5000.0, 4.7, 0.5)
+    assert s.max_diameter == pytest.approx(1.2)          # largest grain 20% above the mean
+    assert s.length == 1000.0
+    assert s.validate() is s
+
+
+def test_air_scene_gets_the_papers_box_height():
+    s = Scene(density_ratio=2000.0, shields=0.01)
+    assert 1000 <= s.box_height <= 1100                   # paper: 1000 d
+
+
+def test_timestep_resolves_the_contact():
+    s = Scene(density_ratio=2.0, shields=0.3)
+    assert s.contact_time / s.timestep == pytest.approx(50.0)
+
+
+@pytest.mark.parametrize("field,value,words", [
+    ("density_ratio", 1.0, "must be > 1"),
+    ("density_ratio", 0.5, "must be > 1"),
+    ("density_ratio", float("nan"), "finite"),
+    ("shields", -0.01, ">= 0"),
+    ("reynolds", 0.0, "> 0"),
+    ("stiffness", -5.0, "> 0"),
+    ("damping", -1.0, ">= 0"),
+    ("damping", 200.0, "underdamped"),
+    ("friction", -0.1, ">= 0"),
+    ("tangential_stiffness", 0.0, "(0, 1]"),
+    ("tangential_damping", 1.5, "[0, 1]"),
+    ("polydispersity", 0.6, "[0, 0.5)"),
+    ("width", 1.2, "largest grain"),
+    ("length", 3.0, "4 largest"),
+    ("bed_depth", 1.0, ">= 2"),
+    ("bed_grains", 0, ">= 1"),
+    ("column_depth", 0.5, "[1,"),
+    ("height", 15.0, "hop allowance"),
+    ("steps_per_contact", 5.0, ">= 10"),
+    ("fluid_update", 0, ">= 1"),
+    ("fluid_sample", 7, "dividing fluid_update"),
+    ("seed", 0, ">= 1"),
+])
+def test_bad_scene_value_is_named_with_its_range(field, value, words):
+    s = dataclasses.replace(Scene(density_ratio=2.0, shields=0.3, length=40.0), **{field: value})
+    with pytest.raises(SceneError) as info:
+        s.validate()
+    assert info.value.name == field
+    assert str(info.value).startswith(f"{field} = {value!r} is out of range")
+    assert words in str(info.value)
+
+
+@pytest.mark.parametrize("field,value", [("max_time", 50.0), ("block_time", 100.0), ("segment_time", -1.0),
+                                         ("nprocs", 1.5), ("snapshot_interval", 1e9)])
+def test_bad_run_control_is_named(field, value):
+    with pytest.raises(SceneError, match=f"^{field} = "):
+        dataclasses.replace(RunControl(), **{field: value}).validate()
+
+
+def test_unknown_parameter_in_a_dict_is_refused():
+    with pytest.raises(SceneError, match="shield = 0.3 is out of range: is not a scene parameter"):
+        Scene.from_dict({"density_ratio": 2.0, "shield": 0.3})
+
+
+def test_bed_key_ignores_the_fluid():
+    a = Scene(density_ratio=2.0, shields=0.3)
+    b = Scene(density_ratio=2.0, shields=0.1, reynolds=20.0)
+    assert a.bed_key() == b.bed_key()
+    assert a.key() != b.key()
+    assert a.bed_key() != dataclasses.replace(a, seed=2).bed_key()
