@@ -9,6 +9,7 @@ concurrent preparation never leaves a half-made bed in the cache.
 from __future__ import annotations
 
 import fcntl
+import hashlib
 import json
 import math
 import os
@@ -19,17 +20,28 @@ from pathlib import Path
 import numpy as np
 
 from . import decks, engine, units
+from .analysis import surface_height
+from .rawio import load_dump
 from .column import Column, ColumnGrid, ColumnParams
 from .scene import Scene
 
 __all__ = ["BedError", "Bed", "cache_dir", "initial_packing", "write_data_file", "prepare_bed",
-           "load_dump", "volume_fraction_profile", "surface_height"]
+           "volume_fraction_profile", "contact_values"]
 
 #: Mean kinetic energy per grain (m g d) below which a bed counts as settled:
 #: an rms speed of about 1.4e-3 sqrt(gd), far below any transport velocity.
 SETTLED_KE = 1e-6
-#: Version of the bed layout, part of the cache key (bump when generation changes).
+#: Version of the bed generation in this module, part of the cache key (bump when
+#: initial_packing or _measure change; the decks are hashed into the key anyway).
 LAYOUT_VERSION = 1
+
+
+def _recipe_hash() -> str:
+    """Hash of the decks that make a bed: editing them invalidates cached beds."""
+    h = hashlib.sha256()
+    for name in ("bed_prepare.in", "contacts.in"):
+        h.update((decks.inputs_dir() / name).read_bytes())
+    return h.hexdigest()[:8]
 
 
 class BedError(RuntimeError):
@@ -114,22 +126,6 @@ def write_data_file(path: Path, scene: Scene, grains: dict) -> Path:
 # ---------------------------------------------------------------------------
 # reading and measuring
 
-def load_dump(path: Path) -> dict:
-    """One snapshot of a LIGGGHTS text dump (``ITEM: ATOMS`` columns by name)."""
-    with open(path) as fh:
-        lines = fh.read().splitlines()
-    try:
-        k = next(i for i, line in enumerate(lines) if line.startswith("ITEM: ATOMS"))
-    except StopIteration:
-        raise BedError(f"{path} is not a LIGGGHTS dump (no ITEM: ATOMS)") from None
-    names = lines[k].split()[2:]
-    data = np.loadtxt(lines[k + 1:], ndmin=2) if len(lines) > k + 1 else np.empty((0, len(names)))
-    step = int(lines[lines.index("ITEM: TIMESTEP") + 1])
-    out = {name: data[:, j] for j, name in enumerate(names)}
-    out["step"] = step
-    return out
-
-
 def volume_fraction_profile(z, radius, area, zlo, zhi, dz=0.02):
     """Exact-slice volume fraction φ(z) of spheres (Eq. 10), on cells of size dz.
 
@@ -142,23 +138,6 @@ def volume_fraction_profile(z, radius, area, zlo, zhi, dz=0.02):
     col.end_block(1.0)
     phi, _, _ = col.cell_data()
     return col.z_mid, phi
-
-
-def surface_height(zc, phi, phi_bed):
-    """Height where φ falls through φ_b/2, the paper's reference z = 0 (Sec. II.D.3)."""
-    half = 0.5 * phi_bed
-    above = np.nonzero(phi < half)[0]
-    idx = above[np.searchsorted(above, int(np.argmax(phi)))] if len(above) else len(phi) - 1
-    # last crossing from above half to below half, scanning upwards from the densest layer
-    below = np.nonzero(phi >= half)[0]
-    if len(below) == 0:
-        raise BedError("no bed: the volume fraction never reaches half of its bed value")
-    i = below[-1]
-    if i + 1 >= len(phi):
-        return float(zc[-1])
-    z1, z2, p1, p2 = zc[i], zc[i + 1], phi[i], phi[i + 1]
-    del idx
-    return float(z1 + (half - p1) * (z2 - z1) / (p2 - p1))
 
 
 @dataclass(frozen=True)
@@ -185,12 +164,12 @@ class Bed:
         return load_dump(self.path / "bed_settled.dump")
 
 
-def _measure(scene: Scene, dump: dict) -> dict:
+def _measure(scene: Scene, dump: dict, n_base: int) -> dict:
     mobile = dump["type"] == 1
     z, r = dump["z"][mobile], dump["radius"][mobile]
     area = scene.length * scene.width
     zc, phi = volume_fraction_profile(z, r, area, 0.0, float(np.max(z + r)) + 1.0)
-    base_top = 2.0 * (1.0 + scene.polydispersity)
+    base_top = scene.max_diameter  # the base grains rest on z = 0
     top = float(np.max(z + r))
     inner = (zc > base_top + 1.0) & (zc < top - 3.0)
     if inner.sum() < 10:
@@ -198,8 +177,8 @@ def _measure(scene: Scene, dump: dict) -> dict:
     phi_bed = float(np.mean(phi[inner]))
     ke = 0.5 * np.sum(units.GRAIN_DENSITY * np.pi / 6 * (2 * r) ** 3
                       * (dump["vx"][mobile] ** 2 + dump["vy"][mobile] ** 2 + dump["vz"][mobile] ** 2))
-    return {"phi_bed": phi_bed, "surface": surface_height(zc, phi, phi_bed), "top": top,
-            "base_top": base_top, "n_mobile": int(mobile.sum()), "n_base": int((~mobile).sum()),
+    return {"phi_bed": phi_bed, "surface": surface_height(zc[zc < top], phi[zc < top], phi_bed), "top": top,
+            "base_top": base_top, "n_mobile": int(mobile.sum()), "n_base": n_base,
             "ke_per_grain": float(ke / mobile.sum())}
 
 
@@ -209,7 +188,7 @@ def contact_values(scene: Scene) -> dict:
             "gn": scene.damping, "gt": scene.damping * scene.tangential_damping, "mu": scene.friction}
 
 
-def prepare_bed(scene: Scene, *, settle_time: float = 15.0, nprocs: int = 1, on_line=None,
+def prepare_bed(scene: Scene, *, settle_time: float = 30.0, nprocs: int = 1, on_line=None,
                 cache: Path | None = None) -> Bed:
     """Return the settled bed of ``scene``, preparing it when it is not cached.
 
@@ -222,7 +201,7 @@ def prepare_bed(scene: Scene, *, settle_time: float = 15.0, nprocs: int = 1, on_
     scene.validate()
     root = (cache or cache_dir()) / "beds"
     root.mkdir(parents=True, exist_ok=True)
-    key = f"{scene.bed_key()}-v{LAYOUT_VERSION}"
+    key = f"{scene.bed_key()}-v{LAYOUT_VERSION}-{_recipe_hash()}"
     final = root / key
     with open(root / f"{key}.lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
@@ -231,13 +210,14 @@ def prepare_bed(scene: Scene, *, settle_time: float = 15.0, nprocs: int = 1, on_
         work = root / f"{key}.partial"
         shutil.rmtree(work, ignore_errors=True)
         work.mkdir()
-        write_data_file(work / "bed_initial.data", scene, initial_packing(scene))
+        grains = initial_packing(scene)
+        write_data_file(work / "bed_initial.data", scene, grains)
         steps = int(math.ceil(settle_time / scene.timestep))
         header = "Bed preparation for sedtrans\n" + json.dumps(scene.bed_dict(), sort_keys=True)
         decks.write_deck(work / "bed_prepare.in", "bed_prepare.in",
                          {"dt": scene.timestep, "steps": steps, **contact_values(scene)}, header)
         engine.run_deck("bed_prepare.in", work, nprocs=nprocs, on_line=on_line)
-        info = _measure(scene, load_dump(work / "bed_settled.dump"))
+        info = _measure(scene, load_dump(work / "bed_settled.dump"), int(np.sum(grains["type"] == 2)))
         if info["ke_per_grain"] > SETTLED_KE:
             raise BedError(f"bed not settled after {settle_time:g} sqrt(d/g): kinetic energy per grain "
                            f"{info['ke_per_grain']:.3g} m g d > {SETTLED_KE:g}; increase settle_time "

@@ -255,7 +255,7 @@ class RunControl:
     and stops at ``max_time`` whatever happens.
     """
 
-    settle_time: float = 15.0
+    settle_time: float = 30.0
     max_time: float = 1000.0
     average_time: float = 200.0
     min_transient: float = 20.0

@@ -1,0 +1,194 @@
+"""Pure analysis functions: arrays in, numbers out (no file I/O).
+
+Used by the runner (steadiness, block errors), the result builder and
+notebooks.  Equation numbers refer to Durán, Andreotti & Claudin, Phys. Fluids
+24, 103306 (2012).  Unless stated, quantities are in code units (d, g, ρ_p).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+__all__ = [
+    "block_means",
+    "mean_and_error",
+    "steady_start",
+    "surface_height",
+    "saturated_flux",
+    "moving_grains",
+    "transport_layer",
+    "roughness_length",
+    "terminal_velocity",
+    "exchange_decay",
+]
+
+
+def block_means(t, x, block: float, t0: float | None = None, t1: float | None = None):
+    """Means of ``x`` over consecutive blocks of duration ``block`` in [t0, t1).
+
+    Returns
+    -------
+    starts, means : ndarray
+        Start time of each complete block and its mean (blocks without samples are dropped).
+    """
+    t, x = np.asarray(t, float), np.asarray(x, float)
+    if block <= 0:
+        raise ValueError(f"block = {block!r} must be > 0")
+    t0 = t[0] if t0 is None else t0
+    t1 = t[-1] + 1e-12 * max(1.0, abs(t[-1])) if t1 is None else t1
+    n = int(math.floor((t1 - t0) / block + 1e-9))
+    starts, means = [], []
+    for i in range(n):
+        a = t0 + i * block
+        m = (t >= a) & (t < a + block)
+        if m.any():
+            starts.append(a)
+            means.append(x[m].mean())
+    return np.array(starts), np.array(means)
+
+
+def mean_and_error(t, x, block: float, t0: float | None = None, t1: float | None = None):
+    """Time average of ``x`` over [t0, t1) and its standard error from block means.
+
+    The blocks must be longer than the correlation time of ``x`` for the error to
+    be honest.  Returns (mean, standard error, number of blocks); the error is NaN
+    with fewer than two blocks.
+    """
+    _, means = block_means(t, x, block, t0, t1)
+    if len(means) == 0:
+        return math.nan, math.nan, 0
+    err = means.std(ddof=1) / math.sqrt(len(means)) if len(means) > 1 else math.nan
+    return float(means.mean()), float(err), len(means)
+
+
+def steady_start(t, x, block: float, min_transient: float = 0.0, min_blocks: int = 8,
+                 threshold: float = 2.0):
+    """Start of the statistically steady part of a time series (drift test).
+
+    The series is cut into blocks of duration ``block``.  Candidate start times
+    are the block boundaries at or after ``min_transient``; the first candidate
+    after which the block means show no significant linear trend (least-squares
+    slope within ``threshold`` standard errors of zero) over at least
+    ``min_blocks`` blocks is returned.
+
+    Returns
+    -------
+    float or None
+        The start time, or None when no candidate passes yet.
+    """
+    starts, means = block_means(t, x, block)
+    for i in range(len(starts)):
+        if starts[i] < min_transient - 1e-9:
+            continue
+        tb, xb = starts[i:], means[i:]
+        if len(xb) < min_blocks:
+            return None
+        A = np.vstack([tb - tb.mean(), np.ones_like(tb)]).T
+        coef, res, *_ = np.linalg.lstsq(A, xb, rcond=None)
+        dof = len(xb) - 2
+        resid = xb - A @ coef
+        s2 = float(resid @ resid) / dof
+        se = math.sqrt(s2 / float(np.sum((tb - tb.mean()) ** 2)))
+        if se == 0.0 and coef[0] == 0.0 or abs(coef[0]) <= threshold * se:
+            return float(starts[i])
+    return None
+
+
+def surface_height(z, phi, phi_bed: float) -> float:
+    """Height where φ falls through φ_b/2 above the bed: the paper's z = 0 (Sec. II.D.3).
+
+    The last upward crossing of φ_b/2, by linear interpolation.
+    """
+    z, phi = np.asarray(z, float), np.asarray(phi, float)
+    half = 0.5 * phi_bed
+    dense = np.nonzero(phi >= half)[0]
+    if len(dense) == 0:
+        raise ValueError(f"no bed: the volume fraction never reaches phi_b/2 = {half:g}")
+    i = dense[-1]
+    if i + 1 >= len(phi):
+        return float(z[-1])
+    return float(z[i] + (half - phi[i]) * (z[i + 1] - z[i]) / (phi[i + 1] - phi[i]))
+
+
+def saturated_flux(sum_volume_velocity, area: float, phi_bed: float, density_ratio: float):
+    """Eq. 29, q = Σ_p V_p u_p / (A φ_b), made dimensionless by d √((s−1) g d) (Fig. 5)."""
+    return np.asarray(sum_volume_velocity) / (area * phi_bed) / math.sqrt(density_ratio - 1.0)
+
+
+def moving_grains(sum_u, sum_u2, area: float):
+    """Eqs. 32-33: number of moving grains per unit area n = (Σu)²/(A Σu²) and their
+    mean velocity ū = Σu²/Σu, from (time-averaged) sums over the grains."""
+    sum_u, sum_u2 = float(sum_u), float(sum_u2)
+    if sum_u2 <= 0.0 or sum_u == 0.0:
+        return 0.0, 0.0
+    return sum_u**2 / (area * sum_u2), sum_u2 / sum_u
+
+
+def transport_layer(z, flux_density):
+    """Eq. 30: centre z̄ and thickness λ of the transport layer.
+
+    ``z`` is measured from the reference height (φ = φ_b/2); the integrals run
+    over z ≥ 0 and are divided by the whole flux q_sat = ∫ϑ dz, as in the paper.
+    Returns (z̄, λ); NaN without flux.
+    """
+    z, f = np.asarray(z, float), np.asarray(flux_density, float)
+    q = np.trapezoid(f, z)
+    if not q > 0:
+        return math.nan, math.nan
+    up = z >= 0
+    zbar = np.trapezoid(z[up] * f[up], z[up]) / q
+    lam2 = np.trapezoid((z[up] - zbar) ** 2 * f[up], z[up]) / q
+    return float(zbar), float(math.sqrt(max(lam2, 0.0)))
+
+
+def roughness_length(z, u, ustar: float, zmin: float, zmax: float, kappa: float = 0.4) -> float:
+    """Hydrodynamic roughness z0 of the log law u = (u_*/κ) ln(z/z0), fitted over
+    zmin <= z <= zmax (z from the reference height): the geometric mean of
+    z exp(-κu/u_*)."""
+    z, u = np.asarray(z, float), np.asarray(u, float)
+    m = (z >= zmin) & (z <= zmax) & (z > 0)
+    if ustar <= 0 or not m.any():
+        return math.nan
+    return float(np.exp(np.mean(np.log(z[m]) - kappa * u[m] / ustar)))
+
+
+def terminal_velocity(density_ratio: float, nu: float, diameter: float = 1.0, g: float = 1.0,
+                      cd_inf: float = 0.5, Ru_c: float = 24.0) -> float:
+    """Settling velocity in still fluid from Eqs. 3-4 and the buoyant weight.
+
+    Drag balances (ρ_p − ρ_f) g π d³/6: (π/8) ρ_f d² C_d w² = (ρ_p − ρ_f) g π d³/6, i.e.
+    C_d w² = (4/3)(s − 1) g d.  With Eq. 4, C_d w² = (√C_d^∞ w + √(R_u^c ν w/d))², so
+    y = √w solves √C_d^∞ y² + √(R_u^c ν/d) y − √((4/3)(s−1) g d) = 0.
+    """
+    a = math.sqrt(cd_inf)
+    b = math.sqrt(Ru_c * nu / diameter)
+    c = math.sqrt(4.0 / 3.0 * (density_ratio - 1.0) * g * diameter)
+    y = c / b if a == 0.0 else (-b + math.sqrt(b * b + 4.0 * a * c)) / (2.0 * a)
+    return y * y
+
+
+def exchange_decay(t, u_snapshots, area: float, threshold: float = 0.5):
+    """Eq. 53: density n_t of the grains moving at t = 0 that are still moving at t.
+
+    Parameters
+    ----------
+    t : array (ns,)
+        Snapshot times.
+    u_snapshots : array (ns, N)
+        Horizontal velocity of every grain at every snapshot (same grain order).
+    threshold : float
+        Grains with u > threshold √(gd) at the first snapshot form the ensemble E
+        (the paper uses √(gd)/2).
+
+    Returns
+    -------
+    t - t[0], n_t : ndarray
+    """
+    u = np.asarray(u_snapshots, float)
+    ens = u[0] > threshold
+    s1 = u[:, ens].sum(axis=1)
+    s2 = (u[:, ens] ** 2).sum(axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        nt = np.where(s2 > 0, s1**2 / (area * s2), 0.0)
+    return np.asarray(t) - t[0], nt

@@ -1,0 +1,124 @@
+"""Readers of the raw files LIGGGHTS and ``fix rans/column`` write.
+
+Every reader tolerates a truncated last record (a run killed mid-write): it
+returns the complete records and drops the partial one.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["RawFileError", "load_dump", "iter_dump", "read_ave_time", "read_ave_spatial",
+           "read_fluid_profiles"]
+
+
+class RawFileError(RuntimeError):
+    pass
+
+
+def _records(path: Path):
+    """Split a LIGGGHTS text dump into its snapshots: (step, column names, rows as text)."""
+    lines = Path(path).read_text().splitlines()
+    i = 0
+    while i < len(lines):
+        if lines[i] != "ITEM: TIMESTEP":
+            raise RawFileError(f"{path}: line {i + 1} should start a snapshot ('ITEM: TIMESTEP')")
+        try:
+            step = int(lines[i + 1])
+            n = int(lines[i + 3])
+            names = lines[i + 8].split()[2:]
+        except (IndexError, ValueError):
+            return  # truncated header
+        rows = lines[i + 9:i + 9 + n]
+        if len(rows) < n or any(len(r.split()) != len(names) for r in rows[-1:]):
+            return  # truncated snapshot
+        yield step, names, rows
+        i += 9 + n
+
+
+def iter_dump(path: Path):
+    """Snapshots of a text dump as dicts of arrays (plus ``step``)."""
+    for step, names, rows in _records(path):
+        data = np.loadtxt(rows, ndmin=2) if rows else np.empty((0, len(names)))
+        out = {name: data[:, j] for j, name in enumerate(names)}
+        out["step"] = step
+        yield out
+
+
+def load_dump(path: Path) -> dict:
+    """The first snapshot of a text dump."""
+    for snap in iter_dump(path):
+        return snap
+    raise RawFileError(f"{path} holds no complete snapshot")
+
+
+def read_ave_time(path: Path):
+    """A ``fix ave/time`` file: (steps, values[n, ncols])."""
+    rows = []
+    for line in Path(path).read_text().splitlines():
+        if not line or line.startswith("#"):
+            continue
+        rows.append(line.split())
+    if rows and len(rows[-1]) != len(rows[0]):
+        rows.pop()
+    if not rows:
+        return np.empty(0, int), np.empty((0, 0))
+    a = np.array(rows, dtype=float)
+    return a[:, 0].astype(np.int64), a[:, 1:]
+
+
+def read_ave_spatial(path: Path):
+    """A ``fix ave/spatial`` file: (steps, coord[nbins], values[nout, nbins, ncols]).
+
+    The columns after the coordinate are those of the file (Ncount first).
+    """
+    lines = [ln for ln in Path(path).read_text().splitlines() if ln and not ln.startswith("#")]
+    steps, blocks, coord = [], [], None
+    i = 0
+    while i < len(lines):
+        head = lines[i].split()
+        if len(head) != 2:
+            raise RawFileError(f"{path}: expected 'step nbins', got {lines[i]!r}")
+        step, nbins = int(head[0]), int(head[1])
+        rows = lines[i + 1:i + 1 + nbins]
+        if len(rows) < nbins or (rows and len(rows[-1].split()) != len(rows[0].split())):
+            break
+        a = np.array([r.split() for r in rows], dtype=float)
+        if coord is None:
+            coord = a[:, 1]
+        steps.append(step)
+        blocks.append(a[:, 2:])
+        i += 1 + nbins
+    if not blocks:
+        return np.empty(0, int), np.empty(0), np.empty((0, 0, 0))
+    return np.array(steps, dtype=np.int64), coord, np.stack(blocks)
+
+
+def read_fluid_profiles(path: Path):
+    """The ``output`` file of ``fix rans/column``.
+
+    Returns
+    -------
+    steps : ndarray (nout,)
+    times : ndarray (nout,)
+    table : dict of ndarray (nout, nnodes) for z, u, ell, tau_f, tau_p, phi, fx
+    """
+    path = Path(path)
+    lines = path.read_text().splitlines()
+    header = lines[0].split() if lines else []
+    if header[:3] != ["step", "time", "z"]:
+        raise RawFileError(f"{path}: not a fix rans/column profile file (header {header!r})")
+    rows = [ln.split() for ln in lines[1:] if ln.strip()]
+    if rows and len(rows[-1]) != len(header):
+        rows.pop()  # truncated last line
+    if not rows:
+        return np.empty(0, np.int64), np.empty(0), {k: np.empty((0, 0)) for k in header[2:]}
+    a = np.array(rows, dtype=float)
+    steps = a[:, 0].astype(np.int64)
+    uniq, counts = np.unique(steps, return_counts=True)
+    nn = counts.max()
+    keep = uniq[counts == nn]  # a profile cut short by a kill is dropped
+    a = np.concatenate([a[steps == s] for s in keep]).reshape(len(keep), nn, a.shape[1])
+    table = {name: a[:, :, j + 2] for j, name in enumerate(header[2:])}
+    return keep, a[:, 0, 1], table
