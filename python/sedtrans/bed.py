@@ -51,7 +51,7 @@ class BedError(RuntimeError):
 def cache_dir() -> Path:
     """``$SEDTRANS_CACHE`` or ``~/.cache/sedtrans``."""
     env = os.environ.get("SEDTRANS_CACHE")
-    return Path(env) if env else Path.home() / ".cache" / "sedtrans"
+    return (Path(env) if env else Path.home() / ".cache" / "sedtrans").resolve()
 
 
 # ---------------------------------------------------------------------------
@@ -199,7 +199,7 @@ def prepare_bed(scene: Scene, *, settle_time: float = 30.0, nprocs: int = 1, on_
         per grain above :data:`SETTLED_KE`), or the packing does not fit the box.
     """
     scene.validate()
-    root = (cache or cache_dir()) / "beds"
+    root = Path(cache or cache_dir()).resolve() / "beds"
     root.mkdir(parents=True, exist_ok=True)
     key = f"{scene.bed_key()}-v{LAYOUT_VERSION}-{_recipe_hash()}"
     final = root / key

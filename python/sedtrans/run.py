@@ -24,7 +24,7 @@ import numpy as np
 
 from . import analysis, decks, engine, rawio, results, units
 from .bed import Bed, contact_values, prepare_bed
-from .scene import RunControl, Scene, SceneError
+from .scene import RunControl, Scene
 
 __all__ = ["RunError", "Intervals", "intervals", "run_scene", "build_result"]
 
@@ -171,11 +171,21 @@ class _Progress:
 
 
 def run_scene(scene: Scene, control: RunControl, out: Path, *, progress: bool | None = None,
-              cache: Path | None = None, log=print) -> Path:
+              cache: Path | None = None, on_progress=None) -> Path:
     """Run a scene to a statistically steady flux and write ``out/result.h5``.
 
     Resumable: rerunning on the same ``out`` continues from the last completed
     segment; a finished run returns its result at once.
+
+    Parameters
+    ----------
+    progress : bool, optional
+        Show a progress bar (default: when stderr is a terminal).
+    cache : Path, optional
+        Bed cache (default :func:`sedtrans.bed.cache_dir`).
+    on_progress : callable, optional
+        Called as ``on_progress(t, goal)`` with the simulated time reached and the
+        time the run expects to end at (for sweeps).
 
     Returns
     -------
@@ -183,7 +193,7 @@ def run_scene(scene: Scene, control: RunControl, out: Path, *, progress: bool | 
     """
     scene.validate()
     control.validate()
-    out = Path(out)
+    out = Path(out).resolve()  # LIGGGHTS runs inside the segment directories
     out.mkdir(parents=True, exist_ok=True)
     if progress is None:
         progress = sys.stderr.isatty()
@@ -223,6 +233,8 @@ def run_scene(scene: Scene, control: RunControl, out: Path, *, progress: bool | 
             if t0 is not None:
                 post["steady_from"] = f"{t0:.0f}"
             bar.set(t_end, force=True, **post)
+            if on_progress is not None:
+                on_progress(t_end, goal)
             if t_end >= goal - 1e-9:
                 break
             index = len(state["segments"])
@@ -242,6 +254,8 @@ def run_scene(scene: Scene, control: RunControl, out: Path, *, progress: bool | 
                 if len(parts) == 4 and parts[0].isdigit():
                     tt = int(parts[0]) * iv.dt
                     bar.set(tt, q=f"{float(parts[2]) / (scene.length * scene.width * bed.phi_bed) / units.flux_unit(scene.density_ratio):.4g}")
+                    if on_progress is not None:
+                        on_progress(tt, goal)
 
             engine.run_deck("transport.in", seg, nprocs=int(control.nprocs), on_line=on_line)
             _process_segment(seg, control.profile_bin)
