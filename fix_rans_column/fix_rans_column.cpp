@@ -178,10 +178,17 @@ void FixRansColumn::parse(int narg, char **arg) {
         params_.mixing = rans_column::Mixing::differential;
         iarg += 2;
       } else if (strcmp(arg[iarg + 1], "vandriest") == 0) {
+        // mixing vandriest [RVD]: the constant is optional (default 26, Sec. II.D.1)
         params_.mixing = rans_column::Mixing::vandriest;
-        params_.R_vd = keyword_number(narg, arg, iarg + 1, "mixing vandriest");
-        need("mixing vandriest RVD", params_.R_vd, params_.R_vd > 0.0, "> 0");
-        iarg += 3;
+        char *end = NULL;
+        if (iarg + 2 < narg) strtod(arg[iarg + 2], &end);
+        if (end && end != arg[iarg + 2] && *end == '\0') {
+          params_.R_vd = keyword_number(narg, arg, iarg + 1, "mixing vandriest");
+          need("mixing vandriest RVD", params_.R_vd, params_.R_vd > 0.0, "> 0");
+          iarg += 3;
+        } else {
+          iarg += 2;
+        }
       } else {
         bad(std::string("keyword mixing takes differential or vandriest, got '") + arg[iarg + 1] + "'");
       }
@@ -335,8 +342,8 @@ void FixRansColumn::post_force(int /*vflag*/) {
 
 double FixRansColumn::area() const { return domain->xprd * domain->yprd; }
 
-// Eqs. 8-11: volume and linearised drag of every grain, shared among the cells its
-// sphere crosses, summed over all ranks.
+// Eqs. 8-11: volume and drag (linearised in u around the current profile) of every
+// grain, shared among the cells its sphere crosses, summed over all ranks.
 void FixRansColumn::sample() {
   double **x = atom->x, **v = atom->v, *radius = atom->radius;
   const int *mask = atom->mask;
@@ -350,10 +357,9 @@ void FixRansColumn::sample() {
       column_->add_grain(z, r, 0.0, 0.0);
       continue;
     }
-    const double u = column_->velocity(z);
-    const double sx = u - v[i][0], sy = -v[i][1], sz = -v[i][2];
-    const double c = rans_column::drag_coefficient(params_, 2.0 * r, std::sqrt(sx * sx + sy * sy + sz * sz));
-    column_->add_grain(z, r, c, v[i][0]);
+    double beta, gamma;
+    rans_column::drag_linearised(params_, 2.0 * r, column_->velocity(z), v[i], beta, gamma);
+    column_->add_grain(z, r, beta, gamma);
   }
   MPI_Allreduce(MPI_IN_PLACE, column_->sample_data(), column_->sample_size(), MPI_DOUBLE, MPI_SUM, world);
   column_->end_sample(area());

@@ -99,9 +99,9 @@ int rc_set_cells(rc_column *c, const double *phi, const double *beta, const doub
   }
 }
 
-void rc_add_grains(rc_column *c, int n, const double *zc, const double *radius, const double *drag_coeff,
-                   const double *ux) {
-  for (int i = 0; i < n; ++i) c->column.add_grain(zc[i], radius[i], drag_coeff[i], ux[i]);
+void rc_add_grains(rc_column *c, int n, const double *zc, const double *radius, const double *beta,
+                   const double *gamma) {
+  for (int i = 0; i < n; ++i) c->column.add_grain(zc[i], radius[i], beta[i], gamma[i]);
 }
 
 void rc_end_sample(rc_column *c, double area) { c->column.end_sample(area); }
@@ -143,6 +143,12 @@ int rc_iterations(const rc_column *c) { return c->column.last_iterations(); }
 
 double rc_drag_coefficient(const rc_params *p, double diameter, double slip_speed) {
   return rans_column::drag_coefficient(to_params(p), diameter, slip_speed);
+}
+
+void rc_drag_linearised(const rc_params *p, double diameter, double u0, double vx, double vy, double vz,
+                        double *beta, double *gamma) {
+  const double v[3] = {vx, vy, vz};
+  rans_column::drag_linearised(to_params(p), diameter, u0, v, *beta, *gamma);
 }
 
 }  // extern "C"

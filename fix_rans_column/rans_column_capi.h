@@ -42,8 +42,9 @@ void rc_node_heights(const rc_column *c, double *z);
 
 int rc_set_cells(rc_column *c, const double *phi, const double *beta, const double *gamma, char *err,
                  int errlen);
-void rc_add_grains(rc_column *c, int n, const double *zc, const double *radius, const double *drag_coeff,
-                   const double *ux);
+/* Grains with their drag linearisation f_x ~ beta u - gamma (see rc_drag_linearised). */
+void rc_add_grains(rc_column *c, int n, const double *zc, const double *radius, const double *beta,
+                   const double *gamma);
 void rc_end_sample(rc_column *c, double area);
 void rc_end_block(rc_column *c, double weight);
 void rc_cell_data(const rc_column *c, double *phi, double *beta, double *gamma);
@@ -60,6 +61,10 @@ int rc_iterations(const rc_column *c);
 
 /* Eqs. 3-4: c with f_drag = c (u - u^p), for a grain of diameter d at slip speed |u - u^p|. */
 double rc_drag_coefficient(const rc_params *p, double diameter, double slip_speed);
+/* Newton linearisation of the horizontal drag in u around u0 for grain velocity v:
+   f_x(u) ~ beta u - gamma. */
+void rc_drag_linearised(const rc_params *p, double diameter, double u0, double vx, double vy, double vz,
+                        double *beta, double *gamma);
 
 #ifdef __cplusplus
 }

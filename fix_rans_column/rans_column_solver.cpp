@@ -116,6 +116,19 @@ double drag_coefficient(const Params &p, double d, double slip) {
   return 0.125 * kPi * p.rho * d * d * a * a;
 }
 
+void drag_linearised(const Params &p, double d, double u0, const double v[3], double &beta, double &gamma) {
+  const double dx = u0 - v[0];
+  const double slip = std::sqrt(dx * dx + v[1] * v[1] + v[2] * v[2]);
+  // c = k (a + b)^2 with a = sqrt(Cd_inf |du|), b = sqrt(Ru_c nu/d) (Eqs. 3-4), so
+  // d f_x/du = c + k (a + b) a (du_x/|du|)^2, finite as |du| -> 0.
+  const double k = 0.125 * kPi * p.rho * d * d;
+  const double a = std::sqrt(p.cd_inf * slip), b = std::sqrt(p.Ru_c * p.nu / d);
+  const double c = k * (a + b) * (a + b);
+  const double cos2 = slip > 0.0 ? (dx / slip) * (dx / slip) : 0.0;
+  beta = c + k * (a + b) * a * cos2;
+  gamma = beta * u0 - c * dx;
+}
+
 double sphere_volume_below(double zc, double r, double zz) {
   const double h = zz - (zc - r);
   if (h <= 0.0) return 0.0;
@@ -146,11 +159,11 @@ Column::Column(const Params &params, const Grid &grid) : p_(params), g_(grid) {
   for (auto *v : {&ellc_, &tauc_, &dtauc_}) v->assign(nc, 0.0);
 }
 
-void Column::add_grain(double zc, double r, double c, double ux) {
+void Column::add_grain(double zc, double r, double beta, double gamma) {
   const double zb = std::max(zc - r, g_.zlo()), zt = std::min(zc + r, g_.zhi());
   if (zt <= zb) return;
   const double vgrain = 4.0 / 3.0 * kPi * r * r * r;
-  const double cv = c / vgrain, cuv = c * ux / vgrain;
+  const double cv = beta / vgrain, cuv = gamma / vgrain;
   const int k0 = g_.locate(zb), k1 = g_.locate(zt), nc = g_.cells();
   double *vol = sample_.data(), *bet = vol + nc, *gam = bet + nc;
   double below = sphere_volume_below(zc, r, zb);

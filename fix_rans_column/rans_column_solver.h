@@ -15,10 +15,11 @@
  * (Eqs. 8-11, with the drag linearised in the fluid velocity so the coupling
  * is implicit in u):
  *   phi_k    volume fraction of grains (Eq. 10)
- *   beta_k   sum over grains of c_p * (volume share) / (cell volume), where
- *            f_drag,x = c_p (u - u_x^p) is the grain's drag (Eq. 3) and
- *            c_p = (pi/8) rho d^2 C_d |u - u^p| is taken from the last state
- *   gamma_k  sum of c_p u_x^p * (volume share) / (cell volume)
+ *   beta_k   sum over grains of beta_p * (volume share) / (cell volume), where
+ *            f_drag,x(u) ~ beta_p u - gamma_p linearises the grain's drag
+ *            (Eq. 3) in the fluid velocity around the last state
+ *            (drag_linearised: beta_p = d f_x/du)
+ *   gamma_k  sum of gamma_p * (volume share) / (cell volume)
  * so that the horizontal drag force density on the grains is
  *   F_x(z) = beta_k u(z) - gamma_k  (Eqs. 8-9).
  */
@@ -90,6 +91,13 @@ class Grid {
 // form that stays finite as the slip speed -> 0 (Stokes: 3 pi rho nu d).
 double drag_coefficient(const Params &p, double diameter, double slip_speed);
 
+// Linearisation of a grain's horizontal drag in the fluid velocity u around u0:
+// f_x(u) ~ beta u - gamma with beta = d f_x/du at u0 (Newton), so the implicit
+// fluid solve sees the drag's true sensitivity (for quadratic drag twice the
+// secant c_p), and gamma = beta u0 - f_x(u0).  v is the grain velocity.
+void drag_linearised(const Params &p, double diameter, double u0, const double v[3], double &beta,
+                     double &gamma);
+
 // Volume of the part of a sphere (centre zc, radius r) below height zz.
 double sphere_volume_below(double zc, double r, double zz);
 
@@ -101,12 +109,12 @@ class Column {
   const Grid &grid() const { return g_; }
 
   // ---- grain sampling (Eqs. 8-11) --------------------------------------
-  // Add one grain to the current sample: its volume, c_p and c_p u_x^p are
-  // shared among the cells its sphere crosses by exact slice volumes.  The
-  // part of the sphere outside [zlo, zhi] is not counted.
-  void add_grain(double zc, double radius, double c, double ux);
-  // The open sample as one contiguous array of 3*cells() sums (volume, c_p share,
-  // c_p u_x^p share per cell), for summing it over MPI ranks before end_sample().
+  // Add one grain to the current sample: its volume and its drag linearisation
+  // (beta, gamma) are shared among the cells its sphere crosses by exact slice
+  // volumes.  The part of the sphere outside [zlo, zhi] is not counted.
+  void add_grain(double zc, double radius, double beta, double gamma);
+  // The open sample as one contiguous array of 3*cells() sums (volume, beta share,
+  // gamma share per cell), for summing it over MPI ranks before end_sample().
   double *sample_data() { return sample_.data(); }
   int sample_size() const { return static_cast<int>(sample_.size()); }
   // Close the current sample (area = horizontal extent of the domain).

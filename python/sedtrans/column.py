@@ -20,6 +20,7 @@ __all__ = [
     "Column",
     "ColumnError",
     "drag_coefficient",
+    "drag_linearised",
     "library_path",
     "replay_failure",
     "clear_fluid_profile",
@@ -86,6 +87,7 @@ def _load():
         "rc_lambda_b": (ctypes.c_double, [H]),
         "rc_iterations": (ctypes.c_int, [H]),
         "rc_drag_coefficient": (ctypes.c_double, [P, ctypes.c_double, ctypes.c_double]),
+        "rc_drag_linearised": (None, [P] + [ctypes.c_double] * 5 + [_DOUBLE_P, _DOUBLE_P]),
     }
     for name, (res, args) in sig.items():
         fn = getattr(lib, name)
@@ -168,6 +170,19 @@ def drag_coefficient(params: ColumnParams, diameter, slip_speed):
     return float(out) if np.ndim(out) == 0 else out
 
 
+def drag_linearised(params: ColumnParams, diameter, u0, vx=0.0, vy=0.0, vz=0.0):
+    """Newton linearisation of a grain's horizontal drag (Eqs. 3-4) in the fluid
+    velocity around u0: f_x(u) ≈ β u − γ.  Returns (β, γ) as arrays."""
+    lib, cp = _load(), params._c()
+    args = np.broadcast_arrays(*(np.asarray(a, float) for a in (diameter, u0, vx, vy, vz)))
+    beta, gamma = np.empty(args[0].shape), np.empty(args[0].shape)
+    b, g = ctypes.c_double(), ctypes.c_double()
+    for idx in np.ndindex(args[0].shape):
+        lib.rc_drag_linearised(ctypes.byref(cp), *(float(a[idx]) for a in args), ctypes.byref(b), ctypes.byref(g))
+        beta[idx], gamma[idx] = b.value, g.value
+    return beta, gamma
+
+
 @dataclass
 class Profile:
     """Fluid profile at the grid nodes, in the units of the parameters."""
@@ -239,9 +254,10 @@ class Column:
         if self._lib.rc_set_cells(self._h, *(_ptr(a) for a in arrs), err, 512):
             raise ColumnError(err.value.decode())
 
-    def add_grains(self, zc, radius, drag_coeff, ux) -> None:
-        """Add grains to the current sample (exact slice volumes)."""
-        arrs = [np.ascontiguousarray(a, dtype=float) for a in np.broadcast_arrays(zc, radius, drag_coeff, ux)]
+    def add_grains(self, zc, radius, beta, gamma) -> None:
+        """Add grains to the current sample (exact slice volumes), each with its drag
+        linearisation f_x ≈ β u − γ (:func:`drag_linearised`)."""
+        arrs = [np.ascontiguousarray(a, dtype=float) for a in np.broadcast_arrays(zc, radius, beta, gamma)]
         self._lib.rc_add_grains(self._h, len(arrs[0]), *(_ptr(a) for a in arrs))
 
     def end_sample(self, area: float) -> None:
@@ -308,10 +324,10 @@ def static_bed_profile(column: Column, z, radius, area: float, *, max_iterations
                        rtol: float = 1e-10) -> Profile:
     """Fluid over grains at rest, with the drag law of Eqs. 3-4 made self-consistent.
 
-    Each grain's drag coefficient depends on its slip speed |u(z_p)|, so the column
-    is solved, the coefficients updated from the new profile, and so on until the
-    velocity settles (what ``fix rans/column`` does over successive updates when
-    the grains do not move).  Grains centred below ``zlo`` add volume but no drag,
+    Each grain's drag depends nonlinearly on its slip speed |u(z_p)|, so the column
+    is solved with the drag linearised around the last profile, the linearisation
+    renewed, and so on until the velocity settles (what ``fix rans/column`` does
+    over successive updates when the grains do not move: a Newton iteration).  Grains centred below ``zlo`` add volume but no drag,
     as in the fix.
 
     Parameters
@@ -334,8 +350,8 @@ def static_bed_profile(column: Column, z, radius, area: float, *, max_iterations
     u = np.zeros_like(z)
     prev = None
     for it in range(1, max_iterations + 1):
-        c = np.where(inside, drag_coefficient(column.params, 2 * r, np.abs(u)), 0.0)
-        column.add_grains(z, r, c, 0.0)
+        beta, gamma = drag_linearised(column.params, 2 * r, u)
+        column.add_grains(z, r, np.where(inside, beta, 0.0), np.where(inside, gamma, 0.0))
         column.end_sample(area)
         column.end_block(1.0)
         prof = column.solve()

@@ -1,0 +1,217 @@
+"""fix rans/column inside LIGGGHTS: the validation scenes of the paper's Sec. II.D
+and the fix's own guarantees (parallel, restart, errors)."""
+from __future__ import annotations
+
+import math
+import numpy as np
+import pytest
+
+from sedtrans import analysis, decks, engine, rawio, units
+from sedtrans.bed import prepare_bed
+from sedtrans.column import Column, ColumnGrid, ColumnParams, clear_fluid_profile, static_bed_profile
+from sedtrans.scene import Scene
+
+TINY = Scene(density_ratio=2.0, shields=0.3, length=12.0, bed_depth=6.0, column_depth=4.0)
+
+
+@pytest.fixture(scope="session")
+def tiny_bed(tmp_path_factory):
+    return prepare_bed(TINY, cache=tmp_path_factory.mktemp("cache"))
+
+
+def _run(tmp_path, template, values, nprocs=1, name=None):
+    deck = tmp_path / (name or template)
+    decks.write_deck(deck, template, values)
+    engine.run_deck(deck.name, tmp_path, nprocs=nprocs, log_name=f"log.{deck.stem}")
+    return tmp_path
+
+
+def _last_profile(path):
+    steps, _, table = rawio.read_fluid_profiles(path)
+    return {k: v[-1] for k, v in table.items()}
+
+
+# ---------------------------------------------------------------------------
+# single grain settling in still fluid
+
+@pytest.mark.parametrize("galileo", [1.0, 10.0, 100.0, 1000.0])
+def test_settling_velocity_matches_closed_form(tmp_path, galileo):
+    """Eqs. 3-4 with the buoyant weight; Galileo number sqrt((s-1) g d^3)/nu = R_e (Eq. 28)."""
+    s = 2.65
+    nu = math.sqrt(s - 1.0) / galileo
+    w = analysis.terminal_velocity(s, nu)
+    g_eff = 1.0 - 1.0 / s                       # buoyancy-reduced gravity (no added mass)
+    t_run = max(2.0, 8.0 * w / g_eff)           # > 8 relaxation times w/g_eff
+    dt = 1e-3
+    height = w * t_run + 6.0
+    _run(tmp_path, "settling.in", {"rho_f": units.GRAIN_DENSITY / s, "nu": nu, "dt": dt,
+                                   "steps": int(t_run / dt), "z0": height - 3.0, "height": height})
+    steps, rec = rawio.read_ave_time(tmp_path / "settling_velocity.txt")
+    vz_end = rec[-len(rec) // 10:, 1].mean()
+    assert -vz_end == pytest.approx(w, rel=5e-3)
+    assert rec[-1, 0] > 1.0                     # still above the floor
+
+
+# ---------------------------------------------------------------------------
+# clear fluid: the fix and the Python solver are the same code
+
+@pytest.mark.parametrize("mixing", ["differential", "vandriest"])
+def test_smooth_wall_in_liggghts_equals_the_solver(tmp_path, mixing):
+    _run(tmp_path, "smooth_wall.in", {"mixing": mixing, "height": 2000.0})
+    got = _last_profile(tmp_path / "smooth_wall_profile.txt")
+    ref = clear_fluid_profile(ColumnParams(rho=1.0, nu=1.0, ustar=1.0, mixing=mixing),
+                              ColumnGrid(0.0, 2000.0, 0.02, 2.0, 1.02))
+    np.testing.assert_allclose(got["z"], ref.z, rtol=1e-9)
+    np.testing.assert_allclose(got["u"], ref.u, rtol=1e-8)  # the output file keeps 10 digits
+
+
+# ---------------------------------------------------------------------------
+# static bed
+
+def _static_run(tmp_path, bed, nprocs=1, steps=2000, ustar=None, nu=None):
+    zlo = bed.surface - TINY.column_depth
+    values = {"restart_in": str(bed.restart), "zlo": zlo, "zhi": TINY.box_height, "steps": steps,
+              "profile_every": max(steps, 1) if steps else 1000}
+    if ustar is not None:
+        values["ustar"] = ustar
+    if nu is not None:
+        values["nu"] = nu
+    _run(tmp_path, "static_bed.in", values, nprocs=nprocs)
+    return _last_profile(tmp_path / "static_bed_profile.txt"), zlo
+
+
+def test_velocity_decays_in_a_static_bed_with_the_penetration_length(tmp_path, tiny_bed):
+    """Eqs. 22-23 on the settled polydisperse bed, with its measured phi_b."""
+    p, zlo = _static_run(tmp_path, tiny_bed)
+    z = p["z"]
+    m = (z > zlo + 0.7) & (z < tiny_bed.surface - 1.5)
+    lam = 1.0 / np.polyfit(z[m], np.log(p["u"][m]), 1)[0]
+    phi_b = tiny_bed.phi_bed
+    eq23 = math.sqrt((1 - phi_b) / (18 * phi_b))
+    # polydisperse grains have a mean d/d^3 that is 4% off the monodisperse one: lambda 2% longer
+    assert lam == pytest.approx(eq23, rel=0.06)
+
+
+def test_fix_and_python_solver_agree_on_a_static_bed(tmp_path, tiny_bed):
+    p, zlo = _static_run(tmp_path, tiny_bed)
+    g = tiny_bed.grains()
+    params = ColumnParams(rho=TINY.fluid_density, nu=TINY.viscosity, ustar=TINY.shear_velocity, bed_average=1.0)
+    col = Column.from_nodes(params, p["z"])
+    ref = static_bed_profile(col, g["z"], g["radius"], TINY.length * TINY.width)
+    # 20 fluid updates in the run against the converged iteration; 10 digits in the file
+    np.testing.assert_allclose(p["u"], ref.u, rtol=1e-6, atol=1e-9)
+
+
+def test_momentum_budget_and_stress_decay_in_the_bed(tmp_path, tiny_bed):
+    p, zlo = _static_run(tmp_path, tiny_bed)
+    T = TINY.fluid_density * TINY.shear_velocity**2
+    assert np.max(np.abs(p["tau_f"] + p["tau_p"] - T)) < 1e-9 * T     # file precision
+    assert p["tau_f"][0] < 1e-3 * T
+
+
+def test_roughness_length_has_smooth_and_rough_regimes(tiny_bed):
+    """Fig. 2 on the settled bed: z0 ~ 0.13 nu/u_* for d u_*/nu <~ 1 (smooth), z0 ~ d/5 at
+    d u_*/nu ~ 100 (rough).  Measured (d+: z0/d): 0.1: 1.31, 0.3: 0.438, 30: 0.053, 60: ~0.12,
+    100: 0.19; beyond d+ ~ 200 z0/d keeps growing (0.47 at 300) as Eq. 26 lets turbulence
+    into the bed."""
+    g = tiny_bed.grains()
+    area = TINY.length * TINY.width
+    z0 = {}
+    for dplus in (0.1, 0.3, 60.0, 100.0):
+        ustar, nu = 0.5, 0.5 / dplus
+        params = ColumnParams(rho=1.0, nu=nu, ustar=ustar, bed_average=1.0)
+        dz = 0.2 * min(0.19, nu / ustar)
+        zlo = tiny_bed.surface - 4.0
+        col = Column(params, ColumnGrid(zlo, zlo + 4.0 + 3000.0 * max(1.0, nu / ustar), dz, 6.0, 1.05))
+        prof = static_bed_profile(col, g["z"], g["radius"], area)
+        zr = prof.z - tiny_bed.surface
+        top = zr[-1]
+        z0[dplus] = analysis.roughness_length(zr, prof.u, ustar, 0.05 * top, 0.2 * top)
+    smooth = [z0[d] * d for d in (0.1, 0.3)]          # z0 u_*/nu, with d = 1
+    assert all(0.08 < v < 0.2 for v in smooth)
+    assert smooth[0] == pytest.approx(smooth[1], rel=0.15)
+    rough = [z0[d] for d in (60.0, 100.0)]            # z0/d
+    assert all(0.08 < v < 0.3 for v in rough)
+
+
+# ---------------------------------------------------------------------------
+# parallel and restart
+
+def test_one_and_two_ranks_give_the_same_profile(tmp_path, tiny_bed):
+    """The same grains, the column solved once at setup: sums over ranks differ only in order."""
+    (tmp_path / "np1").mkdir()
+    (tmp_path / "np2").mkdir()
+    one, _ = _static_run(tmp_path / "np1", tiny_bed, steps=0)
+    two, _ = _static_run(tmp_path / "np2", tiny_bed, nprocs=2, steps=0)
+    for k in ("u", "ell", "tau_f", "phi"):
+        np.testing.assert_allclose(two[k], one[k], rtol=1e-12, atol=1e-300)
+
+
+def test_restarted_run_continues_with_the_same_fluid(tmp_path, tiny_bed):
+    """2N steps in one go against N steps, restart file, N more, on the bed at rest, where
+    the DEM is trivially the same (a moving bed is not: LIGGGHTS recomputes velocity-dependent
+    forces at every setup, so two runs of N steps differ from one of 2N even without restart).
+    N = 150 with a fluid solve every 20 steps, so the restart falls in the middle of an
+    averaging block; at d u_*/nu = 300 the drag linearisation is still far from converged
+    after 15 updates, so a lost or stale state would show."""
+    zlo = tiny_bed.surface - TINY.column_depth
+    common = {"zlo": zlo, "zhi": TINY.box_height, "update": 20, "ustar": 1.5, "nu": 0.005}
+    for d in ("whole", "first", "second"):
+        (tmp_path / d).mkdir()
+    _run(tmp_path / "whole", "static_bed.in", {**common, "restart_in": str(tiny_bed.restart), "steps": 300,
+                                               "profile_every": 150})
+    _run(tmp_path / "first", "static_bed.in", {**common, "restart_in": str(tiny_bed.restart), "steps": 150,
+                                               "profile_every": 150})
+    _run(tmp_path / "second", "static_bed.in", {**common, "profile_every": 150,
+                                                "restart_in": str(tmp_path / "first" / "static_bed.restart"),
+                                                "steps": 150})
+    sw, _, whole = rawio.read_fluid_profiles(tmp_path / "whole" / "static_bed_profile.txt")
+    sf, _, first = rawio.read_fluid_profiles(tmp_path / "first" / "static_bed_profile.txt")
+    ss, _, again = rawio.read_fluid_profiles(tmp_path / "second" / "static_bed_profile.txt")
+    assert list(sw) == [0, 150, 300] and list(ss) == [300]
+    # the profile is still changing between 150 and 300 (the test can tell a stale state)
+    assert np.max(np.abs(whole["u"][2] - whole["u"][1])) > 1e-4 * np.max(whole["u"][2])
+    np.testing.assert_array_equal(first["u"][-1], whole["u"][1])
+    np.testing.assert_allclose(again["u"][-1], whole["u"][2], rtol=1e-12)
+    np.testing.assert_allclose(again["tau_f"][-1], whole["tau_f"][2], rtol=1e-12, atol=1e-15)
+
+
+# ---------------------------------------------------------------------------
+# errors
+
+@pytest.mark.parametrize("change,message", [
+    (("ustar ${ustar}", "ustar ${ustar} foo 1"), "unknown keyword 'foo'"),
+    (("density 1.0", "density -1"), "density = -1 is out of range: must be > 0"),
+    (("viscosity ${nu}", "viscosity abc"), "keyword viscosity needs a finite number, got 'abc'"),
+    (("ustar ${ustar}", ""), "missing required keyword ustar"),
+    (("zhi ${height}", "zhi -1"), "zhi = -1 must be above zlo = 0"),
+    (("dz ${dz}", "dz 0"), "dz = 0 is out of range: must be > 0"),
+    (("stretch ${stretch}", "stretch 3"), "stretch = 3 is out of range: must be between 1 and 2"),
+    (("mixing ${mixing}", "mixing prandtl"), "keyword mixing takes differential or vandriest, got 'prandtl'"),
+    (("mixing ${mixing}", "mixing vandriest -3"), "mixing vandriest RVD = -3 is out of range"),
+    (("buoyancy off", "buoyancy maybe"), "keyword buoyancy takes on or off, got 'maybe'"),
+    (("buoyancy off", "buoyancy off update 15 sample 10"), "update = 15 must be a multiple of sample = 10"),
+    (("buoyancy off", "buoyancy off window 0.5"), "window = 0.5 is out of range: must be >= 1"),
+    (("buoyancy off", "buoyancy off Rc 0"), "Rc = 0 is out of range: must be > 0"),
+    (("buoyancy off", "buoyancy off kappa -0.4"), "kappa = -0.4 is out of range: must be > 0"),
+    (("buoyancy off", "buoyancy off cdinf -1"), "cdinf = -1 is out of range: must be >= 0"),
+    (("buoyancy off", "buoyancy off dzmax 0.001"), "dzmax = 0.001 must be >= dz = 0.02"),
+    (("output ${profile_file} 1", "output ${profile_file}"), "keyword output needs FILE N"),
+    (("output ${profile_file} 1", "output ${profile_file} 0"), "output N = 0 is out of range"),
+    (("buoyancy off", "buoyancy on"), "buoyancy needs exactly one fix gravity"),
+])
+def test_bad_keyword_is_named_in_the_error(tmp_path, change, message):
+    text = decks.render("smooth_wall.in", {"height": 100.0})
+    old, new = change
+    assert old in text
+    (tmp_path / "bad.in").write_text(text.replace(old, new, 1))
+    with pytest.raises(engine.LiggghtsError) as info:
+        engine.run_deck("bad.in", tmp_path)
+    assert "fix rans/column" in str(info.value) and message in str(info.value)
+
+
+def test_grain_above_the_column_top_is_an_error(tmp_path):
+    text = decks.render("settling.in", {"steps": 10})
+    (tmp_path / "bad.in").write_text(text.replace("zhi ${height}", "zhi 30"))
+    with pytest.raises(engine.LiggghtsError, match=r"grain 1 at z = 60 is above the column top zhi = 30"):
+        engine.run_deck("bad.in", tmp_path)
