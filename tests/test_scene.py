@@ -67,7 +67,7 @@ def test_bad_run_control_is_named(field, value):
 
 
 def test_unknown_parameter_in_a_dict_is_refused():
-    with pytest.raises(SceneError, match="shield = 0.3 is out of range: is not a scene parameter"):
+    with pytest.raises(SceneError, match="unknown parameter shield = 0.3; known: bed_depth"):
         Scene.from_dict({"density_ratio": 2.0, "shield": 0.3})
 
 

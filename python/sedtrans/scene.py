@@ -26,9 +26,13 @@ BED_PACKING_GUESS = 0.58
 class SceneError(ValueError):
     """A parameter is out of its allowed range; the message names it, its value and the range."""
 
-    def __init__(self, name: str, value, allowed: str):
-        super().__init__(f"{name} = {value!r} is out of range: {allowed}")
+    def __init__(self, name: str, value, allowed: str, message: str | None = None):
+        super().__init__(message or f"{name} = {value!r} is out of range: {allowed}")
         self.name, self.value, self.allowed = name, value, allowed
+
+    @classmethod
+    def unknown(cls, name: str, value, known) -> "SceneError":
+        return cls(name, value, "", f"unknown parameter {name} = {value!r}; known: {', '.join(sorted(known))}")
 
 
 def _finite(x) -> bool:
@@ -217,9 +221,9 @@ class Scene:
     @classmethod
     def from_dict(cls, d: dict) -> "Scene":
         names = {f.name for f in fields(cls)}
-        unknown = set(d) - names
+        unknown = sorted(set(d) - names)
         if unknown:
-            raise SceneError(sorted(unknown)[0], d[sorted(unknown)[0]], "is not a scene parameter")
+            raise SceneError.unknown(unknown[0], d[unknown[0]], names)
         return cls(**d)
 
     def bed_dict(self) -> dict:

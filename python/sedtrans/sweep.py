@@ -54,7 +54,8 @@ def load_spec(path: Path | None = None, grid: dict | None = None, fixed: dict | 
             loaded = tomllib.load(fh)
         unknown = set(loaded) - set(data)
         if unknown:
-            raise SceneError(sorted(unknown)[0], "table", f"is not a sweep table (use [scene], [grid], [control])")
+            raise SceneError(sorted(unknown)[0], "table", "", f"unknown table [{sorted(unknown)[0]}] in {path}: "
+                             "a sweep file has [scene], [grid] and [control]")
         for k in data:
             data[k].update(loaded.get(k, {}))
     data["grid"].update(grid or {})
@@ -66,7 +67,7 @@ def load_spec(path: Path | None = None, grid: dict | None = None, fixed: dict | 
     names = {f.name for f in fields(RunControl)}
     for k in data["control"]:
         if k not in names:
-            raise SceneError(k, data["control"][k], "is not a run-control parameter")
+            raise SceneError.unknown(k, data["control"][k], names)
     ctrl = replace(RunControl(), **data["control"]).validate()
     return SweepSpec(fixed=data["scene"], grid=data["grid"], control=ctrl)
 

@@ -1,0 +1,184 @@
+"""Running a scene: end to end on a tiny scene, the documented result layout,
+killed runs, MPI, and the command line's handling of bad input."""
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import fields
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+from sedtrans.results import read_result
+from sedtrans.run import run_scene
+from sedtrans.scene import RunControl, Scene
+
+TINY = Scene(density_ratio=2.0, shields=0.3, length=12.0, bed_depth=6.0, column_depth=4.0)
+QUICK = RunControl(max_time=14.0, average_time=6.0, min_transient=2.0, segment_time=4.0, block_time=0.5,
+                   snapshot_interval=1.0, profile_interval=0.5)
+
+
+@pytest.fixture(scope="session")
+def cache(tmp_path_factory):
+    return tmp_path_factory.mktemp("bedcache")
+
+
+@pytest.fixture(scope="session")
+def tiny_result(tmp_path_factory, cache):
+    out = tmp_path_factory.mktemp("tiny")
+    return run_scene(TINY, QUICK, out, progress=False, cache=cache)
+
+
+def test_tiny_scene_writes_the_documented_layout(tiny_result):
+    with h5py.File(tiny_result, "r") as f:
+        for fld in fields(Scene):
+            assert f"scene.{fld.name}" in f.attrs
+        for fld in fields(RunControl):
+            assert f"control.{fld.name}" in f.attrs
+        for key in ("sedtrans_version", "git_commit", "created", "status", "bed_key"):
+            assert key in f.attrs
+        for key in ("q_sat", "q_sat_err", "n", "u_bar", "lambda", "z0"):
+            assert f["summary"][key].shape == () and "units" in f["summary"][key].attrs
+        for key in ("z", "phi", "flux_density", "u", "tau_f", "ell"):
+            assert f["profiles"][key].shape == f["profiles"]["z"].shape
+        assert f["timeseries"]["t"].shape == f["timeseries"]["q"].shape
+        assert f["snapshots"]["vx"].shape == (len(f["snapshots"]["t"]), len(f["snapshots"]["id"]))
+
+
+def test_tiny_scene_transports_and_balances_momentum(tiny_result):
+    r = read_result(tiny_result)
+    s = r.summary
+    assert s["q_sat"] > 0 and 0 < s["q_sat_err"] < s["q_sat"]
+    assert r.attrs["status"] == "steady"
+    # Eq. 29 = Eq. 31 with n, u_bar of Eqs. 32-33, up to polydispersity (V_p vs mean V)
+    assert s["q_sat"] == pytest.approx(math.pi / 6 * s["n"] * s["u_bar"] / s["phi_bed"], rel=0.1)
+    p = r.profiles
+    # Eq. 16 in Table I units: tau_f + tau_p = Shields, and tau_f -> Shields above the grains
+    np.testing.assert_allclose(p["tau_f"] + p["tau_p"], TINY.shields, rtol=1e-8)
+    assert p["tau_f"][-1] == pytest.approx(TINY.shields, rel=1e-9)
+    # the reference height is where phi = phi_b / 2
+    assert np.interp(0.0, p["z"], p["phi"]) == pytest.approx(s["phi_bed"] / 2, rel=0.02)
+
+
+def test_finished_run_is_not_run_again(tiny_result, cache):
+    before = tiny_result.stat().st_mtime_ns
+    again = run_scene(TINY, QUICK, tiny_result.parent, progress=False, cache=cache)
+    assert again == tiny_result and again.stat().st_mtime_ns == before
+
+
+def test_run_directory_of_another_scene_is_refused(tiny_result, cache):
+    other = Scene(density_ratio=2.0, shields=0.4, length=12.0, bed_depth=6.0, column_depth=4.0)
+    with pytest.raises(RuntimeError, match="holds a run of another scene"):
+        run_scene(other, QUICK, tiny_result.parent, progress=False, cache=cache)
+
+
+def _cli(args, env=None, **kw):
+    return subprocess.Popen([sys.executable, "-m", "sedtrans.cli", *args], env={**os.environ, **(env or {})},
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
+
+
+def _liggghts_in(run_dir: Path):
+    """PIDs of LIGGGHTS processes working inside run_dir."""
+    pids = []
+    for proc in Path("/proc").iterdir():
+        if not proc.name.isdigit():
+            continue
+        try:
+            cwd = os.readlink(proc / "cwd")
+            exe = os.readlink(proc / "exe")
+        except OSError:
+            continue
+        if exe.endswith("liggghts") and cwd.startswith(str(run_dir)):
+            pids.append(int(proc.name))
+    return pids
+
+
+TINY_ARGS = ["run", "--density-ratio", "2", "--shields", "0.3", "--param", "length=12", "--param", "bed_depth=6",
+             "--param", "column_depth=4", "--max-time", "14", "--average-time", "6", "--min-transient", "2",
+             "--segment-time", "4", "--block-time", "0.5", "--snapshot-interval", "1", "--profile-interval", "0.5",
+             "--no-plot", "--no-progress"]
+
+
+def test_killed_run_leaves_no_result_and_resumes_to_the_same_answer(tmp_path, tiny_result, cache):
+    out = tmp_path / "killed"
+    env = {"SEDTRANS_CACHE": str(cache)}
+    proc = _cli([*TINY_ARGS, "--out", str(out)], env=env)
+    killed = False
+    deadline = time.time() + 120
+    while time.time() < deadline and proc.poll() is None:
+        state = out / "state.json"
+        if state.exists() and json.loads(state.read_text())["segments"]:
+            pids = _liggghts_in(out)
+            if pids:
+                for pid in pids:
+                    os.kill(pid, signal.SIGKILL)
+                killed = True
+                break
+        time.sleep(0.02)
+    assert killed, "the run finished before LIGGGHTS could be killed"
+    proc.communicate(timeout=60)
+    assert proc.returncode == 1
+    assert not (out / "result.h5").exists() and not (out / "result.h5.tmp").exists()
+    done_before = json.loads((out / "state.json").read_text())["segments"]
+    # rerun: continues from the last completed segment and completes
+    proc = _cli([*TINY_ARGS, "--out", str(out)], env=env)
+    stdout, stderr = proc.communicate(timeout=300)
+    assert proc.returncode == 0, stderr
+    assert json.loads((out / "state.json").read_text())["segments"][:len(done_before)] == done_before
+    # serial LIGGGHTS from the same restart files is deterministic: same answer as the uninterrupted run
+    a, b = read_result(out / "result.h5").summary, read_result(tiny_result).summary
+    assert a["q_sat"] == pytest.approx(b["q_sat"], rel=1e-12)
+    assert a["n"] == pytest.approx(b["n"], rel=1e-12)
+
+
+def test_killed_driver_loses_nothing(tmp_path, cache):
+    """SIGKILL to the Python driver itself, mid-run: the rerun completes."""
+    out = tmp_path / "driver"
+    env = {"SEDTRANS_CACHE": str(cache)}
+    proc = _cli([*TINY_ARGS, "--out", str(out)], env=env, start_new_session=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and proc.poll() is None:
+        state = out / "state.json"
+        if state.exists() and len(json.loads(state.read_text())["segments"]) >= 1:
+            os.killpg(proc.pid, signal.SIGKILL)
+            break
+        time.sleep(0.02)
+    proc.communicate(timeout=60)
+    assert not (out / "result.h5").exists()
+    proc = _cli([*TINY_ARGS, "--out", str(out)], env=env)
+    _, stderr = proc.communicate(timeout=300)
+    assert proc.returncode == 0, stderr
+    assert read_result(out / "result.h5").summary["q_sat"] > 0
+
+
+def test_one_and_two_ranks_give_statistically_indistinguishable_flux(tmp_path, tiny_result, cache):
+    """Within 2 combined standard errors (the runs are deterministic, so this is a fixed
+    outcome for a given code, not a 5% gamble per run)."""
+    two = run_scene(TINY, RunControl(**{**QUICK.to_dict(), "nprocs": 2}), tmp_path / "np2", progress=False,
+                    cache=cache)
+    a, b = read_result(tiny_result).summary, read_result(two).summary
+    assert abs(a["q_sat"] - b["q_sat"]) < 2 * math.hypot(a["q_sat_err"], b["q_sat_err"])
+
+
+@pytest.mark.parametrize("args,message", [
+    (["--density-ratio", "0.5", "--shields", "0.3"], "density_ratio = 0.5 is out of range: must be > 1"),
+    (["--density-ratio", "2", "--shields", "-1"], "shields = -1.0 is out of range: must be >= 0"),
+    (["--density-ratio", "2", "--shields", "0.3", "--reynolds", "0"], "reynolds = 0.0 is out of range"),
+    (["--density-ratio", "2", "--shields", "0.3", "--param", "width=1.0"], "width = 1.0 is out of range"),
+    (["--density-ratio", "2", "--shields", "0.3", "--param", "colour=red"], "unknown parameter colour = 'red'"),
+    (["--density-ratio", "2", "--shields", "0.3", "--max-time", "-5"], "max_time = -5.0 is out of range"),
+])
+def test_bad_parameter_gives_one_clear_line_and_exit_status_2(tmp_path, args, message):
+    proc = _cli(["run", *args, "--out", str(tmp_path / "x")])
+    _, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 2
+    lines = stderr.strip().splitlines()
+    assert len(lines) == 1 and message in lines[0]
+    assert not (tmp_path / "x").exists()
