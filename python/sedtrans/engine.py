@@ -11,6 +11,7 @@ import os
 import shutil
 import signal
 import subprocess
+from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Mapping, Sequence
@@ -118,6 +119,7 @@ def run_deck(deck: Path | str, cwd: Path | str, *, nprocs: int = 1, log_name: st
     cmd += list(extra_args)
     start = time.monotonic()
     errors: list[str] = []
+    recent: deque[str] = deque(maxlen=25)  # what the engine printed, for when no log exists
     # A new session, so that a timeout or Ctrl-C stops mpirun and all its ranks.
     proc = subprocess.Popen(cmd, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                             errors="replace", start_new_session=True)
@@ -125,13 +127,15 @@ def run_deck(deck: Path | str, cwd: Path | str, *, nprocs: int = 1, log_name: st
         assert proc.stdout is not None
         for line in proc.stdout:
             line = line.rstrip("\n")
+            recent.append(line)
             if line.startswith("ERROR"):
                 errors.append(line)
             if on_line is not None:
                 on_line(line)
             if timeout is not None and time.monotonic() - start > timeout:
                 os.killpg(proc.pid, signal.SIGKILL)
-                raise LiggghtsError(f"LIGGGHTS run {deck} killed after the {timeout:.0f} s timeout", _tail(log))
+                raise LiggghtsError(f"LIGGGHTS run {deck} killed after the {timeout:.0f} s timeout",
+                                    _tail(log) or "\n".join(recent))
         rc = proc.wait()
     except BaseException:
         if proc.poll() is None:
@@ -142,5 +146,5 @@ def run_deck(deck: Path | str, cwd: Path | str, *, nprocs: int = 1, log_name: st
     if rc != 0 or errors:
         first = errors[0] if errors else f"LIGGGHTS exited with status {rc}"
         # LIGGGHTS repeats the message with stray bytes on a second line: quote the first.
-        raise LiggghtsError(f"LIGGGHTS run {deck} in {cwd} failed: {first}", _tail(log), rc)
+        raise LiggghtsError(f"LIGGGHTS run {deck} in {cwd} failed: {first}", _tail(log) or "\n".join(recent), rc)
     return RunResult(rc, log, seconds)
