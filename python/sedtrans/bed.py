@@ -188,7 +188,7 @@ def contact_values(scene: Scene) -> dict:
             "gn": scene.damping, "gt": scene.damping * scene.tangential_damping, "mu": scene.friction}
 
 
-def prepare_bed(scene: Scene, *, settle_time: float = 30.0, nprocs: int = 1, on_line=None,
+def prepare_bed(scene: Scene, *, settle_time: float = 30.0, max_chunks: int = 8, nprocs: int = 1, on_line=None,
                 cache: Path | None = None) -> Bed:
     """Return the settled bed of ``scene``, preparing it when it is not cached.
 
@@ -214,14 +214,26 @@ def prepare_bed(scene: Scene, *, settle_time: float = 30.0, nprocs: int = 1, on_
         write_data_file(work / "bed_initial.data", scene, grains)
         steps = int(math.ceil(settle_time / scene.timestep))
         header = "Bed preparation for sedtrans\n" + json.dumps(scene.bed_dict(), sort_keys=True)
-        decks.write_deck(work / "bed_prepare.in", "bed_prepare.in",
-                         {"dt": scene.timestep, "steps": steps, **contact_values(scene)}, header)
+        values = {"dt": scene.timestep, "steps": steps, **contact_values(scene)}
+        decks.write_deck(work / "bed_prepare.in", "bed_prepare.in", values, header)
         engine.run_deck("bed_prepare.in", work, nprocs=nprocs, on_line=on_line)
-        info = _measure(scene, load_dump(work / "bed_settled.dump"), int(np.sum(grains["type"] == 2)))
+        n_base = int(np.sum(grains["type"] == 2))
+        info = _measure(scene, load_dump(work / "bed_settled.dump"), n_base)
+        chunks = 1
+        # a large bed creeps for longer: go on from the restart until it is at rest
+        while info["ke_per_grain"] > SETTLED_KE and chunks < max_chunks:
+            (work / "bed.restart").rename(work / "bed_previous.restart")
+            decks.write_deck(work / "bed_continue.in", "bed_prepare.in",
+                             {**values, "from_restart": 1, "data": "bed_previous.restart"}, header)
+            engine.run_deck("bed_continue.in", work, nprocs=nprocs, on_line=on_line,
+                            log_name=f"log.continue{chunks}")
+            (work / "bed_previous.restart").unlink()
+            info = _measure(scene, load_dump(work / "bed_settled.dump"), n_base)
+            chunks += 1
         if info["ke_per_grain"] > SETTLED_KE:
-            raise BedError(f"bed not settled after {settle_time:g} sqrt(d/g): kinetic energy per grain "
-                           f"{info['ke_per_grain']:.3g} m g d > {SETTLED_KE:g}; increase settle_time "
-                           f"(log in {work})")
+            raise BedError(f"bed not settled after {chunks * settle_time:g} sqrt(d/g): kinetic energy per grain "
+                           f"{info['ke_per_grain']:.3g} m g d > {SETTLED_KE:g} (log in {work})")
+        settle_time = chunks * settle_time
         info.update({"key": key, "scene": scene.bed_dict(), "settle_time": settle_time, "steps": steps,
                      "timestep": scene.timestep})
         (work / "bed.json").write_text(json.dumps(info, indent=1, sort_keys=True))
