@@ -4,6 +4,7 @@
 #   make          build/liggghts, build/librans_column.so, .venv (incremental)
 #   make test     the whole test suite (pytest)
 #   make demo     the main job on its default scene
+#   make bench    cost of fix rans/column on a paper-size bed (minutes; not a test)
 #   make clean    remove build outputs (keeps the verified source in downloads/)
 #   make distclean  also remove .venv and downloads/
 
@@ -29,7 +30,7 @@ JOBS      ?= $(shell nproc 2>/dev/null || echo 2)
 LIGGGHTS_CXXFLAGS := -O2 -funroll-loops -fstrict-aliasing -fPIC -std=c++17 -Wall -Wno-class-memaccess
 SOLVER_CXXFLAGS   := -O2 -std=c++17 -Wall -Wextra -fPIC
 
-.PHONY: all engine test demo clean distclean FORCE
+.PHONY: all engine test demo bench clean distclean FORCE
 
 all: engine $(BUILD)/librans_column.so $(VENV)/.installed
 
@@ -81,6 +82,9 @@ test: all
 
 demo: all
 	$(PY) -m sedtrans.demo
+
+bench: all
+	$(PY) -m sedtrans.bench cost
 
 clean:
 	rm -rf $(BUILD)

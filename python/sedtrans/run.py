@@ -341,8 +341,10 @@ def build_result(scene: Scene, control: RunControl, bed: Bed, out: Path, data: d
     timeseries = {"t": t, "q": q, "sum_volume_u": ts[:, 0], "sum_u": ts[:, 1], "sum_u2": ts[:, 2],
                   "sum_volume_u2": ts[:, 3], "sum_volume_w2": ts[:, 4]}
     sn_t = data["sn_steps"] * iv.dt
-    snapshots = {"t": sn_t, "id": data["sn_id"], "z": data["sn_z"] - np.float32(z_ref), "vx": data["sn_vx"],
-                 "vz": data["sn_vz"], "radius": data["sn_radius"][:1] if len(data["sn_radius"]) else data["sn_radius"]}
+    sw = sn_t >= ta - 1e-9  # the steady window only: the snapshots are the bulk of the file
+    snapshots = {"t": sn_t[sw], "id": data["sn_id"], "z": data["sn_z"][sw] - np.float32(z_ref),
+                 "vx": data["sn_vx"][sw], "vz": data["sn_vz"][sw],
+                 "radius": data["sn_radius"][0] if len(data["sn_radius"]) else np.empty(0, np.float32)}
     unit = {"q_sat": "d sqrt((s-1) g d)", "q_sat_err": "d sqrt((s-1) g d)", "n": "1/d^2", "n_err": "1/d^2",
             "u_bar": "sqrt(g d)", "u_bar_err": "sqrt(g d)", "lambda": "d", "z_bar": "d", "z0": "d", "phi_bed": "1",
             "w2": "g d", "t_steady": "sqrt(d/g)", "t_end": "sqrt(d/g)", "tau_f_bed": "(rho_p - rho_f) g d",

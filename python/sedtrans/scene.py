@@ -256,7 +256,9 @@ class RunControl:
 
     The run goes on in segments of ``segment_time`` until the flux is steady
     (see :func:`sedtrans.analysis.steady_start`), then for ``average_time`` more,
-    and stops at ``max_time`` whatever happens.
+    and stops at ``max_time`` whatever happens.  Per-grain snapshots are taken
+    every ``snapshot_interval``: 14 per exchange time T_ex ~ 70 sqrt(d/g) (Sec. V.B),
+    and the result keeps those of the steady window.
     """
 
     settle_time: float = 30.0
@@ -267,7 +269,7 @@ class RunControl:
     block_time: float = 5.0
     timeseries_interval: float = 0.1
     profile_interval: float = 1.0
-    snapshot_interval: float = 2.0
+    snapshot_interval: float = 5.0
     profile_bin: float = 0.1
     nprocs: int = 1
 
