@@ -3,6 +3,7 @@ and the fix's own guarantees (parallel, restart, errors)."""
 from __future__ import annotations
 
 import math
+import re
 import numpy as np
 import pytest
 
@@ -215,3 +216,23 @@ def test_grain_above_the_column_top_is_an_error(tmp_path):
     (tmp_path / "bad.in").write_text(text.replace("zhi ${height}", "zhi 30"))
     with pytest.raises(engine.LiggghtsError, match=r"grain 1 at z = 60 is above the column top zhi = 30"):
         engine.run_deck("bad.in", tmp_path)
+
+
+def test_unphysical_volume_fraction_stops_the_run_and_keeps_the_solver_input(tmp_path):
+    """Three grains at one spot in a 1 d x 1 d box: phi > 1 in the slices through their middle.
+    The error names the step, the quantity and the height, and the solver's input is
+    written so the failure can be replayed from Python."""
+    from sedtrans.column import ColumnError, replay_failure
+    text = decks.render("settling.in", {"steps": 10, "z0": 5.0, "height": 10.0})
+    text = text.replace("block 0 4 0 4 0", "block 0 1 0 1 0").replace("single 2.0 2.0", "single 0.5 0.5")
+    line = next(ln for ln in text.splitlines() if ln.startswith("create_atoms"))
+    text = text.replace(line, "\n".join([line] * 3)).replace("set             atom 1 ", "set             atom * ")
+    (tmp_path / "bad.in").write_text(text)
+    with pytest.raises(engine.LiggghtsError) as info:
+        engine.run_deck("bad.in", tmp_path)
+    msg = str(info.value)
+    assert re.search(r"fix rans/column: step 0: phi = 1\.\d+ at z = [45]\.\d+: volume fraction >= 1", msg)
+    failure = tmp_path / "rans_column_failure_0.txt"
+    assert f"solver input written to {failure.name}" in msg
+    with pytest.raises(ColumnError, match="volume fraction >= 1"):
+        replay_failure(failure).solve()
