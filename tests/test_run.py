@@ -182,3 +182,13 @@ def test_bad_parameter_gives_one_clear_line_and_exit_status_2(tmp_path, args, me
     lines = stderr.strip().splitlines()
     assert len(lines) == 1 and message in lines[0]
     assert not (tmp_path / "x").exists()
+
+
+def test_a_run_directory_in_use_is_refused(tmp_path, cache):
+    import fcntl
+    out = tmp_path / "busy"
+    out.mkdir()
+    with open(out / ".lock", "w") as held:
+        fcntl.flock(held, fcntl.LOCK_EX)
+        with pytest.raises(RuntimeError, match="in use by another sedtrans process"):
+            run_scene(TINY, QUICK, out, progress=False, cache=cache)

@@ -12,6 +12,7 @@ averaging time and the result averages over [t_steady, t_end].
 """
 from __future__ import annotations
 
+import fcntl
 import json
 import math
 import os
@@ -197,6 +198,19 @@ def run_scene(scene: Scene, control: RunControl, out: Path, *, progress: bool | 
     out.mkdir(parents=True, exist_ok=True)
     if progress is None:
         progress = sys.stderr.isatty()
+    lock = open(out / ".lock", "w")
+    try:
+        fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        lock.close()
+        raise RunError(f"{out} is in use by another sedtrans process") from None
+    try:
+        return _run_locked(scene, control, out, progress, cache, on_progress)
+    finally:
+        lock.close()
+
+
+def _run_locked(scene, control, out, progress, cache, on_progress) -> Path:
     stored = out / "scene.json"
     ident = {"scene": scene.to_dict(), "control": control.to_dict()}
     if stored.exists():
