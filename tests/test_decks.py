@@ -1,0 +1,50 @@
+"""Deck templates: every template renders, stands alone, and runs by hand."""
+from __future__ import annotations
+
+import subprocess
+
+import pytest
+
+from sedtrans import decks, engine, rawio
+
+TEMPLATES = ["bed_prepare.in", "transport.in", "settling.in", "smooth_wall.in", "static_bed.in", "collision.in"]
+
+
+@pytest.mark.parametrize("template", TEMPLATES)
+def test_template_has_parameters_and_renders_standalone(template):
+    params = decks.template_parameters(template)
+    assert params, f"{template} declares no parameters"
+    text = decks.render(template, {}, header="scene: test")
+    assert text.startswith("# scene: test")
+    # includes of inputs/ are inlined, so the deck runs anywhere
+    assert "include         contacts.in" not in text
+
+
+def test_rendered_values_land_in_the_parameter_block():
+    text = decks.render("settling.in", {"nu": 0.25, "steps": 7})
+    assert "variable        nu          index 0.25" in text
+    assert "variable        steps       index 7" in text
+
+
+def test_unknown_parameter_is_named():
+    with pytest.raises(decks.DeckError, match="has no parameter 'viscosity'"):
+        decks.render("settling.in", {"viscosity": 1.0})
+
+
+def test_value_with_white_space_is_refused():
+    with pytest.raises(decks.DeckError, match="white space"):
+        decks.render("settling.in", {"velocity_file": "a b.txt"})
+
+
+def test_rendered_deck_runs_by_hand_and_takes_var_overrides(tmp_path, liggghts):
+    decks.write_deck(tmp_path / "deck.in", "settling.in", {"steps": 200, "every": 50})
+    res = subprocess.run([str(liggghts), "-in", "deck.in", "-var", "velocity_file", "mine.txt"], cwd=tmp_path,
+                         capture_output=True, text=True)
+    assert res.returncode == 0, res.stdout[-2000:]
+    steps, rec = rawio.read_ave_time(tmp_path / "mine.txt")
+    assert list(steps) == [0, 50, 100, 150, 200]
+    assert (rec[1:, 1] < 0).all()     # falling from rest
+
+
+def test_smoke_deck_is_a_plain_deck(deck_dir):
+    engine.run_deck("inputs/smoke_bed.in", deck_dir, variables={"steps": 100})
