@@ -22,13 +22,14 @@ __all__ = ["loop_times", "cost"]
 
 
 def loop_times(log: Path) -> dict:
-    """'Loop time' and the time breakdown (Pair, Neigh, Comm, Outpt, Modfy, Other) of a LIGGGHTS log."""
+    """'Loop time' and the breakdown of a LIGGGHTS log: seconds spent in Pair, Neigh, Comm,
+    Outpt and Other (LIGGGHTS counts the fixes, hence fix rans/column, in Other)."""
     text = log.read_text()
     m = re.search(r"Loop time of ([0-9.eE+-]+) on (\d+) procs for (\d+) steps", text)
     if not m:
         raise RuntimeError(f"{log}: no 'Loop time' line")
     out = {"loop": float(m.group(1)), "procs": int(m.group(2)), "steps": int(m.group(3))}
-    for name in ("Pair", "Neigh", "Comm", "Outpt", "Modfy", "Other"):
+    for name in ("Pair", "Neigh", "Comm", "Outpt", "Other"):
         mm = re.search(rf"^{name}\s+time \(%\) = ([0-9.eE+-]+)", text, re.M)
         if mm:
             out[name.lower()] = float(mm.group(1))
@@ -71,7 +72,10 @@ def main(argv=None) -> int:
     print(f"settled bed of {r['grains']} grains, {r['steps']} steps on {r['nprocs']} rank(s), best of "
           f"{len(r['without'])}:")
     print(f"  without the fix: {r['per_step_without'] * 1e3:.3f} ms/step")
-    print(f"  with the fix:    {r['per_step_with'] * 1e3:.3f} ms/step  (Modify {r['with_fluid'][0].get('modfy', float('nan')):.1f}% of the loop)")
+    w, wo = (min(r[k], key=lambda t: t["loop"]) for k in ("with_fluid", "without"))
+    print(f"  with the fix:    {r['per_step_with'] * 1e3:.3f} ms/step")
+    print(f"  'Other' (fixes): {wo['other'] / r['steps'] * 1e3:.3f} -> {w['other'] / r['steps'] * 1e3:.3f} ms/step; "
+          f"pair: {wo['pair'] / r['steps'] * 1e3:.3f} -> {w['pair'] / r['steps'] * 1e3:.3f} ms/step")
     print(f"  ratio: {r['ratio']:.3f}  ({(r['ratio'] - 1) * 100:+.1f}%)")
     return 0
 
