@@ -466,8 +466,8 @@ void FixRansColumn::write_profile() {
   const int nn = column_->grid().nodes();
   for (int i = 0; i < nn; ++i) {
     const double *row = &table_[static_cast<size_t>(i) * kColumns];
-    fprintf(out_, BIGINT_FORMAT " %.10g", update->ntimestep, time);
-    for (int j = 0; j < kColumns; ++j) fprintf(out_, " %.10g", row[j]);
+    fprintf(out_, BIGINT_FORMAT " %.17g", update->ntimestep, time);
+    for (int j = 0; j < kColumns; ++j) fprintf(out_, " %.17g", row[j]);  // round-trip precision
     fputc('\n', out_);
   }
   fflush(out_);
