@@ -13,6 +13,7 @@ import numpy as np
 __all__ = [
     "block_means",
     "mean_and_error",
+    "blocking_error",
     "steady_start",
     "surface_height",
     "saturated_flux",
@@ -36,7 +37,8 @@ def block_means(t, x, block: float, t0: float | None = None, t1: float | None = 
     if block <= 0:
         raise ValueError(f"block = {block!r} must be > 0")
     t0 = t[0] if t0 is None else t0
-    t1 = t[-1] + 1e-12 * max(1.0, abs(t[-1])) if t1 is None else t1
+    if t1 is None:  # the last sample stands for one sampling interval
+        t1 = t[-1] + (t[-1] - t[-2] if len(t) > 1 else 0.0) + 1e-12 * max(1.0, abs(t[-1]))
     n = int(math.floor((t1 - t0) / block + 1e-9))
     starts, means = [], []
     for i in range(n):
@@ -48,18 +50,38 @@ def block_means(t, x, block: float, t0: float | None = None, t1: float | None = 
     return np.array(starts), np.array(means)
 
 
-def mean_and_error(t, x, block: float, t0: float | None = None, t1: float | None = None):
-    """Time average of ``x`` over [t0, t1) and its standard error from block means.
+def mean_and_error(t, x, block: float, t0: float | None = None, t1: float | None = None,
+                   min_blocks: int = 8):
+    """Time average of ``x`` over [t0, t1) and its standard error, by blocking.
 
-    The blocks must be longer than the correlation time of ``x`` for the error to
-    be honest.  Returns (mean, standard error, number of blocks); the error is NaN
-    with fewer than two blocks.
+    The series is cut into blocks of duration ``block``; the standard error of the
+    mean of the block means is computed for blocks of ``block``, 2 ``block``,
+    4 ``block``, ... (pairwise merging, Flyvbjerg & Petersen, J. Chem. Phys. 91, 461
+    (1989)) as long as at least ``min_blocks`` blocks remain, and the largest value
+    is returned: correlations longer than the shortest block would otherwise make
+    the error too small.  Returns (mean, standard error, number of blocks of the
+    first level); the error is NaN with fewer than two blocks.
     """
     _, means = block_means(t, x, block, t0, t1)
     if len(means) == 0:
         return math.nan, math.nan, 0
-    err = means.std(ddof=1) / math.sqrt(len(means)) if len(means) > 1 else math.nan
-    return float(means.mean()), float(err), len(means)
+    return float(means.mean()), blocking_error(means, min_blocks), len(means)
+
+
+def blocking_error(block_means, min_blocks: int = 8) -> float:
+    """Standard error of the mean of consecutive block means, by pairwise merging of
+    the blocks while at least ``min_blocks`` remain; the largest estimate (see
+    :func:`mean_and_error`).  NaN for fewer than two blocks."""
+    level = np.asarray(block_means, float)
+    if len(level) < 2:
+        return math.nan
+    err = 0.0
+    while True:
+        err = max(err, level.std(ddof=1) / math.sqrt(len(level)))
+        if len(level) // 2 < min_blocks:
+            return float(err)
+        n = len(level) // 2 * 2
+        level = 0.5 * (level[:n:2] + level[1:n:2])
 
 
 def steady_start(t, x, block: float, min_transient: float = 0.0, min_blocks: int = 8,

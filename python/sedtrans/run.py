@@ -306,7 +306,7 @@ def build_result(scene: Scene, control: RunControl, bed: Bed, out: Path, data: d
     n, u_bar = analysis.moving_grains(ts[win, 1].mean(), ts[win, 2].mean(), area) if win.any() else (math.nan,) * 2
 
     def err(col):
-        return float(per_block[:, col].std(ddof=1) / math.sqrt(len(per_block))) if len(per_block) > 1 else math.nan
+        return analysis.blocking_error(per_block[:, col]) if len(per_block) > 1 else math.nan
 
     # fluid profiles averaged over the window
     fl_t = data["fl_steps"] * iv.dt
