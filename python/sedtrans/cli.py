@@ -12,11 +12,11 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import math
 import sys
 from pathlib import Path
 
 from . import __version__, engine
+from .scene import RunControl, SceneError
 
 DEMO_SCENE = {"density_ratio": 2.0, "shields": 0.3, "length": 120.0, "bed_depth": 8.0}
 DEMO_CONTROL = {"max_time": 160.0, "average_time": 100.0, "min_transient": 20.0, "segment_time": 20.0,
@@ -46,7 +46,7 @@ def _pairs(items, what):
 
 def _control_args(p):
     g = p.add_argument_group("run control (times in sqrt(d/g))")
-    for f in dataclasses.fields(__import__("sedtrans.scene", fromlist=["RunControl"]).RunControl):
+    for f in dataclasses.fields(RunControl):
         if f.name == "nprocs":
             continue
         g.add_argument("--" + f.name.replace("_", "-"), type=float, dest=f"control_{f.name}",
@@ -75,7 +75,7 @@ def _run(args) -> int:
     from .plots import profile_figure
     from .results import read_result
     from .run import run_scene
-    from .scene import RunControl, Scene
+    from .scene import Scene
 
     values = {"density_ratio": args.density_ratio, "shields": args.shields}
     if args.reynolds is not None:
@@ -114,7 +114,7 @@ def _demo(args) -> int:
     from .plots import profile_figure
     from .results import read_result
     from .run import run_scene
-    from .scene import RunControl, Scene
+    from .scene import Scene
 
     scene = Scene.from_dict(DEMO_SCENE).validate()
     control = dataclasses.replace(RunControl(), **_control(args, DEMO_CONTROL)).validate()
@@ -172,7 +172,6 @@ def main(argv=None) -> int:
     p.set_defaults(func=_demo)
 
     args = parser.parse_args(argv)
-    from .scene import SceneError
     try:
         return args.func(args)
     except (SceneError, ValueError) as exc:

@@ -22,6 +22,7 @@ from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
 
+import h5py
 import numpy as np
 
 from .engine import LiggghtsError
@@ -203,7 +204,7 @@ def collect(out: Path, scenes: list[Scene] | None = None) -> Path:
                 f.create_dataset(c, data=np.array([np.nan if v is None else v for v in vals], dtype=float))
             else:
                 f.create_dataset(c, data=np.array([str(v) for v in vals], dtype=object),
-                                 dtype=__import__("h5py").string_dtype())
+                                 dtype=h5py.string_dtype())
         f.attrs["columns"] = columns
     tmp = out / "sweep.csv.tmp"
     with open(tmp, "w", newline="") as fh:
