@@ -105,9 +105,16 @@ def _process_segment(seg: Path, bin_width: float) -> None:
         (seg / name).unlink(missing_ok=True)
 
 
-def _load_segments(run_dir: Path, state: dict) -> dict:
-    """Concatenate the processed data of the completed segments (boundary records once)."""
-    parts = [np.load(run_dir / "segments" / f"{s['index']:04d}" / "data.npz") for s in state["segments"]]
+def _load_segments(run_dir: Path, state: dict, loaded: dict | None = None) -> dict:
+    """Concatenate the processed data of the completed segments (boundary records once).
+    ``loaded`` caches the segments already read (index -> arrays), so a long run reads
+    each segment once."""
+    loaded = {} if loaded is None else loaded
+    for s in state["segments"]:
+        if s["index"] not in loaded:
+            with np.load(run_dir / "segments" / f"{s['index']:04d}" / "data.npz") as npz:
+                loaded[s["index"]] = {k: npz[k] for k in npz.files}
+    parts = [loaded[s["index"]] for s in state["segments"]]
 
     def cat(key_steps, keys):
         steps = np.concatenate([p[key_steps] for p in parts]) if parts else np.empty(0, np.int64)
@@ -118,7 +125,7 @@ def _load_segments(run_dir: Path, state: dict) -> dict:
             out[k] = np.concatenate(arrs)[first] if arrs else np.empty(0)
         return out
 
-    fl_keys = [k for k in (parts[0].files if parts else []) if k.startswith("fl_") and k != "fl_steps"]
+    fl_keys = [k for k in (parts[0] if parts else []) if k.startswith("fl_") and k != "fl_steps"]
     data = {}
     data.update(cat("ts_steps", ["ts"]))
     data.update(cat("fl_steps", fl_keys))
@@ -235,9 +242,10 @@ def _run_locked(scene, control, out, progress, cache, on_progress) -> Path:
             shutil.rmtree(d)
 
     bar = _Progress(scene.label, control.max_time, progress)
+    loaded: dict = {}
     try:
         while True:
-            data = _load_segments(out, state)
+            data = _load_segments(out, state, loaded)
             t, q = _flux_series(scene, bed, data, iv.dt)
             t_end = state["segments"][-1]["step_end"] * iv.dt if state["segments"] else 0.0
             t0 = analysis.steady_start(t, q, control.block_time, control.min_transient) if len(t) else None
