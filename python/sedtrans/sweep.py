@@ -132,12 +132,12 @@ def run_sweep(spec: SweepSpec, out: Path, *, cores: int | None = None, progress:
         progress = sys.stderr.isatty()
     (out / "sweep.json").write_text(json.dumps({"fixed": spec.fixed, "grid": spec.grid,
                                                 "control": spec.control.to_dict()}, indent=1))
-    todo = [(i, s) for i, s in enumerate(scenes) if not (scene_dir(out, s) / "result.h5").exists()]
-    counts = {"skipped": len(scenes) - len(todo), "done": 0, "failed": 0}
+    finished = {i for i, s in enumerate(scenes) if (scene_dir(out, s) / "result.h5").exists()}
+    todo = [(i, s) for i, s in enumerate(scenes) if i not in finished]
+    counts = {"skipped": len(finished), "done": 0, "failed": 0}
     overall = _Overall(scenes, spec.control, progress)
-    for i, s in enumerate(scenes):
-        if (i, s) not in todo:
-            overall.update(i, spec.control.max_time, spec.control.max_time)
+    for i in finished:
+        overall.update(i, spec.control.max_time, spec.control.max_time)
 
     def one(i, scene):
         d = scene_dir(out, scene)
