@@ -137,9 +137,13 @@ class Scene:
     bed_unit : float or None
         A bed longer than this (d) is built from a settled bed of length L/n (n the
         smallest whole number that makes it no longer than ``bed_unit``), copied n times
-        along x and settled again: a 1000 d bed in a tenth of the time, statistically the
-        same (the copies are periodic images of a settled bed, so they join without seams;
-        see the benchmark for φ(z) and the surface).  ``None``: poured directly.
+        along x and settled again.  ``None`` (default): poured directly.  The copies keep
+        the packing and the surface of their unit (``tests/test_run.py``), but not the
+        flux: at the paper's size (s = 2, Theta = 0.3, 1000 d) a bed of ten 100 d copies
+        gave q_sat = 0.566 +- 0.002 over t = 150-201 sqrt(d/g), a poured bed 0.634 +-
+        0.002 and the long reference 0.628 over the same window (ten copies repeat one
+        100 d bed's disorder, which a 1000 d bed should average out), for a saving of
+        20 s of a 40 s preparation.  Hence off by default.
     column_depth : float
         How far below the settled bed surface the fluid column starts, in d
         (paper Sec. II.D.2: "typically 4-5 grains depth is enough").
@@ -194,7 +198,7 @@ class Scene:
     height: float | None = None
     bed_depth: float = 10.0
     bed_grains: int | None = None
-    bed_unit: float | None = 100.0
+    bed_unit: float | None = None
     column_depth: float = 5.0
     steps_per_contact: float = 25.0
     frozen_depth: float | None = None
