@@ -342,6 +342,20 @@ def test_fluid_forces_held_between_recomputations_keep_flux_and_budget(tiny_resu
     assert abs(b["fluid_force_mismatch"]) < 3 * b["fluid_force_mismatch_err"] + 1e-3 * TINY.shields
 
 
+def test_with_every_skip_off_the_flux_is_the_landed_one(tiny_result, tmp_path, cache):
+    """Every skip of the benchmark off at once (``bench.LANDED``: t_c/50, the fluid at each
+    grain recomputed every step, the landed skin, no frozen bed, a poured bed): the same
+    flux as the defaults within the statistical errors, and the fluid budget still closes."""
+    from dataclasses import replace
+    from sedtrans.bench import LANDED
+    landed = replace(TINY, **LANDED)
+    assert landed.steps_per_contact == 50.0 and landed.fluid_forces_every is None
+    r = read_result(run_scene(landed, QUICK, tmp_path / "landed", progress=False, cache=cache))
+    a, b = read_result(tiny_result).summary, r.summary
+    assert abs(a["q_sat"] - b["q_sat"]) < 3 * math.hypot(a["q_sat_err"], b["q_sat_err"])
+    assert abs(b["fluid_force_mismatch"]) < 3 * b["fluid_force_mismatch_err"] + 1e-3 * TINY.shields
+
+
 def test_a_long_bed_built_from_copies_is_statistically_the_same(tmp_path):
     """A 48 d bed from two copies of a settled 24 d bed, settled again: it keeps the packing
     and surface of its copy, and differs from a poured 48 d bed no more than two small beds
