@@ -407,7 +407,7 @@ def main(argv=None) -> int:
     p = sub.add_parser("presets", help="list the physical presets and their sources")
     p.set_defaults(func=_presets)
 
-    p = sub.add_parser("demo", help="the default scene (bed load, s = 2), about 3 minutes")
+    p = sub.add_parser("demo", help="the default scene (bed load, s = 2), under a minute")
     p.add_argument("--out", default="results/demo", help="output directory (default: results/demo)")
     _control_args(p)
     progress_flags(p)
