@@ -495,7 +495,9 @@ class RunControl:
     nprocs: int = 1
     #: relative standard error of q_sat at which to stop averaging; None: average for
     #: average_time.  0.02: with the run-to-run spread of the slowly relaxing flux (~3.5% in a
-    #: 200 d box, less in longer ones) a smaller statistical error buys little
+    #: 200 d box, less in longer ones) a smaller statistical error buys little.  Caution: the
+    #: blocking error of a short window sees only the fast fluctuations; at 1000 d (s = 2,
+    #: Theta = 0.3) 50 sqrt(d/g) means scatter by 1-3% while it reports 0.3-0.4% (issue 9)
     target_error: float | None = 0.02
 
     def validate(self) -> "RunControl":
