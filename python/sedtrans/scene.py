@@ -66,6 +66,13 @@ UPDATE_FRACTION = 0.5
 #: many t_d, it lags a transient (the exchange missed by 15% of Theta while the flux rose, at
 #: 13 t_d; a steady state closes).  Warned about.
 WINDOW_TIMES = 4.0
+#: Above this Shields number the skips of the benchmark (fluid held at each grain for
+#: fluid_forces_every steps, fewer than 50 steps per contact) cost the grain-fluid exchange a
+#: few per cent of Theta: at Theta = 3 (12 d box, make stress) the grains received 4-6% of
+#: Theta less than the column took at the defaults against 1-2% at t_c/50 with no hold, and
+#: with solves every 10 steps -0.6% (defaults), -0.3% (no hold), -0.1% (no hold, t_c/50).
+#: Up to Theta = 0.5 (the quick campaign) it closes within 0.2% of Theta.  Warned about.
+SKIPS_MAX_SHIELDS = 1.0
 #: Geometries outside the supported range, with the reason (warned about).
 UNSUPPORTED_GEOMETRY: dict = {}  # both geometries are supported (the map's periodic cases pass)
 
@@ -403,6 +410,12 @@ class Scene:
                           f" sqrt(d/g), more than {WINDOW_TIMES:g} drag relaxation times t_d = {t_drag:.3g}: the column "
                           "lags transients (the grain-fluid exchange then misses by up to 15% of Theta until the flux "
                           "is steady)", UserWarning, stacklevel=2)
+        held = self.fluid_forces_every is not None and self.fluid_forces_every > 1
+        if self.shields > SKIPS_MAX_SHIELDS and (held or self.steps_per_contact < 50):
+            warnings.warn(f"shields = {self.shields:g} with fluid_forces_every = {self.fluid_forces_every} and "
+                          f"steps_per_contact = {self.steps_per_contact:g}: above Theta = {SKIPS_MAX_SHIELDS:g} these "
+                          "skips cost the grain-fluid exchange a few per cent of Theta (4-6% at Theta = 3 against 1-2% "
+                          "with fluid_forces_every = None, steps_per_contact = 50)", UserWarning, stacklevel=2)
         if self.geometry in UNSUPPORTED_GEOMETRY:
             warnings.warn(f"geometry = {self.geometry!r} is outside the supported range: "
                           f"{UNSUPPORTED_GEOMETRY[self.geometry]}", UserWarning, stacklevel=2)
