@@ -123,7 +123,7 @@ def test_the_skips_at_a_high_shields_number_are_warned_about():
     """Above SKIPS_MAX_SHIELDS the held fluid and t_c/25 cost the exchange a few per cent of
     Theta (make stress at Theta = 3): warned about, and not once the skips are off."""
     from sedtrans.scene import SKIPS_MAX_SHIELDS
-    with pytest.warns(UserWarning, match=r"^shields = 3 with fluid_forces_every = 10 and steps_per_contact = 25"):
+    with pytest.warns(UserWarning, match=r"^shields = 3 with fluid_forces_every = None and steps_per_contact = 25"):
         Scene(density_ratio=2.0, shields=3.0).validate()
     with warnings.catch_warnings():
         warnings.simplefilter("error")

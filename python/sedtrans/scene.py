@@ -174,9 +174,12 @@ class Scene:
     fluid_forces_every : int or None
         Steps between recomputations of the fluid at each grain (its velocity there and the
         Archimedes force), held in between while the drag follows the grain's velocity
-        every step (fix keyword ``forces``); ``None``: the fix's default, every step.  10:
-        0.013 sqrt(d/g) at t_c/25, a grain moves a few hundredths of d meanwhile in bed
-        load; -10% wall time, no effect on q_sat beyond the benchmark's spread.
+        every step (fix keyword ``forces``); ``None`` (default): the fix's default, every
+        step.  A hold of 10 steps saves ~10% of the wall time and leaves the bed-load flux
+        unchanged (paper size, s = 2, Theta = 0.3: 0.632 against 0.628 over the same
+        window), but it biases saltation: at s = 2000, Theta = 0.1, 1000 d, the same bed
+        gave q_sat = 0.118 held against 0.127 every step and 0.127 at the landed numerics
+        (-7%), so it is off by default.
     neighbor_skin : float or None
         LIGGGHTS neighbour-list skin (d).  ``None``: 0.3 d in bed load (the lists are
         rebuilt every few hundred steps), 1.0 d from s = 10 on (saltating grains fly at up to
@@ -211,7 +214,7 @@ class Scene:
     frozen_depth: float | None = None
     grid_fraction: float | None = None
     fluid_window: float | None = None
-    fluid_forces_every: int | None = 10
+    fluid_forces_every: int | None = None
     neighbor_skin: float | None = None
     fluid_update: int | None = None
     fluid_sample: int | None = None
