@@ -288,7 +288,7 @@ def fig10(store=None, curves=None):
     fig, drawn = _profile_figure(curves, draw, r"$u/u_{*d}$", (10, 100), insets=True)
     for inset, s, c in drawn:
         t, th = c["table"], c["threshold"]
-        if th.ok:
+        if th.ok and th["shields_threshold"] > 0:  # a fit can place Theta_d at or below zero
             x, um = [], []
             for i in np.nonzero(t["transport"])[0]:
                 r = t.result(int(i))
