@@ -264,6 +264,17 @@ class Scene:
         return units.contact_time(self.stiffness, self.damping, 0.5)
 
     @property
+    def drag_relaxation_time(self) -> float:
+        """The shortest drag relaxation time t_d of the scene's grains (sqrt(d/g)): the
+        smallest grain at its terminal slip w_s, where the drag balances the buoyant weight,
+        so m/c = w_s/((1 - 1/s) g) (Eqs. 3-4)."""
+        d = self.min_diameter
+        a, b = math.sqrt(ColumnParams.cd_inf), math.sqrt(ColumnParams.Ru_c * self.viscosity / d)
+        c = math.sqrt(4.0 / 3.0 * (self.density_ratio - 1.0) * d)  # C_d w^2 = (4/3)(s - 1) g d, Eqs. 3-4
+        w_s = ((-b + math.sqrt(b * b + 4.0 * a * c)) / (2.0 * a)) ** 2 if a > 0 else (c / b) ** 2
+        return w_s / (1.0 - 1.0 / self.density_ratio)
+
+    @property
     def timestep(self) -> float:
         return self.contact_time / self.steps_per_contact
 
@@ -389,11 +400,7 @@ class Scene:
              and self.update_every % self.sample_every == 0, "must be a whole number dividing fluid_update")
         need("seed", self.seed >= 1 and float(self.seed).is_integer(), "must be a whole number >= 1")
         # the drag is explicit in the grain velocity: its step (dt, or the hold) within HOLD_FRACTION t_d
-        d = self.min_diameter
-        a, b = math.sqrt(ColumnParams.cd_inf), math.sqrt(ColumnParams.Ru_c * self.viscosity / d)
-        c = math.sqrt(4.0 / 3.0 * (self.density_ratio - 1.0) * d)  # C_d w^2 = (4/3)(s - 1) g d, Eqs. 3-4
-        w_s = ((-b + math.sqrt(b * b + 4.0 * a * c)) / (2.0 * a)) ** 2 if a > 0 else (c / b) ** 2
-        t_drag = w_s / (1.0 - 1.0 / self.density_ratio)
+        t_drag = self.drag_relaxation_time
         limit = HOLD_FRACTION * t_drag
         if self.timestep > limit:
             need("steps_per_contact", False,

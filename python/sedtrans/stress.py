@@ -50,7 +50,7 @@ import numpy as np
 
 from . import analysis, decks, engine, rawio, records, units
 from .bed import prepare_bed
-from .column import FIX_DEFAULTS, ColumnParams
+from .column import FIX_DEFAULTS
 from .deckvalues import fluid_extent, transport_values
 from .paths import repo_root
 from .results import read_result
@@ -224,14 +224,9 @@ def control(scene: Scene | None = None, run_time: float | None = None) -> RunCon
 
 
 def drag_relaxation_time(scene: Scene) -> float:
-    """The shortest drag relaxation time of the scene's grains (sqrt(d/g)): the smallest
-    grain at its terminal slip w_s, where the drag c w_s balances the buoyant weight, so
-    m/c = w_s/((1 - 1/s) g) (Eqs. 3-4; the slip of saltating grains is of order w_s,
-    of bed-load grains less, and c grows with the slip)."""
-    d = scene.min_diameter
-    p = ColumnParams(rho=scene.fluid_density, nu=scene.viscosity, ustar=scene.shear_velocity)
-    w = analysis.terminal_velocity(scene.density_ratio, scene.viscosity, d, 1.0, p.cd_inf, p.Ru_c)
-    return w / (1.0 - 1.0 / scene.density_ratio)
+    """The shortest drag relaxation time of the scene's grains (sqrt(d/g)):
+    :attr:`Scene.drag_relaxation_time`, the one validation uses."""
+    return scene.drag_relaxation_time
 
 
 # ---------------------------------------------------------------------------
