@@ -42,6 +42,7 @@ FixRansColumn::FixRansColumn(LAMMPS *lmp, int narg, char **arg)
       fine_(-1.0),
       stretch_(defaults::stretch), dzmax_(-1.0), update_every_(static_cast<int>(defaults::update)),
       sample_every_(static_cast<int>(defaults::sample)), forces_every_(static_cast<int>(defaults::forces)),
+      follow_(defaults::follow),
       held_(NULL), held_id_(NULL), window_(defaults::window), buoyancy_(true), output_name_(NULL), output_every_(0), out_(NULL), budget_name_(NULL),
       budget_every_(0), budget_out_(NULL), summed_step_(-1) {
   local_sums_[0] = local_sums_[1] = local_sums_[2] = 0.0;
@@ -122,9 +123,11 @@ void FixRansColumn::post_create() {
   const std::string id = std::string("rans_column_held_") + this->id;
   held_id_ = new char[id.size() + 1];
   strcpy(held_id_, id.c_str());
-  // per grain: the fluid velocity at its centre and its Archimedes force, as last computed
-  const char *fixarg[10] = {held_id_, "all", "property/atom", held_id_, "vector", "no", "no", "no", "0.", "0."};
-  held_ = modify->add_fix_property_atom(10, const_cast<char **>(fixarg), style);
+  // per grain: the fluid velocity at its centre, its Archimedes force, and the height of its
+  // centre, as last computed (-inf: never, so the first use recomputes)
+  const char *fixarg[11] = {held_id_, "all", "property/atom", held_id_, "vector", "no", "no", "no",
+                            "0.", "0.", "-1e300"};
+  held_ = modify->add_fix_property_atom(11, const_cast<char **>(fixarg), style);
 }
 
 void FixRansColumn::pre_delete(bool unfixflag) {
@@ -197,6 +200,7 @@ void FixRansColumn::parse(int narg, char **arg) {
       {"dz", &dz_, 0.0, false, INFINITY},          {"fine", &fine_, 0.0, true, INFINITY},
       {"stretch", &stretch_, 1.0, true, 2.0},      {"dzmax", &dzmax_, 0.0, false, INFINITY},
       {"window", &window_, 1.0, true, INFINITY},   {"dzfraction", &dz_fraction_, 0.0, false, 1.0},
+      {"follow", &follow_, 0.0, true, INFINITY},
   };
   struct IntKeyword {
     const char *name;
@@ -361,9 +365,12 @@ void FixRansColumn::setup(int /*vflag*/) {
   }
   apply_forces(true);
   if (budget_every_ > 0 && update->ntimestep % budget_every_ == 0) write_budget();
+  own_time_ = 0.0;
+  run_start_ = MPI_Wtime();
 }
 
 void FixRansColumn::post_force(int /*vflag*/) {
+  const double t0 = MPI_Wtime();
   const bigint step = update->ntimestep;
   if (step % sample_every_ == 0) sample();
   if (step % update_every_ == 0) {
@@ -374,6 +381,24 @@ void FixRansColumn::post_force(int /*vflag*/) {
   // a fresh solve changes the profile: the held forces are recomputed with it
   apply_forces(step % update_every_ == 0);
   if (budget_every_ > 0 && step % budget_every_ == 0) write_budget();
+  own_time_ += MPI_Wtime() - t0;
+}
+
+// The fix's own cost, measured inside the run it adds to (so free of the run-to-run noise
+// of comparing two runs): the wall time of post_force, averaged over the ranks, against
+// the run's wall time since setup.
+void FixRansColumn::post_run() {
+  const double elapsed = MPI_Wtime() - run_start_;
+  double mean = 0.0;
+  MPI_Allreduce(&own_time_, &mean, 1, MPI_DOUBLE, MPI_SUM, world);
+  mean /= comm->nprocs;
+  if (comm->me == 0) {
+    char line[256];
+    snprintf(line, sizeof(line), "fix rans/column own time: %.6g s of %.6g s (%.3f%%), mean over %d rank(s)\n",
+             mean, elapsed, elapsed > 0.0 ? 100.0 * mean / elapsed : 0.0, comm->nprocs);
+    if (screen) fputs(line, screen);
+    if (logfile) fputs(line, logfile);
+  }
 }
 
 double FixRansColumn::area() const { return domain->xprd * domain->yprd; }
@@ -464,8 +489,11 @@ void FixRansColumn::apply_forces(bool fresh) {
   // costly part: cell lookups, interpolation, the sphere's integral) is recomputed every N
   // steps and on every solve, and held in between; the drag is evaluated every step with the
   // grain's own velocity, so it responds at once (no explicit lag on the drag relaxation)
+  // (follow DZ: also as soon as the grain has moved DZ in z since, so that a flying grain is
+  // recomputed every step and a grain of the bed at rest only on solves)
   double **held = held_ ? held_->array_atom : NULL;
-  const bool recompute = !held || fresh || update->ntimestep % forces_every_ == 0;
+  const bool recompute_all = !held || fresh || update->ntimestep % forces_every_ == 0;
+  const double follow = follow_ > 0.0 ? follow_ : INFINITY;
   const double zlo = zlo_, zhi = column_->grid().zhi();
   const double bx = -params_.rho * gravity_[0], by = -params_.rho * gravity_[1], bz = -params_.rho * gravity_[2];
   const bool archimedes = params_.archimedes;
@@ -475,7 +503,10 @@ void FixRansColumn::apply_forces(bool fresh) {
     const double r = radius[i], z = x[i][2];
     before_sum += f[i][0];
     if (z + r <= zlo && !buoyancy_) {  // below the column: the fluid is at rest there
-      if (held) held[i][0] = held[i][1] = 0.0;
+      if (held) {
+        held[i][0] = held[i][1] = 0.0;
+        held[i][2] = -1e300;  // recomputed when it enters the column
+      }
       continue;
     }
     if (z > zhi) {
@@ -486,7 +517,7 @@ void FixRansColumn::apply_forces(bool fresh) {
       error->one(FLERR, buf);
     }
     double u = 0.0, fx = 0.0, fy = 0.0, fz = 0.0, arch = 0.0;
-    if (recompute) {
+    if (recompute_all || std::fabs(z - held[i][2]) > follow) {
       if (z + r > zlo) {
         column_->fluid_on_grain(z, r, u, arch);  // Eqs. 5, 14 (arch: the sphere's integral)
         if (!archimedes) arch = 0.0;
@@ -494,6 +525,7 @@ void FixRansColumn::apply_forces(bool fresh) {
       if (held) {
         held[i][0] = u;
         held[i][1] = arch;
+        held[i][2] = z;
       }
     } else {
       u = held[i][0];

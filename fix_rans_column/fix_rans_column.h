@@ -29,6 +29,7 @@ class FixRansColumn : public Fix {
   void init();
   void setup(int);
   void post_force(int);
+  void post_run();
   double compute_array(int, int);
   double compute_vector(int);
   void write_restart(FILE *);
@@ -58,7 +59,10 @@ class FixRansColumn : public Fix {
   // grid keywords (negative = derive the default in the constructor)
   double zlo_, zhi_, dz_, dz_fraction_, fine_, stretch_, dzmax_;
   int update_every_, sample_every_, forces_every_;
-  // per-grain fluid held between recomputations (forces N > 1): u at the grain, x Archimedes
+  // follow DZ: a held grain's fluid is recomputed once the grain has moved DZ in z (0: off)
+  double follow_;
+  // per-grain fluid held between recomputations (forces N > 1): u at the grain, x Archimedes,
+  // and the height it was computed at
   class FixPropertyAtom *held_;
   char *held_id_;
   double window_;
@@ -77,6 +81,9 @@ class FixRansColumn : public Fix {
   double local_sums_[3], global_sums_[3];
   bigint summed_step_;
   std::vector<double> table_;  // node rows x kColumns, refreshed after each solve
+  // wall time spent in post_force since the end of setup, and when setup ended (MPI_Wtime):
+  // post_run reports the fix's own share of the run (bench cost reads it from the log)
+  double own_time_ = 0.0, run_start_ = 0.0;
 };
 
 }  // namespace LAMMPS_NS

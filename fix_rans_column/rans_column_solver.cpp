@@ -123,13 +123,6 @@ void Grid::build_lookup() {
 // ---------------------------------------------------------------------------
 // Grain-scale formulas
 
-double drag_coefficient(const Params &p, double d, double slip) {
-  // Eqs. 3-4: f = (pi/8) rho d^2 C_d |du| du with C_d = (sqrt(Cd_inf) + sqrt(Ru_c/R_u))^2,
-  // R_u = |du| d / nu.  C_d |du| = (sqrt(Cd_inf |du|) + sqrt(Ru_c nu / d))^2 is finite at 0.
-  const double a = std::sqrt(p.cd_inf * slip) + std::sqrt(p.Ru_c * p.nu / d);
-  return 0.125 * kPi * p.rho * d * d * a * a;
-}
-
 void drag_linearised(const Params &p, double d, double u0, const double v[3], double &beta, double &force) {
   const double dx = u0 - v[0];
   const double slip = std::sqrt(dx * dx + v[1] * v[1] + v[2] * v[2]);
@@ -493,6 +486,25 @@ void Column::prepare_forces() {
     mom1_[k + 1] = mom1_[k] + gcell_[k] * 0.5 * (y1 * y1 - y0 * y0);
     mom2_[k + 1] = mom2_[k] + gcell_[k] * (y1 * y1 * y1 - y0 * y0 * y0) / 3.0;
   }
+  // The same, as what a lookup in cell k evaluates: G_n(y) = int_0^y g y'^n dy' =
+  // e_n + g y^(n+1)/(n+1) for y in the cell, and the Hermite cubic of u in s = z - z_k
+  // (expanded from t = s/h), so the per-grain work has no division and one table row.
+  cellpoly_.assign(4 * static_cast<size_t>(nc), 0.0);
+  ucubic_.assign(4 * static_cast<size_t>(nc), 0.0);
+  for (int k = 0; k < nc; ++k) {
+    const double g = gcell_[k], y = g_.z(k) - g_.zlo();
+    double *e = &cellpoly_[4 * static_cast<size_t>(k)];
+    e[0] = g;
+    e[1] = mom0_[k] - g * y;
+    e[2] = mom1_[k] - g * 0.5 * y * y;
+    e[3] = mom2_[k] - g * y * y * y / 3.0;
+    const double h = g_.h(k), u0 = u_[k], u1 = u_[k + 1], m0 = h * dudz_[k], m1 = h * dudz_[k + 1];
+    double *c = &ucubic_[4 * static_cast<size_t>(k)];
+    c[0] = u0;
+    c[1] = dudz_[k];
+    c[2] = (3.0 * (u1 - u0) - 2.0 * m0 - m1) / (h * h);
+    c[3] = (2.0 * (u0 - u1) + m0 + m1) / (h * h * h);
+  }
 }
 
 double Column::archimedes_force(double zc, double r) const {
@@ -514,11 +526,11 @@ double Column::archimedes_force(double zc, double r) const {
   // pi (r^2 - (y - yc)^2) integrated against the piecewise-constant dtau/dz from
   // the cumulative moments, O(1) per grain.
   const double zlo = g_.zlo(), ya = a - zlo, yb = b - zlo, yc = zc - zlo;
-  const double yka = g_.z(ka) - zlo, ykb = g_.z(kb) - zlo, ga = gcell_[ka], gb = gcell_[kb];
-  const double j0 = (mom0_[kb] + gb * (yb - ykb)) - (mom0_[ka] + ga * (ya - yka));
-  const double j1 = (mom1_[kb] + gb * 0.5 * (yb * yb - ykb * ykb)) - (mom1_[ka] + ga * 0.5 * (ya * ya - yka * yka));
-  const double j2 = (mom2_[kb] + gb * (yb * yb * yb - ykb * ykb * ykb) / 3.0) -
-                    (mom2_[ka] + ga * (ya * ya * ya - yka * yka * yka) / 3.0);
+  const double *ea = &cellpoly_[4 * static_cast<size_t>(ka)], *eb = &cellpoly_[4 * static_cast<size_t>(kb)];
+  const double third = 1.0 / 3.0;
+  const double j0 = (eb[1] + eb[0] * yb) - (ea[1] + ea[0] * ya);
+  const double j1 = (eb[2] + eb[0] * 0.5 * yb * yb) - (ea[2] + ea[0] * 0.5 * ya * ya);
+  const double j2 = (eb[3] + eb[0] * third * yb * yb * yb) - (ea[3] + ea[0] * third * ya * ya * ya);
   return kPi * ((r * r - yc * yc) * j0 + 2.0 * yc * j1 - j2);
 }
 
@@ -581,7 +593,10 @@ inline double hermite(const Grid &g, const std::vector<double> &u, const std::ve
 double Column::velocity(double zz) const {
   if (zz <= g_.zlo()) return 0.0;
   if (zz >= g_.zhi()) return u_.back();
-  return hermite(g_, u_, dudz_, g_.locate(zz), zz);
+  const int k = g_.locate(zz);
+  if (ucubic_.empty()) return hermite(g_, u_, dudz_, k, zz);  // before the first solve
+  const double *c = &ucubic_[4 * static_cast<size_t>(k)], s = zz - g_.z(k);
+  return c[0] + s * (c[1] + s * (c[2] + s * c[3]));
 }
 
 void Column::fluid_on_grain(double zc, double r, double &u, double &arch) const {

@@ -35,6 +35,7 @@
 #ifndef SEDTRANS_RANS_COLUMN_SOLVER_H
 #define SEDTRANS_RANS_COLUMN_SOLVER_H
 
+#include <cmath>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -100,6 +101,8 @@ void validate(const Params &p);
                  "relaxation time (>~ 1 sqrt(d/g)); the drag is implicit in u")                          \
   X(sample, 10, "steps between drag samples: 10 per solve")                                             \
   X(forces, 1, "steps between recomputations of the per-grain fluid forces (held in between): every step") \
+  X(follow, 0.0, "with forces N > 1, also recompute a grain's fluid once it has moved this far in z (d) " \
+                 "since its last computation; 0: off")                                              \
   X(window, 1.0, "blocks in the running average of the cell data: the latest block only")
 
 namespace fix_defaults {
@@ -153,8 +156,14 @@ class Grid {
 };
 
 // Drag coefficient c_p with f_drag = c_p (u - u^p) (Eqs. 3-4), written in a
-// form that stays finite as the slip speed -> 0 (Stokes: 3 pi rho nu d).
-double drag_coefficient(const Params &p, double diameter, double slip_speed);
+// form that stays finite as the slip speed -> 0 (Stokes: 3 pi rho nu d):
+// f = (pi/8) rho d^2 C_d |du| du with C_d = (sqrt(Cd_inf) + sqrt(Ru_c/R_u))^2,
+// R_u = |du| d / nu, so C_d |du| = (sqrt(Cd_inf |du|) + sqrt(Ru_c nu / d))^2.
+// Inline: the fix calls it for every grain at every step.
+inline double drag_coefficient(const Params &p, double d, double slip) {
+  const double a = std::sqrt(p.cd_inf * slip) + std::sqrt(p.Ru_c * p.nu / d);
+  return 0.125 * 3.14159265358979323846 * p.rho * d * d * a * a;
+}
 
 // A grain's horizontal drag at fluid velocity u0 and its derivative in u:
 // f_x(u) ~ force + beta (u - u0), beta = d f_x/du at u0 (Newton), so the implicit
@@ -287,6 +296,10 @@ class Column {
   // dtau^f/dz per cell at the solved profile, and its moments int g y^n dy
   // (y = z - zlo, n = 0, 1, 2) from zlo to each node, for archimedes_force
   std::vector<double> gcell_, mom0_, mom1_, mom2_;
+  // Per cell k, what the per-grain lookups evaluate (prepare_forces): the moments as
+  // polynomials in y valid inside the cell, G_n(y) = e_n + g y^(n+1)/(n+1) (layout g, e0,
+  // e1, e2), and the Hermite cubic of u in s = z - z_k (layout c0..c3).
+  std::vector<double> cellpoly_, ucubic_;
   // control-volume source S_i = src_a_ u_i - src_b_, Newton work arrays
   std::vector<double> src_a_, src_b_, res_, jl_, jd_, ju_;
   bool bed_mode_ = false;

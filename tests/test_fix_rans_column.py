@@ -169,6 +169,19 @@ def test_frozen_bed_receives_exactly_what_the_fluid_loses(tmp_path, tiny_bed, ar
     assert np.all(allfx["c_basefx"] == 0.0)
 
 
+def test_fluid_held_on_grains_that_do_not_move_is_the_fluid_of_every_step(tmp_path, tiny_bed):
+    """``forces 100 follow 1e-3`` (the fluid at a grain held between solves unless the grain
+    moves): on grains that do not move, the held fluid is the one recomputed at every step,
+    so the forces and both sides of the budget are the same to round-off at every record."""
+    (tmp_path / "every").mkdir()
+    (tmp_path / "held").mkdir()
+    every, _ = _frozen(tmp_path / "every", tiny_bed, TINY, steps=600, pairs=0)
+    held, _ = _frozen(tmp_path / "held", tiny_bed, TINY, steps=600, pairs=0, forces=100, follow=1e-3)
+    assert every.shape == held.shape and every.shape[0] >= 6
+    np.testing.assert_allclose(held[:, 2:7], every[:, 2:7], rtol=1e-12, atol=0.0)
+    assert np.all(every[:, 2] > 0)  # there is a drag to compare
+
+
 def _contact_sum_after_restart(tmp_path, scene):
     bed = prepare_bed(scene, cache=tmp_path / "cache")
     _, allfx = _frozen(tmp_path, bed, scene, steps=200, fluid=0)

@@ -8,7 +8,7 @@ error it costs.  Not part of ``make test``.
     own from the defaults.  For each setting: the wall time of the transport run (the bed
     prepared before, and timed apart), and its difference from the reference in q_sat, in
     u(z) and in φ(z), each with the statistical uncertainty of both runs, so noise is never
-    read as accuracy.  Writes ``bench/out/knobs.json``, a table, and ``bench/out/pareto.png``
+    read as accuracy.  Writes ``bench/out/knobs-<size>.json``, a table, and ``bench/out/pareto-<size>.png``
     (wall time against total error, one curve per knob, the Pareto front marked).
 ``python -m sedtrans.bench cost``
     What the fix and the recording add to the wall time of the same deck (a settled bed).
@@ -19,7 +19,8 @@ error it costs.  Not part of ``make test``.
     Yade's HydroForceEngine example beside ours, per grain per contact time
     (:mod:`sedtrans.peer`).
 
-Timings on a shared 2-core machine are noisy: every comparison is made within one
+Every subcommand gathers what ``bench/out`` holds into ``bench/results.json`` (one object,
+a key per file).  Timings on a shared 2-core machine are noisy: every comparison is made within one
 invocation, as ratios, with the absolute numbers beside them.
 """
 from __future__ import annotations
@@ -50,6 +51,10 @@ __all__ = ["loop_times", "cost", "REFERENCES", "knob_cases", "run_knobs", "scali
 BENCH_DIR = repo_root() / "bench"
 
 
+#: the fix's report of its own time (fix_rans_column.cpp, post_run)
+_OWN_TIME = re.compile(r"fix rans/column own time: ([0-9.eE+-]+) s of ([0-9.eE+-]+) s")
+
+
 def loop_times(log: Path) -> dict:
     """'Loop time' and the breakdown of a LIGGGHTS log: seconds spent in Pair, Neigh, Comm,
     Outpt and Other (LIGGGHTS counts the fixes, hence fix rans/column, in Other)."""
@@ -65,6 +70,10 @@ def loop_times(log: Path) -> dict:
     mm = re.search(r"Neighbor list builds = (\d+)", text)
     if mm:
         out["neighbor_builds"] = int(mm.group(1))
+    mm = _OWN_TIME.search(text)
+    if mm:  # the fix's own wall time, measured inside this run, and its share of it
+        out["fix_own"] = float(mm.group(1))
+        out["fix_own_share"] = float(mm.group(1)) / float(mm.group(2))
     return out
 
 
@@ -96,10 +105,15 @@ def cost(scene: Scene | None = None, steps: int = 2000, nprocs: int = 1, repeats
                 if name not in best or t["loop"] < best[name]["loop"]:
                     best[name] = t
     per_step = {k: v["loop"] / steps for k, v in best.items()}
+    own = best["no_records"].get("fix_own_share", math.nan)
     return {"grains": bed.info["n_mobile"], "steps": steps, "nprocs": nprocs, "per_step": per_step,
             "fix_and_records": per_step["full"] / per_step["bare"] - 1.0,
             "records": per_step["full"] / per_step["no_records"] - 1.0,
-            "fix": per_step["no_records"] / per_step["bare"] - 1.0, "breakdown": best}
+            "fix": per_step["no_records"] / per_step["bare"] - 1.0,
+            # what the fix adds, measured inside the run (no run-to-run noise, no physics):
+            # its own time T of the run's E, so the run without it would take E - T
+            "fix_own_share": own, "fix_own": own / (1.0 - own) if own == own else math.nan,
+            "breakdown": best}
 
 
 # ---------------------------------------------------------------------------
@@ -117,7 +131,7 @@ REFERENCES = {
 #: The landed numerics (issue 9's "today"): what the reference and "all skips off" use.
 LANDED = {"steps_per_contact": 50.0, "frozen_depth": None, "column_depth": 5.0, "fluid_update": 100,
           "fluid_sample": 10, "grid_fraction": None, "fluid_window": None, "neighbor_skin": 0.3,
-          "fluid_forces_every": None, "bed_unit": None}
+          "fluid_forces_every": None, "fluid_follow": None, "bed_unit": None}
 #: The reference runs long, averaging after the slow relaxation of the flux (after an
 #: overshoot it relaxes over ~100-150 sqrt(d/g) in bed load, as the sheared surface settles):
 #: (min_transient, max_time) in sqrt(d/g).
@@ -134,6 +148,7 @@ KNOBS = {
     "grid_fraction": [0.1, None, 0.5],
     "neighbor_skin": [0.3, 0.6, 1.0],
     "fluid_forces_every": [1, 5, 10, 25],
+    "fluid_follow": [None, 1e-4, 1e-3, 1e-2],
     "bed_unit": [None, 100.0],
     "bed_depth": [6.0, 10.0, 14.0],
     "nprocs": [1, 2],
@@ -273,6 +288,8 @@ def run_knobs(size: str = "quick", references=("bedload", "saltation"), defaults
                   f"dq = {dq:+.3g} +- {dq_err:.2g}, du = {du:.2g} +- {du_err:.2g}", flush=True)
         report[name] = rows
     (out / f"knobs-{size}{tag}.json").write_text(json.dumps(report, indent=1))
+    if out == BENCH_DIR / "out":
+        collect()
     _knob_figure(report, out / f"pareto-{size}{tag}.png")
     return report
 
@@ -338,6 +355,8 @@ def scaling(lengths=(50.0, 100.0, 200.0, 500.0, 1000.0), ranks=(1, 2), steps: in
                           f"fix {'on ' if with_fluid else 'off'}: {rows[-1]['per_step'] * 1e3:.3f} ms/step, "
                           f"{rows[-1]['grain_steps_per_s']:.3g} grain-steps/s", flush=True)
     (out / "scaling.json").write_text(json.dumps(rows, indent=1))
+    if out == BENCH_DIR / "out":
+        collect()
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -380,6 +399,23 @@ def peer_comparison(grains: int = 3000, steps: int = 3000) -> dict:
             "speedup": peer.speedup(ours, yade)}
 
 
+def _save(name: str, record) -> None:
+    """Write bench/out/NAME.json, then gather every bench/out/*.json into bench/results.json
+    (one object, a key per file: cost, peer, scaling, knobs-paper, knobs-quick, ...)."""
+    out = BENCH_DIR / "out"
+    out.mkdir(parents=True, exist_ok=True)
+    (out / f"{name}.json").write_text(json.dumps(record, indent=1, default=str))
+    collect()
+
+
+def collect() -> Path:
+    """bench/results.json from what bench/out holds (git-ignored, like bench/out)."""
+    merged = {p.stem: json.loads(p.read_text()) for p in sorted((BENCH_DIR / "out").glob("*.json"))}
+    path = BENCH_DIR / "results.json"
+    path.write_text(json.dumps(merged, indent=1, default=str))
+    return path
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m sedtrans.bench")
     sub = p.add_subparsers(dest="what", required=True)
@@ -405,6 +441,10 @@ def main(argv=None) -> int:
         print(f"  bare DEM:                 {ps['bare'] * 1e3:.3f} ms/step")
         print(f"  with the fix:             {ps['no_records'] * 1e3:.3f} ms/step  ({r['fix'] * 100:+.1f}%)")
         print(f"  with fix and recording:   {ps['full'] * 1e3:.3f} ms/step  ({r['fix_and_records'] * 100:+.1f}%)")
+        print(f"  the fix's own time inside its run: {r['fix_own_share'] * 100:.1f}% of the run, i.e. "
+              f"{r['fix_own'] * 100:+.1f}% on the same run without it (the rest of the difference is the "
+              "physics: a moving surface)")
+        _save("cost", r)
     elif args.what == "knobs":
         size = "quick" if args.quick else "paper"
         report = run_knobs(size, tuple(args.reference or REFERENCES),
@@ -423,8 +463,7 @@ def main(argv=None) -> int:
               f"{y['wall_per_grain_per_contact_time'] * 1e6:.3g} us per grain per t_c")
         print(f"ours faster by {sp['per_contact_time']:.2f}x per grain per t_c, "
               f"{sp['per_sqrt_d_over_g']:.2f}x per grain per sqrt(d/g)")
-        (BENCH_DIR / "out").mkdir(parents=True, exist_ok=True)
-        (BENCH_DIR / "out" / "peer.json").write_text(json.dumps(r, indent=1, default=str))
+        _save("peer", r)
     return 0
 
 

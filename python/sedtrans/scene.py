@@ -180,6 +180,17 @@ class Scene:
         window), but it biases saltation: at s = 2000, Theta = 0.1, 1000 d, the same bed
         gave q_sat = 0.118 held against 0.127 every step and 0.127 at the landed numerics
         (-7%), so it is off by default.
+    fluid_follow : float or None
+        Skip of the fluid lookups of grains that do not move (fix keyword ``follow``): the
+        fluid at each grain (its velocity there and the Archimedes force) is held between
+        fluid solves and recomputed as soon as the grain has moved this far (d) in z since
+        its last computation; the drag still follows the grain's velocity at every step.
+        A grain flying (or rolling) faster than ``fluid_follow``/dt is recomputed every
+        step, a grain of the bed only on solves.  The held fluid velocity is off by at most
+        |du/dz| fluid_follow <= (u_*^2/nu) fluid_follow, i.e. fluid_follow x u_* d/nu of u_*
+        (bed load s = 2, R_e = 10, Theta = 0.3: 5.5e-4 u_* at 1e-4 d).  ``None``: recomputed
+        at every step (the landed numerics); ``fluid_forces_every``, when also given, caps
+        the hold in steps.
     neighbor_skin : float or None
         LIGGGHTS neighbour-list skin (d).  ``None``: 0.3 d in bed load (the lists are
         rebuilt every few hundred steps), 1.0 d from s = 10 on (saltating grains fly at up to
@@ -215,6 +226,7 @@ class Scene:
     grid_fraction: float | None = None
     fluid_window: float | None = None
     fluid_forces_every: int | None = None
+    fluid_follow: float | None = None
     neighbor_skin: float | None = None
     fluid_update: int | None = None
     fluid_sample: int | None = None
@@ -242,6 +254,15 @@ class Scene:
     def sample_every(self) -> int:
         """Steps between drag samples (``fluid_sample`` or the fix's default)."""
         return int(FIX_DEFAULTS["sample"] if self.fluid_sample is None else self.fluid_sample)
+
+    @property
+    def forces_every(self) -> int:
+        """Steps between recomputations of the fluid at each grain (fix keyword ``forces``):
+        ``fluid_forces_every``; else, with ``fluid_follow``, the solve interval (a grain is
+        then recomputed on solves and when it moves); else the fix's default (every step)."""
+        if self.fluid_forces_every is not None:
+            return int(self.fluid_forces_every)
+        return self.update_every if self.fluid_follow is not None else int(FIX_DEFAULTS["forces"])
 
     @property
     def skin(self) -> float:
@@ -341,7 +362,8 @@ class Scene:
             v = getattr(self, f.name)
             if v is None and f.name in ("height", "bed_grains", "bed_unit", "fluid_update", "fluid_sample",
                                         "frozen_depth",
-                                        "grid_fraction", "fluid_window", "fluid_forces_every", "neighbor_skin") \
+                                        "grid_fraction", "fluid_window", "fluid_forces_every", "fluid_follow",
+                                        "neighbor_skin") \
                     or f.name == "geometry":
                 continue
             need(f.name, _finite(v), "must be a finite number")
@@ -391,6 +413,8 @@ class Scene:
         if self.fluid_forces_every is not None:
             need("fluid_forces_every", self.fluid_forces_every >= 1 and float(self.fluid_forces_every).is_integer(),
                  "must be None or a whole number >= 1")
+        if self.fluid_follow is not None:
+            need("fluid_follow", 0.0 < self.fluid_follow <= 0.1, "must be None or in (0, 0.1] (d)")
         if self.frozen_depth is not None:
             need("frozen_depth", 1.0 <= self.frozen_depth < self.mobile_bed_depth,
                  f"must be None or in [1, bed depth {self.mobile_bed_depth:.3g}) (d below the surface)")

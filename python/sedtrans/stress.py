@@ -50,7 +50,6 @@ import numpy as np
 
 from . import analysis, decks, engine, rawio, records, units
 from .bed import prepare_bed
-from .column import FIX_DEFAULTS
 from .deckvalues import fluid_extent, transport_values
 from .paths import repo_root
 from .results import read_result
@@ -167,6 +166,10 @@ def _cases() -> list[Case]:
     # held fluid forces
     for n in (10, 100, 1000):
         add(f"forces{n}", "forces", values={"fluid_forces_every": n})
+    # held until the grain moves (fix keyword follow), in bed load and in air
+    for dz in (1e-4, 1e-2):
+        add(f"follow{dz:g}", "forces", values={"fluid_follow": dz})
+    add("air_follow1e-4", "forces", values={"density_ratio": 2000.0, "shields": 0.1, "fluid_follow": 1e-4})
     # time step up to the DEM limit (Scene.validate: at least 10 steps per contact)
     for n in (10.0, 20.0):
         add(f"steps_per_contact{n:g}", "timestep", values={"steps_per_contact": n})
@@ -233,7 +236,7 @@ def drag_relaxation_time(scene: Scene) -> float:
 # the probe: the transport deck continued, with records at every solve
 
 _RUN_LINE = "run             ${steps}"
-_FORCES_LINE = "forces ${fluid_forces} &"
+_FORCES_LINE = "forces ${fluid_forces} follow ${fluid_follow} &"
 
 
 def _probe_deck(values: dict, dump_every: int, nodes: list[int] | None, fix_keywords: str) -> str:
@@ -259,7 +262,7 @@ def _probe_deck(values: dict, dump_every: int, nodes: list[int] | None, fix_keyw
             raise RuntimeError(f"inputs/transport.in: the probe needs exactly one line with {anchor!r}")
     text = text.replace(_RUN_LINE, "\n".join(extra) + "\n" + _RUN_LINE)
     if fix_keywords:
-        text = text.replace(_FORCES_LINE, f"forces ${{fluid_forces}} {fix_keywords} &")
+        text = text.replace(_FORCES_LINE, f"forces ${{fluid_forces}} follow ${{fluid_follow}} {fix_keywords} &")
     return text
 
 
@@ -532,8 +535,7 @@ def run_case(case: Case, out: Path, cache: Path, retry_failed: bool = False, war
            "fix_keywords": case.fix_keywords, "scene": scene.to_dict(), "status": "ok", "message": "",
            "timestep": scene.timestep, "update_time": scene.timestep * scene.update_every,
            # forces are recomputed on every solve too (fix keyword forces)
-           "forces_time": scene.timestep * min(int(scene.fluid_forces_every or FIX_DEFAULTS["forces"]),
-                                               scene.update_every)}
+           "forces_time": scene.timestep * min(scene.forces_every, scene.update_every)}
     t0 = time.monotonic()
     try:
         row["warnings"] = _warnings_of(scene) if warned is None else warned
