@@ -330,12 +330,13 @@ def test_a_run_cannot_start_from_a_run_on_another_bed(tiny_result, tmp_path, cac
         run_scene(other, QUICK, tmp_path / "x", progress=False, cache=cache, start_from=tiny_result.parent)
 
 
-@pytest.mark.parametrize("hold", [{"fluid_forces_every": 10}, {"fluid_follow": 1e-3}], ids=["every10", "follow"])
+@pytest.mark.parametrize("hold", [{"fluid_follow": None, "fluid_forces_every": 10}, {"fluid_follow": None}],
+                         ids=["every10", "every_step"])
 def test_fluid_forces_held_between_recomputations_keep_flux_and_budget(tiny_result, tmp_path, cache, hold):
-    """The fluid at each grain recomputed every 10 steps (0.006 sqrt(d/g), far below a grain's
-    drag relaxation time), or on solves and once the grain has moved 1e-3 d, and held in
-    between: the same flux within the statistical errors, and both sides of the fluid budget
-    still agree."""
+    """Against the default (the fluid at each grain held between solves until the grain has
+    moved 1e-3 d): recomputed every 10 steps (0.006 sqrt(d/g), far below a grain's drag
+    relaxation time) and held in between, or recomputed at every step: the same flux within
+    the statistical errors, and both sides of the fluid budget still agree."""
     from dataclasses import replace
     r = read_result(run_scene(replace(TINY, **hold), QUICK, tmp_path / "held", progress=False,
                               cache=cache))
@@ -351,7 +352,7 @@ def test_with_every_skip_off_the_flux_is_the_landed_one(tiny_result, tmp_path, c
     from dataclasses import replace
     from sedtrans.bench import LANDED
     landed = replace(TINY, **LANDED)
-    assert landed.steps_per_contact == 50.0 and landed.fluid_forces_every is None
+    assert landed.steps_per_contact == 50.0 and landed.fluid_forces_every is None and landed.fluid_follow is None
     r = read_result(run_scene(landed, QUICK, tmp_path / "landed", progress=False, cache=cache))
     a, b = read_result(tiny_result).summary, r.summary
     assert abs(a["q_sat"] - b["q_sat"]) < 3 * math.hypot(a["q_sat_err"], b["q_sat_err"])

@@ -93,10 +93,14 @@ def _time_deck(scene: Scene, bed, steps: int, nprocs: int, directory: Path, rest
 
 def cost(scene: Scene | None = None, steps: int = 2000, nprocs: int = 1, repeats: int = 2) -> dict:
     """Wall time per step of the transport deck on a settled bed, with the fix and the
-    recording, without the recording, and without either, alternating, best of ``repeats``."""
+    recording, without the recording, and without either, alternating, best of ``repeats``;
+    when the scene holds the fluid at the grains (``fluid_follow``, ``fluid_forces_every``),
+    also without the hold (``every_step``: the fluid recomputed at every grain every step)."""
     scene = scene or Scene(density_ratio=2.0, shields=0.3)
     bed = prepare_bed(scene, nprocs=nprocs)
     variants = {"full": {}, "no_records": {"with_records": 0}, "bare": {"with_records": 0, "with_fluid": 0}}
+    if scene.forces_every > 1:
+        variants["every_step"] = {"with_records": 0, "fluid_forces": 1, "fluid_follow": 0.0}
     best: dict = {}
     with tempfile.TemporaryDirectory() as tmp:
         for rep in range(repeats):
@@ -113,6 +117,7 @@ def cost(scene: Scene | None = None, steps: int = 2000, nprocs: int = 1, repeats
             # what the fix adds, measured inside the run (no run-to-run noise, no physics):
             # its own time T of the run's E, so the run without it would take E - T
             "fix_own_share": own, "fix_own": own / (1.0 - own) if own == own else math.nan,
+            "every_step_own_share": best.get("every_step", {}).get("fix_own_share", math.nan),
             "breakdown": best}
 
 
@@ -444,6 +449,9 @@ def main(argv=None) -> int:
         print(f"  the fix's own time inside its run: {r['fix_own_share'] * 100:.1f}% of the run, i.e. "
               f"{r['fix_own'] * 100:+.1f}% on the same run without it (the rest of the difference is the "
               "physics: a moving surface)")
+        if "every_step" in ps:
+            print(f"  the fix without its hold:  {ps['every_step'] * 1e3:.3f} ms/step, own time "
+                  f"{r['every_step_own_share'] * 100:.1f}% of the run")
         _save("cost", r)
     elif args.what == "knobs":
         size = "quick" if args.quick else "paper"

@@ -188,9 +188,13 @@ class Scene:
         A grain flying (or rolling) faster than ``fluid_follow``/dt is recomputed every
         step, a grain of the bed only on solves.  The held fluid velocity is off by at most
         |du/dz| fluid_follow <= (u_*^2/nu) fluid_follow, i.e. fluid_follow x u_* d/nu of u_*
-        (bed load s = 2, R_e = 10, Theta = 0.3: 5.5e-4 u_* at 1e-4 d).  ``None``: recomputed
-        at every step (the landed numerics); ``fluid_forces_every``, when also given, caps
-        the hold in steps.
+        (bed load s = 2, R_e = 10, Theta = 0.3: 5.5e-3 u_* at 1e-3 d; air s = 2000,
+        Theta = 0.1: 3.2e-3 u_*).  Default 1e-3 d: on the paper-size beds in transport, the
+        summed fluid force on the grains in the first steps after a shared state differs from
+        the every-step one by -2e-4 of the total in bed load and -6e-6 in air (before the
+        trajectories part), and the fix's own time falls from ~18% of the run to ~9% (one
+        rank, 1000 d bed).  ``None``: recomputed at every step (the landed numerics);
+        ``fluid_forces_every``, when also given, caps the hold in steps.
     neighbor_skin : float or None
         LIGGGHTS neighbour-list skin (d).  ``None``: 0.3 d in bed load (the lists are
         rebuilt every few hundred steps), 1.0 d from s = 10 on (saltating grains fly at up to
@@ -226,7 +230,7 @@ class Scene:
     grid_fraction: float | None = None
     fluid_window: float | None = None
     fluid_forces_every: int | None = None
-    fluid_follow: float | None = None
+    fluid_follow: float | None = 1e-3
     neighbor_skin: float | None = None
     fluid_update: int | None = None
     fluid_sample: int | None = None
