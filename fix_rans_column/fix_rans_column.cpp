@@ -45,6 +45,11 @@ FixRansColumn::FixRansColumn(LAMMPS *lmp, int narg, char **arg)
       follow_(defaults::follow),
       held_(NULL), held_id_(NULL), window_(defaults::window), buoyancy_(true), output_name_(NULL), output_every_(0), out_(NULL), budget_name_(NULL),
       budget_every_(0), budget_out_(NULL), summed_step_(-1) {
+  // diagnostic (environment SEDTRANS_CHECK_HOLD=1): compare every held fluid value with
+  // the exact one at the grain's current height and report the largest difference
+  const char *check = getenv("SEDTRANS_CHECK_HOLD");
+  check_hold_ = check && strcmp(check, "1") == 0;
+  hold_error_[0] = hold_error_[1] = hold_error_[2] = 0.0;
   local_sums_[0] = local_sums_[1] = local_sums_[2] = 0.0;
   global_sums_[0] = global_sums_[1] = global_sums_[2] = 0.0;
   gravity_[0] = gravity_[1] = gravity_[2] = 0.0;
@@ -367,6 +372,7 @@ void FixRansColumn::setup(int /*vflag*/) {
   if (budget_every_ > 0 && update->ntimestep % budget_every_ == 0) write_budget();
   own_time_ = 0.0;
   run_start_ = MPI_Wtime();
+  hold_error_[0] = hold_error_[1] = hold_error_[2] = 0.0;
 }
 
 void FixRansColumn::post_force(int /*vflag*/) {
@@ -398,6 +404,18 @@ void FixRansColumn::post_run() {
              mean, elapsed, elapsed > 0.0 ? 100.0 * mean / elapsed : 0.0, comm->nprocs);
     if (screen) fputs(line, screen);
     if (logfile) fputs(line, logfile);
+  }
+  if (check_hold_) {
+    double mx[2], n = 0.0;
+    MPI_Allreduce(hold_error_, mx, 2, MPI_DOUBLE, MPI_MAX, world);
+    MPI_Allreduce(&hold_error_[2], &n, 1, MPI_DOUBLE, MPI_SUM, world);
+    if (comm->me == 0) {
+      char line[256];
+      snprintf(line, sizeof(line), "fix rans/column held fluid: max |u - u_exact| = %.6g, max |arch - exact| = %.6g "
+               "over %.0f held grain-steps\n", mx[0], mx[1], n);
+      if (screen) fputs(line, screen);
+      if (logfile) fputs(line, logfile);
+    }
   }
 }
 
@@ -530,6 +548,14 @@ void FixRansColumn::apply_forces(bool fresh) {
     } else {
       u = held[i][0];
       arch = held[i][1];
+      if (check_hold_ && z + r > zlo) {  // diagnostic: the held fluid against the exact one
+        double ue = 0.0, ae = 0.0;
+        column_->fluid_on_grain(z, r, ue, ae);
+        if (!archimedes) ae = 0.0;
+        hold_error_[0] = std::fmax(hold_error_[0], std::fabs(u - ue));
+        hold_error_[1] = std::fmax(hold_error_[1], std::fabs(arch - ae));
+        hold_error_[2] += 1.0;
+      }
     }
     if (z > zlo) {
       const double sx = u - v[i][0], sy = -v[i][1], sz = -v[i][2];

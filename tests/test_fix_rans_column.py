@@ -182,6 +182,30 @@ def test_fluid_held_on_grains_that_do_not_move_is_the_fluid_of_every_step(tmp_pa
     assert np.all(every[:, 2] > 0)  # there is a drag to compare
 
 
+def test_held_fluid_of_moving_grains_stays_within_its_bound(tmp_path, tiny_bed, monkeypatch):
+    """``follow DZ`` in transport, on 2 ranks (grains change rank and are re-sorted): every
+    held fluid velocity is within |du/dz| DZ <= (u_*^2/nu) DZ of the exact one at the grain's
+    current height (the fix's own check, SEDTRANS_CHECK_HOLD=1, over every held grain-step)."""
+    from sedtrans.deckvalues import transport_values
+    from sedtrans.run import intervals
+    from sedtrans.scene import RunControl
+    follow = 1e-3
+    scene = dataclasses.replace(TINY, fluid_follow=follow)
+    vals = transport_values(scene, tiny_bed, intervals(scene, RunControl()), tiny_bed.restart, 3000)
+    vals.update(with_records=0)
+    monkeypatch.setenv("SEDTRANS_CHECK_HOLD", "1")
+    _run(tmp_path, "transport.in", vals, nprocs=2)
+    log = (tmp_path / "log.transport").read_text()
+    m = re.search(r"held fluid: max \|u - u_exact\| = (\S+), max \|arch - exact\| = (\S+) over (\d+) held", log)
+    assert m, "the fix did not report its check of the held fluid"
+    du, held = float(m.group(1)), int(m.group(3))
+    bound = scene.shear_velocity**2 / scene.viscosity * follow
+    assert held > 100000       # most grain-steps were held (the bed)
+    # some grains moved while held; none beyond the bound, with 1.5 for the cubic between
+    # nodes, whose slope can exceed the nodal ones (measured: 0.0028 against 0.0030)
+    assert 0.0 < du <= 1.5 * bound
+
+
 def _contact_sum_after_restart(tmp_path, scene):
     bed = prepare_bed(scene, cache=tmp_path / "cache")
     _, allfx = _frozen(tmp_path, bed, scene, steps=200, fluid=0)

@@ -330,13 +330,12 @@ def test_a_run_cannot_start_from_a_run_on_another_bed(tiny_result, tmp_path, cac
         run_scene(other, QUICK, tmp_path / "x", progress=False, cache=cache, start_from=tiny_result.parent)
 
 
-@pytest.mark.parametrize("hold", [{"fluid_follow": None, "fluid_forces_every": 10}, {"fluid_follow": None}],
-                         ids=["every10", "every_step"])
+@pytest.mark.parametrize("hold", [{"fluid_forces_every": 10}, {"fluid_follow": 1e-3}], ids=["every10", "follow"])
 def test_fluid_forces_held_between_recomputations_keep_flux_and_budget(tiny_result, tmp_path, cache, hold):
-    """Against the default (the fluid at each grain held between solves until the grain has
-    moved 1e-3 d): recomputed every 10 steps (0.006 sqrt(d/g), far below a grain's drag
-    relaxation time) and held in between, or recomputed at every step: the same flux within
-    the statistical errors, and both sides of the fluid budget still agree."""
+    """The fluid at each grain recomputed every 10 steps (0.006 sqrt(d/g), far below a grain's
+    drag relaxation time), or on solves and once the grain has moved 1e-3 d, and held in
+    between: on the tiny scene, the same flux within its statistical errors, and both sides
+    of the fluid budget still agree (the paper-size air flux does see the hold: Scene)."""
     from dataclasses import replace
     r = read_result(run_scene(replace(TINY, **hold), QUICK, tmp_path / "held", progress=False,
                               cache=cache))

@@ -102,10 +102,11 @@ def test_bed_key_ignores_the_fluid():
 
 
 def test_the_fluid_hold_gives_the_fix_its_forces_interval():
-    """fluid_follow (default 1e-3 d) holds the fluid at a grain between solves, so the fix's
-    ``forces`` interval is the solve interval; off, every step; fluid_forces_every wins."""
-    s = Scene(density_ratio=2.0, shields=0.3)
-    assert s.fluid_follow == 1e-3 and s.forces_every == s.update_every == 100
+    """fluid_follow holds the fluid at a grain between solves, so the fix's ``forces``
+    interval is the solve interval; off (the default), every step; fluid_forces_every wins."""
+    s = dataclasses.replace(Scene(density_ratio=2.0, shields=0.3), fluid_follow=1e-3)
+    assert Scene(density_ratio=2.0, shields=0.3).fluid_follow is None
+    assert s.forces_every == s.update_every == 100
     assert dataclasses.replace(s, fluid_follow=None).forces_every == 1
     assert dataclasses.replace(s, fluid_forces_every=10).forces_every == 10
     assert dataclasses.replace(s, fluid_follow=None, fluid_update=40, fluid_sample=10).forces_every == 1

@@ -189,12 +189,15 @@ class Scene:
         step, a grain of the bed only on solves.  The held fluid velocity is off by at most
         |du/dz| fluid_follow <= (u_*^2/nu) fluid_follow, i.e. fluid_follow x u_* d/nu of u_*
         (bed load s = 2, R_e = 10, Theta = 0.3: 5.5e-3 u_* at 1e-3 d; air s = 2000,
-        Theta = 0.1: 3.2e-3 u_*).  Default 1e-3 d: on the paper-size beds in transport, the
-        summed fluid force on the grains in the first steps after a shared state differs from
-        the every-step one by -2e-4 of the total in bed load and -6e-6 in air (before the
-        trajectories part), and the fix's own time falls from ~18% of the run to ~9% (one
-        rank, 1000 d bed).  ``None``: recomputed at every step (the landed numerics);
-        ``fluid_forces_every``, when also given, caps the hold in steps.
+        Theta = 0.1: 3.2e-3 u_*; measured in an air run with SEDTRANS_CHECK_HOLD=1: at most
+        0.016 sqrt(gd) over 7.5e7 held grain-steps).  At 1e-3 d the fix's own time falls
+        from ~18% of a run to ~9% (one rank, 1000 d bed), and from one shared state the
+        summed fluid force differs from the every-step one by -2e-4 of the total in bed load,
+        -6e-6 in air.  But the paper-size saltation flux came out lower: 0.1206 and 0.1223
+        (two runs) against 0.1274, 0.1249 and 0.1250 with the fluid every step (t = 150-250,
+        -3.4% +- 1.0%), as with the 10-step hold (0.1206).  The error is small per grain but
+        falls on the slowly moving grains at the bed surface, so ``None`` (recomputed at
+        every step) is the default; ``fluid_forces_every``, when also given, caps the hold.
     neighbor_skin : float or None
         LIGGGHTS neighbour-list skin (d).  ``None``: 0.3 d in bed load (the lists are
         rebuilt every few hundred steps), 1.0 d from s = 10 on (saltating grains fly at up to
@@ -230,7 +233,7 @@ class Scene:
     grid_fraction: float | None = None
     fluid_window: float | None = None
     fluid_forces_every: int | None = None
-    fluid_follow: float | None = 1e-3
+    fluid_follow: float | None = None
     neighbor_skin: float | None = None
     fluid_update: int | None = None
     fluid_sample: int | None = None

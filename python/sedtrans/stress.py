@@ -167,8 +167,7 @@ def _cases() -> list[Case]:
     for n in (10, 100, 1000):
         add(f"forces{n}", "forces", values={"fluid_forces_every": n, "fluid_follow": None})
     # held until the grain moves (fix keyword follow), in bed load and in air
-    add("every_step", "forces", values={"fluid_follow": None})
-    for dz in (1e-4, 1e-2):
+    for dz in (1e-4, 1e-3, 1e-2):
         add(f"follow{dz:g}", "forces", values={"fluid_follow": dz})
     add("air_follow1e-4", "forces", values={"density_ratio": 2000.0, "shields": 0.1, "fluid_follow": 1e-4})
     # time step up to the DEM limit (Scene.validate: at least 10 steps per contact)
