@@ -335,7 +335,7 @@ def test_fluid_forces_held_between_recomputations_keep_flux_and_budget(tiny_resu
     """The fluid at each grain recomputed every 10 steps (0.006 sqrt(d/g), far below a grain's
     drag relaxation time), or on solves and once the grain has moved 1e-3 d, and held in
     between: on the tiny scene, the same flux within its statistical errors, and both sides
-    of the fluid budget still agree (the paper-size air flux does see the hold: Scene)."""
+    of the fluid budget still agree."""
     from dataclasses import replace
     r = read_result(run_scene(replace(TINY, **hold), QUICK, tmp_path / "held", progress=False,
                               cache=cache))

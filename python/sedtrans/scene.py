@@ -176,10 +176,12 @@ class Scene:
         Archimedes force), held in between while the drag follows the grain's velocity
         every step (fix keyword ``forces``); ``None`` (default): the fix's default, every
         step.  A hold of 10 steps saves ~10% of the wall time and leaves the bed-load flux
-        unchanged (paper size, s = 2, Theta = 0.3: 0.632 against 0.628 over the same
-        window), but it biases saltation: at s = 2000, Theta = 0.1, 1000 d, the same bed
-        gave q_sat = 0.118 held against 0.127 every step and 0.127 at the landed numerics
-        (-7%), so it is off by default.
+        unchanged within the runs' scatter (paper size, s = 2, Theta = 0.3: 0.632 against
+        0.628 over the same window).  In saltation (s = 2000, Theta = 0.1, 1000 d) it gave
+        0.1206 over t = 150-250, against 0.1274 for one run at every step: first read as a
+        -7% bias, but four runs at every step give 0.1206-0.1274 (sd 2.3%), so one run
+        against one cannot tell.  It is off by default: its per-grain error is not bounded
+        (a flying grain keeps the fluid of 10 steps before).
     fluid_follow : float or None
         Skip of the fluid lookups of grains that do not move (fix keyword ``follow``): the
         fluid at each grain (its velocity there and the Archimedes force) is held between
@@ -191,13 +193,14 @@ class Scene:
         (bed load s = 2, R_e = 10, Theta = 0.3: 5.5e-3 u_* at 1e-3 d; air s = 2000,
         Theta = 0.1: 3.2e-3 u_*; measured in an air run with SEDTRANS_CHECK_HOLD=1: at most
         0.016 sqrt(gd) over 7.5e7 held grain-steps).  At 1e-3 d the fix's own time falls
-        from ~18% of a run to ~9% (one rank, 1000 d bed), and from one shared state the
-        summed fluid force differs from the every-step one by -2e-4 of the total in bed load,
-        -6e-6 in air.  But the paper-size saltation flux came out lower: 0.1206 and 0.1223
-        (two runs) against 0.1274, 0.1249 and 0.1250 with the fluid every step (t = 150-250,
-        -3.4% +- 1.0%), as with the 10-step hold (0.1206).  The error is small per grain but
-        falls on the slowly moving grains at the bed surface, so ``None`` (recomputed at
-        every step) is the default; ``fluid_forces_every``, when also given, caps the hold.
+        from ~18% of a one-rank run to ~9% (1000 d bed; on 2 ranks in air 10% -> 7%), and from
+        one shared state the summed fluid force differs from the every-step one by -2e-4 of
+        the total in bed load, -6e-6 in air.  Paper-size saltation (s = 2000, Theta = 0.1,
+        t = 150-250): 0.1206 and 0.1223 with it, 0.1199 with 1e-9 d (the machinery, no
+        approximation), against 0.1274, 0.1249, 0.1250 and 0.1206 at every step: the spread
+        between equivalent runs (2.3%) hides any effect.  ``None`` (every step) stays the
+        default: the hold saves 3-6% of a 2-rank run, and eight runs cannot exclude an
+        effect of 1-3%.  ``fluid_forces_every``, when also given, caps the hold.
     neighbor_skin : float or None
         LIGGGHTS neighbour-list skin (d).  ``None``: 0.3 d in bed load (the lists are
         rebuilt every few hundred steps), 1.0 d from s = 10 on (saltating grains fly at up to
