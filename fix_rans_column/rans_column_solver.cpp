@@ -22,7 +22,11 @@ const double kBedPhi = 0.05;
 const double kNewtonRelTol = 1e-13;
 const double kOuterRelTol = 1e-11;
 const int kMaxNewton = 60;
-const int kMaxOuter = 400;
+// The outer (Picard) iteration between l and u converges linearly.  At R_e = 1000 on an
+// 18,401-cell column it can be slow: a cold start from a stress-map failure (12 d box,
+// sedtrans.stress case Re1000) took 740 iterations, at 0.976 per iteration, where 400 had
+// been the limit.  An iteration costs ~1 ms on such a column, and a warm start takes a few.
+const int kMaxOuter = 4000;
 const int kMaxNodes = 10000000;
 // State layout version for restart files.
 const double kStateVersion = 1.0;
