@@ -31,6 +31,10 @@ using namespace FixConst;
 namespace {
 
 const double kPi = 3.14159265358979323846;
+// Held height of a grain whose fluid was never computed (or that left the column): so far
+// from any grain that the first use recomputes it.  The property's default, as text too.
+const double kNeverHeld = -1e300;
+const char *const kNeverHeldText = "-1e300";
 namespace defaults = rans_column::fix_defaults;  // the fix's defaults and their reasons
 
 }  // namespace
@@ -131,7 +135,7 @@ void FixRansColumn::post_create() {
   // per grain: the fluid velocity at its centre, its Archimedes force, and the height of its
   // centre, as last computed (-inf: never, so the first use recomputes)
   const char *fixarg[11] = {held_id_, "all", "property/atom", held_id_, "vector", "no", "no", "no",
-                            "0.", "0.", "-1e300"};
+                            "0.", "0.", kNeverHeldText};
   held_ = modify->add_fix_property_atom(11, const_cast<char **>(fixarg), style);
 }
 
@@ -398,24 +402,22 @@ void FixRansColumn::post_run() {
   double mean = 0.0;
   MPI_Allreduce(&own_time_, &mean, 1, MPI_DOUBLE, MPI_SUM, world);
   mean /= comm->nprocs;
-  if (comm->me == 0) {
-    char line[256];
-    snprintf(line, sizeof(line), "fix rans/column own time: %.6g s of %.6g s (%.3f%%), mean over %d rank(s)\n",
-             mean, elapsed, elapsed > 0.0 ? 100.0 * mean / elapsed : 0.0, comm->nprocs);
+  char line[256];
+  auto report = [&]() {  // rank 0, to the screen and the log
+    if (comm->me != 0) return;
     if (screen) fputs(line, screen);
     if (logfile) fputs(line, logfile);
-  }
+  };
+  snprintf(line, sizeof(line), "fix rans/column own time: %.6g s of %.6g s (%.3f%%), mean over %d rank(s)\n",
+           mean, elapsed, elapsed > 0.0 ? 100.0 * mean / elapsed : 0.0, comm->nprocs);
+  report();
   if (check_hold_) {
     double mx[2], n = 0.0;
     MPI_Allreduce(hold_error_, mx, 2, MPI_DOUBLE, MPI_MAX, world);
     MPI_Allreduce(&hold_error_[2], &n, 1, MPI_DOUBLE, MPI_SUM, world);
-    if (comm->me == 0) {
-      char line[256];
-      snprintf(line, sizeof(line), "fix rans/column held fluid: max |u - u_exact| = %.6g, max |arch - exact| = %.6g "
-               "over %.0f held grain-steps\n", mx[0], mx[1], n);
-      if (screen) fputs(line, screen);
-      if (logfile) fputs(line, logfile);
-    }
+    snprintf(line, sizeof(line), "fix rans/column held fluid: max |u - u_exact| = %.6g, max |arch - exact| = %.6g "
+             "over %.0f held grain-steps\n", mx[0], mx[1], n);
+    report();
   }
 }
 
@@ -523,7 +525,7 @@ void FixRansColumn::apply_forces(bool fresh) {
     if (z + r <= zlo && !buoyancy_) {  // below the column: the fluid is at rest there
       if (held) {
         held[i][0] = held[i][1] = 0.0;
-        held[i][2] = -1e300;  // recomputed when it enters the column
+        held[i][2] = kNeverHeld;  // recomputed when it enters the column
       }
       continue;
     }

@@ -475,39 +475,35 @@ double Column::cell_force_density(int k) const {
 }
 
 // dtau^f/dz per cell as in the discrete balance (Eq. 15, or Eq. 18a's F_x alone with
-// archimedes off), and its moments from zlo, for archimedes_force.
+// archimedes off), and what the per-grain lookups evaluate in cell k: the moments
+// G_n(y) = int_0^y g y'^n dy' (y = z - zlo) as e_n + g y^(n+1)/(n+1), from the running
+// moments M_n up to node k, and the Hermite cubic of u in s = z - z_k (expanded from
+// t = s/h), so the per-grain work has no division and reads one table row.
 void Column::prepare_forces() {
   const int nc = g_.cells();
   gcell_.assign(nc, 0.0);
-  mom0_.assign(nc + 1, 0.0);
-  mom1_.assign(nc + 1, 0.0);
-  mom2_.assign(nc + 1, 0.0);
-  for (int k = 0; k < nc; ++k) {
-    const double fx = cell_force_density(k);
-    gcell_[k] = p_.archimedes ? fx / (1.0 - phi_[k]) : fx;
-    const double y0 = g_.z(k) - g_.zlo(), y1 = g_.z(k + 1) - g_.zlo();
-    mom0_[k + 1] = mom0_[k] + gcell_[k] * (y1 - y0);
-    mom1_[k + 1] = mom1_[k] + gcell_[k] * 0.5 * (y1 * y1 - y0 * y0);
-    mom2_[k + 1] = mom2_[k] + gcell_[k] * (y1 * y1 * y1 - y0 * y0 * y0) / 3.0;
-  }
-  // The same, as what a lookup in cell k evaluates: G_n(y) = int_0^y g y'^n dy' =
-  // e_n + g y^(n+1)/(n+1) for y in the cell, and the Hermite cubic of u in s = z - z_k
-  // (expanded from t = s/h), so the per-grain work has no division and one table row.
   cellpoly_.assign(4 * static_cast<size_t>(nc), 0.0);
   ucubic_.assign(4 * static_cast<size_t>(nc), 0.0);
+  double m0 = 0.0, m1 = 0.0, m2 = 0.0;  // M_n(z_k)
   for (int k = 0; k < nc; ++k) {
-    const double g = gcell_[k], y = g_.z(k) - g_.zlo();
+    const double fx = cell_force_density(k);
+    const double g = p_.archimedes ? fx / (1.0 - phi_[k]) : fx;
+    gcell_[k] = g;
+    const double y0 = g_.z(k) - g_.zlo(), y1 = g_.z(k + 1) - g_.zlo();
     double *e = &cellpoly_[4 * static_cast<size_t>(k)];
     e[0] = g;
-    e[1] = mom0_[k] - g * y;
-    e[2] = mom1_[k] - g * 0.5 * y * y;
-    e[3] = mom2_[k] - g * y * y * y / 3.0;
-    const double h = g_.h(k), u0 = u_[k], u1 = u_[k + 1], m0 = h * dudz_[k], m1 = h * dudz_[k + 1];
+    e[1] = m0 - g * y0;
+    e[2] = m1 - g * 0.5 * y0 * y0;
+    e[3] = m2 - g * y0 * y0 * y0 / 3.0;
+    m0 += g * (y1 - y0);
+    m1 += g * 0.5 * (y1 * y1 - y0 * y0);
+    m2 += g * (y1 * y1 * y1 - y0 * y0 * y0) / 3.0;
+    const double h = g_.h(k), u0 = u_[k], u1 = u_[k + 1], s0 = h * dudz_[k], s1 = h * dudz_[k + 1];
     double *c = &ucubic_[4 * static_cast<size_t>(k)];
     c[0] = u0;
     c[1] = dudz_[k];
-    c[2] = (3.0 * (u1 - u0) - 2.0 * m0 - m1) / (h * h);
-    c[3] = (2.0 * (u0 - u1) + m0 + m1) / (h * h * h);
+    c[2] = (3.0 * (u1 - u0) - 2.0 * s0 - s1) / (h * h);
+    c[3] = (2.0 * (u0 - u1) + s0 + s1) / (h * h * h);
   }
 }
 

@@ -293,13 +293,11 @@ class Column {
   std::vector<double> u_, dudz_, ell_, tauf_, taup_;
   // mixing length and fluid stress at cell centres (the finite-volume faces)
   std::vector<double> ellc_, tauc_, dtauc_;
-  // dtau^f/dz per cell at the solved profile, and its moments int g y^n dy
-  // (y = z - zlo, n = 0, 1, 2) from zlo to each node, for archimedes_force
-  std::vector<double> gcell_, mom0_, mom1_, mom2_;
-  // Per cell k, what the per-grain lookups evaluate (prepare_forces): the moments as
-  // polynomials in y valid inside the cell, G_n(y) = e_n + g y^(n+1)/(n+1) (layout g, e0,
-  // e1, e2), and the Hermite cubic of u in s = z - z_k (layout c0..c3).
-  std::vector<double> cellpoly_, ucubic_;
+  // dtau^f/dz per cell at the solved profile, and per cell k what the per-grain lookups
+  // evaluate (prepare_forces): its moments int_0^y g y'^n dy' (y = z - zlo, n = 0, 1, 2)
+  // as polynomials in y valid inside the cell, e_n + g y^(n+1)/(n+1) (layout g, e0, e1,
+  // e2), and the Hermite cubic of u in s = z - z_k (layout c0..c3).
+  std::vector<double> gcell_, cellpoly_, ucubic_;
   // control-volume source S_i = src_a_ u_i - src_b_, Newton work arrays
   std::vector<double> src_a_, src_b_, res_, jl_, jd_, ju_;
   bool bed_mode_ = false;
