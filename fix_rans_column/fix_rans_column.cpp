@@ -517,6 +517,7 @@ void FixRansColumn::apply_forces(bool fresh) {
   const double zlo = zlo_, zhi = column_->grid().zhi();
   const double bx = -params_.rho * gravity_[0], by = -params_.rho * gravity_[1], bz = -params_.rho * gravity_[2];
   const bool archimedes = params_.archimedes;
+  const rans_column::DragLaw drag(params_);
   double drag_sum = 0.0, arch_sum = 0.0, before_sum = 0.0;
   for (int i = 0; i < nlocal; ++i) {
     if (!(mask[i] & groupbit)) continue;
@@ -561,7 +562,7 @@ void FixRansColumn::apply_forces(bool fresh) {
     }
     if (z > zlo) {
       const double sx = u - v[i][0], sy = -v[i][1], sz = -v[i][2];
-      const double c = rans_column::drag_coefficient(params_, 2.0 * r, std::sqrt(sx * sx + sy * sy + sz * sz));
+      const double c = drag.coefficient(2.0 * r, std::sqrt(sx * sx + sy * sy + sz * sz));
       fx = c * sx;                                // Eq. 3
       fy = c * sy;
       fz = c * sz;

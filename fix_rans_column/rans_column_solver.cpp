@@ -130,13 +130,11 @@ void Grid::build_lookup() {
 void drag_linearised(const Params &p, double d, double u0, const double v[3], double &beta, double &force) {
   const double dx = u0 - v[0];
   const double slip = std::sqrt(dx * dx + v[1] * v[1] + v[2] * v[2]);
-  // c = k (a + b)^2 with a = sqrt(Cd_inf |du|), b = sqrt(Ru_c nu/d) (Eqs. 3-4), so
-  // d f_x/du = c + k (a + b) a (du_x/|du|)^2, finite as |du| -> 0.
-  const double k = 0.125 * kPi * p.rho * d * d;
-  const double a = std::sqrt(p.cd_inf * slip), b = std::sqrt(p.Ru_c * p.nu / d);
-  const double c = k * (a + b) * (a + b);
+  // d f_x/du = c + |du| dc/d|du| (du_x/|du|)^2 (Eqs. 3-4)
+  const DragLaw law(p);
+  const double c = law.coefficient(d, slip);
   const double cos2 = slip > 0.0 ? (dx / slip) * (dx / slip) : 0.0;
-  beta = c + k * (a + b) * a * cos2;
+  beta = c + law.slope(d, slip) * cos2;
   force = c * dx;
 }
 
@@ -511,27 +509,7 @@ double Column::archimedes_force(double zc, double r) const {
   if (!p_.archimedes || gcell_.empty()) return 0.0;
   const double a = std::max(zc - r, g_.zlo()), b = std::min(zc + r, g_.zhi());
   if (b <= a) return 0.0;
-  const int ka = g_.locate(a), kb = g_.locate(b);
-  if (kb - ka <= 4) {
-    // few cells: slice volumes directly
-    double sum = 0.0, below = sphere_volume_below(zc, r, a);
-    for (int k = ka; k <= kb; ++k) {
-      const double top = sphere_volume_below(zc, r, std::min(g_.z(k + 1), b));
-      sum += gcell_[k] * (top - below);
-      below = top;
-    }
-    return sum;
-  }
-  // many cells (the fine zone, y = z - zlo small): the sphere's cross-section
-  // pi (r^2 - (y - yc)^2) integrated against the piecewise-constant dtau/dz from
-  // the cumulative moments, O(1) per grain.
-  const double zlo = g_.zlo(), ya = a - zlo, yb = b - zlo, yc = zc - zlo;
-  const double *ea = &cellpoly_[4 * static_cast<size_t>(ka)], *eb = &cellpoly_[4 * static_cast<size_t>(kb)];
-  const double third = 1.0 / 3.0;
-  const double j0 = (eb[1] + eb[0] * yb) - (ea[1] + ea[0] * ya);
-  const double j1 = (eb[2] + eb[0] * 0.5 * yb * yb) - (ea[2] + ea[0] * 0.5 * ya * ya);
-  const double j2 = (eb[3] + eb[0] * third * yb * yb * yb) - (ea[3] + ea[0] * third * ya * ya * ya);
-  return kPi * ((r * r - yc * yc) * j0 + 2.0 * yc * j1 - j2);
+  return sphere_integral(zc, r, a, b);
 }
 
 Column::Budget Column::momentum_budget() const {
@@ -597,11 +575,6 @@ double Column::velocity(double zz) const {
   if (ucubic_.empty()) return hermite(g_, u_, dudz_, k, zz);  // before the first solve
   const double *c = &ucubic_[4 * static_cast<size_t>(k)], s = zz - g_.z(k);
   return c[0] + s * (c[1] + s * (c[2] + s * c[3]));
-}
-
-void Column::fluid_on_grain(double zc, double r, double &u, double &arch) const {
-  u = velocity(zc);
-  arch = archimedes_force(zc, r);
 }
 
 double Column::dtau_dz(double zz) const {

@@ -35,6 +35,7 @@
 #ifndef SEDTRANS_RANS_COLUMN_SOLVER_H
 #define SEDTRANS_RANS_COLUMN_SOLVER_H
 
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -145,6 +146,17 @@ class Grid {
     while (k > 0 && zz < z_[k]) --k;
     return k;
   }
+  // The same without loops or branches, for the per-grain lookups (zlo <= zz <= zhi):
+  // every cell is at least dmin_ tall, so the cell at the lookup point or the next one
+  // holds zz.  Where (zz - zlo)/dmin_ rounds across a lookup point it may return the cell
+  // beside zz's, by a round-off distance; the per-cell polynomials the callers evaluate are
+  // continuous across nodes, so their value is the same to round-off.
+  int locate_near(double zz) const {
+    int j = static_cast<int>((zz - z_.front()) * inv_dmin_);
+    j = j < nlook_ - 1 ? j : nlook_ - 1;
+    const int k = lookup_[j];
+    return k + ((k < static_cast<int>(z_.size()) - 2) & (zz >= z_[k + 1]));
+  }
   const std::vector<double> &nodes_z() const { return z_; }
 
  private:
@@ -158,12 +170,27 @@ class Grid {
 // Drag coefficient c_p with f_drag = c_p (u - u^p) (Eqs. 3-4), written in a
 // form that stays finite as the slip speed -> 0 (Stokes: 3 pi rho nu d):
 // f = (pi/8) rho d^2 C_d |du| du with C_d = (sqrt(Cd_inf) + sqrt(Ru_c/R_u))^2,
-// R_u = |du| d / nu, so C_d |du| = (sqrt(Cd_inf |du|) + sqrt(Ru_c nu / d))^2.
-// Inline: the fix calls it for every grain at every step.
-inline double drag_coefficient(const Params &p, double d, double slip) {
-  const double a = std::sqrt(p.cd_inf * slip) + std::sqrt(p.Ru_c * p.nu / d);
-  return 0.125 * 3.14159265358979323846 * p.rho * d * d * a * a;
-}
+// R_u = |du| d / nu, so C_d |du| = (sqrt(Cd_inf |du|) + sqrt(Ru_c nu / d))^2, and
+// c_p = (pi/8) rho d [Cd_inf d |du| + 2 sqrt(Cd_inf Ru_c nu) sqrt(d |du|) + Ru_c nu]:
+// one square root and no division per grain once the constants are set.  The fix
+// evaluates it for every grain at every step.
+class DragLaw {
+ public:
+  explicit DragLaw(const Params &p)
+      : k_(0.125 * 3.14159265358979323846 * p.rho), cd_(p.cd_inf),
+        cross_(2.0 * std::sqrt(p.cd_inf * p.Ru_c * p.nu)), stokes_(p.Ru_c * p.nu) {}
+  double coefficient(double d, double slip) const {
+    return k_ * d * (cd_ * d * slip + cross_ * std::sqrt(d * slip) + stokes_);
+  }
+  // |du| dc_p/d|du|: the drag's derivative in u is c_p + slope (du_x/|du|)^2, finite as
+  // |du| -> 0
+  double slope(double d, double slip) const { return k_ * d * (cd_ * d * slip + 0.5 * cross_ * std::sqrt(d * slip)); }
+
+ private:
+  double k_, cd_, cross_, stokes_;
+};
+
+inline double drag_coefficient(const Params &p, double d, double slip) { return DragLaw(p).coefficient(d, slip); }
 
 // A grain's horizontal drag at fluid velocity u0 and its derivative in u:
 // f_x(u) ~ force + beta (u - u0), beta = d f_x/du at u0 (Newton), so the implicit
@@ -228,9 +255,10 @@ class Column {
   // sum over the grains of the column equals momentum_budget().archimedes times
   // the area.  0 with archimedes off.
   double archimedes_force(double zc, double radius) const;
-  // What the fix applies to a grain every step, at one cell lookup: the fluid velocity at
-  // its centre (velocity) and its horizontal Archimedes force (archimedes_force).
-  void fluid_on_grain(double zc, double radius, double &u, double &archimedes) const;
+  // What the fix applies to a grain every step: the fluid velocity at its centre (velocity)
+  // and its horizontal Archimedes force (archimedes_force), by the same formulas.  Inline,
+  // for the fix's loop over the grains (three branch-free cell lookups, no division).
+  inline void fluid_on_grain(double zc, double radius, double &u, double &archimedes) const;
 
   // Momentum the fluid gives the grains per unit area at the current profile
   // and cell data (Eqs. 15-18): drag = int F_x dz, archimedes = int phi
@@ -275,6 +303,9 @@ class Column {
   void prepare_forces();
   void flush_volumes();
   double cell_force_density(int k) const;
+  // archimedes_force's integral over [a, b] (zlo <= a <= b <= zhi) of a sphere centred
+  // at zc, once the solve has prepared the per-cell polynomials
+  inline double sphere_integral(double zc, double r, double a, double b) const;
 
   Params p_;
   Grid g_;
@@ -304,6 +335,39 @@ class Column {
   double lambda_b_ = 0.0, u_inf_ = 0.0;
   int iterations_ = 0, solves_ = 0;
 };
+
+// The sphere's cross-section pi (r^2 - (y - yc)^2) (y = z - zlo) integrated against the
+// piecewise-constant dtau/dz from the cells' moment polynomials G_n(y) = int_0^y g y'^n dy'
+// (prepare_forces): pi [(r^2 - yc^2) dG_0 + 2 yc dG_1 - dG_2] over [a, b], O(1) per grain
+// however many cells the sphere crosses.  The moments about zlo cancel by ~(yc/r)^2 in
+// relative terms, an absolute error ~1e-16 G y^2 (1e-10 of rho u_*^2 at 1000 d).
+inline double Column::sphere_integral(double zc, double r, double a, double b) const {
+  const double zlo = g_.zlo(), ya = a - zlo, yb = b - zlo, yc = zc - zlo, third = 1.0 / 3.0;
+  const double *ea = &cellpoly_[4 * static_cast<size_t>(g_.locate_near(a))];
+  const double *eb = &cellpoly_[4 * static_cast<size_t>(g_.locate_near(b))];
+  const double j0 = (eb[1] + eb[0] * yb) - (ea[1] + ea[0] * ya);
+  const double j1 = (eb[2] + eb[0] * 0.5 * yb * yb) - (ea[2] + ea[0] * 0.5 * ya * ya);
+  const double j2 = (eb[3] + eb[0] * third * yb * yb * yb) - (ea[3] + ea[0] * third * ya * ya * ya);
+  return 3.14159265358979323846 * ((r * r - yc * yc) * j0 + 2.0 * yc * j1 - j2);
+}
+
+inline void Column::fluid_on_grain(double zc, double r, double &u, double &arch) const {
+  const double zlo = g_.zlo(), zhi = g_.zhi();
+  if (ucubic_.empty() || !(zc < zhi)) {  // before the first solve, or above the column
+    u = velocity(zc);
+    arch = archimedes_force(zc, r);
+    return;
+  }
+  if (!(zc > zlo)) {  // centred below the column, where the fluid is at rest (velocity)
+    u = 0.0;
+    arch = p_.archimedes && zc + r > zlo ? sphere_integral(zc, r, zlo, std::min(zc + r, zhi)) : 0.0;
+    return;
+  }
+  const int k = g_.locate_near(zc);
+  const double *c = &ucubic_[4 * static_cast<size_t>(k)], s = zc - g_.z(k);
+  u = c[0] + s * (c[1] + s * (c[2] + s * c[3]));  // velocity's Hermite cubic
+  arch = p_.archimedes ? sphere_integral(zc, r, std::max(zc - r, zlo), std::min(zc + r, zhi)) : 0.0;
+}
 
 }  // namespace rans_column
 

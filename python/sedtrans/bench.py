@@ -12,6 +12,9 @@ error it costs.  Not part of ``make test``.
     (wall time against total error, one curve per knob, the Pareto front marked).
 ``python -m sedtrans.bench cost``
     What the fix and the recording add to the wall time of the same deck (a settled bed).
+``python -m sedtrans.bench engines old=PATH new=PATH``
+    The deck of ``cost`` on two or more engines, alternating, in one invocation: loop time
+    and the fix's own time of each, for timing a change against the previous build.
 ``python -m sedtrans.bench scaling``
     Throughput (grain-steps per second) with and without the fix, wall time against the
     number of grains and the box length, on 1 and 2 ranks; ``bench/out/scaling.png``.
@@ -30,6 +33,7 @@ import dataclasses
 import hashlib
 import json
 import math
+import os
 import re
 import sys
 import tempfile
@@ -46,7 +50,7 @@ from .results import read_result
 from .run import intervals, run_scene
 from .scene import RunControl, Scene
 
-__all__ = ["loop_times", "cost", "REFERENCES", "knob_cases", "run_knobs", "scaling", "pareto_front"]
+__all__ = ["loop_times", "cost", "engines", "REFERENCES", "knob_cases", "run_knobs", "scaling", "pareto_front"]
 
 BENCH_DIR = repo_root() / "bench"
 
@@ -119,6 +123,43 @@ def cost(scene: Scene | None = None, steps: int = 2000, nprocs: int = 1, repeats
             "fix_own_share": own, "fix_own": own / (1.0 - own) if own == own else math.nan,
             "every_step_own_share": best.get("every_step", {}).get("fix_own_share", math.nan),
             "breakdown": best}
+
+
+def engines(binaries: dict, scene: Scene | None = None, steps: int = 2000, nprocs: int = 1,
+            repeats: int = 3, cache: Path | None = None) -> dict:
+    """The transport deck of :func:`cost` (records off) on each engine of ``binaries`` ({name:
+    path}) in turn, ``repeats`` rounds alternating, on one settled bed: the loop time and the
+    fix's own time of every run, and each engine's best, so that a change to the engine or
+    the fix is timed against the previous build in one invocation."""
+    scene = scene or Scene(density_ratio=2.0, shields=0.3)
+    if len(binaries) < 1:
+        raise ValueError("engines: give at least one NAME=PATH")
+    for name, exe in binaries.items():
+        path = Path(exe)
+        if not (path.is_file() and os.access(path, os.X_OK)):
+            raise ValueError(f"engines: {name} = {exe} is not an executable file")
+    if repeats < 1 or steps < 1:
+        raise ValueError(f"engines: repeats = {repeats} and steps = {steps} must be >= 1")
+    bed = prepare_bed(scene, nprocs=nprocs, cache=cache)
+    runs: dict = {name: [] for name in binaries}
+    saved = os.environ.get("SEDTRANS_LIGGGHTS")
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            for rep in range(repeats):
+                for name, exe in binaries.items():
+                    os.environ["SEDTRANS_LIGGGHTS"] = str(Path(exe).resolve())
+                    runs[name].append(_time_deck(scene, bed, steps, nprocs, Path(tmp) / f"{name}{rep}",
+                                                 with_records=0))
+    finally:
+        if saved is None:
+            os.environ.pop("SEDTRANS_LIGGGHTS", None)
+        else:
+            os.environ["SEDTRANS_LIGGGHTS"] = saved
+    best = {name: {"loop": min(t["loop"] for t in ts), "fix_own": min(t.get("fix_own", math.nan) for t in ts),
+                   "fix_own_share": [t.get("fix_own_share", math.nan) for t in ts]}
+            for name, ts in runs.items()}
+    return {"scene": scene.to_dict(), "grains": bed.info["n_mobile"], "steps": steps, "nprocs": nprocs,
+            "repeats": repeats, "binaries": {k: str(v) for k, v in binaries.items()}, "best": best, "runs": runs}
 
 
 # ---------------------------------------------------------------------------
@@ -435,6 +476,13 @@ def main(argv=None) -> int:
     k.add_argument("--knobs", help="JSON {knob: [values]} instead of the full list")
     k.add_argument("--tag", default="", help="suffix of the output files")
     k.add_argument("--window", help="T0,T1: every run averages over [T0, T1] (sqrt(d/g))")
+    e = sub.add_parser("engines", help="the cost deck on two or more engines, alternating")
+    e.add_argument("binary", nargs="+", metavar="NAME=PATH", help="an engine to time, e.g. old=build/liggghts-old")
+    e.add_argument("--steps", type=int, default=2000)
+    e.add_argument("--np", type=int, default=1)
+    e.add_argument("--repeats", type=int, default=3)
+    e.add_argument("--density-ratio", type=float, default=2.0)
+    e.add_argument("--shields", type=float, default=0.3)
     s = sub.add_parser("scaling", help="wall time against grains and ranks")
     s.add_argument("--steps", type=int, default=1000)
     sub.add_parser("peer", help="Yade's HydroForceEngine beside ours")
@@ -453,6 +501,27 @@ def main(argv=None) -> int:
             print(f"  the fix without its hold:  {ps['every_step'] * 1e3:.3f} ms/step, own time "
                   f"{r['every_step_own_share'] * 100:.1f}% of the run")
         _save("cost", r)
+    elif args.what == "engines":
+        pairs = [b.partition("=") for b in args.binary]
+        bad = [b for b, (n, eq, path) in zip(args.binary, pairs) if not (n and eq and path)]
+        if bad:
+            p.error(f"engines: {bad[0]!r} is not NAME=PATH")
+        try:
+            r = engines({n: path for n, _, path in pairs},
+                        Scene(density_ratio=args.density_ratio, shields=args.shields),
+                        steps=args.steps, nprocs=args.np, repeats=args.repeats)
+        except ValueError as exc:
+            p.error(str(exc))
+        print(f"settled bed of {r['grains']} grains, {r['steps']} steps on {r['nprocs']} rank(s), "
+              f"{r['repeats']} rounds alternating (best loop time; the fix's own time and its share of each run):")
+        for name, b in r["best"].items():
+            shares = ", ".join(f"{x * 100:.1f}%" for x in b["fix_own_share"])
+            print(f"  {name:12s} loop {b['loop']:.3f} s, fix own {b['fix_own']:.3f} s ({shares})")
+        first = next(iter(r["best"].values()))
+        for name, b in list(r["best"].items())[1:]:
+            print(f"  {name} / {next(iter(r['best']))}: loop x{b['loop'] / first['loop']:.3f}, "
+                  f"fix own x{b['fix_own'] / first['fix_own']:.3f}")
+        _save("engines", r)
     elif args.what == "knobs":
         size = "quick" if args.quick else "paper"
         report = run_knobs(size, tuple(args.reference or REFERENCES),

@@ -109,7 +109,8 @@ def run_deck(deck: Path | str, cwd: Path | str, *, nprocs: int = 1, log_name: st
 
     cwd = Path(cwd)
     log = cwd / log_name
-    cmd = [*mpi_command(nprocs), str(liggghts_path()), "-in", str(deck), "-log", log_name]
+    exe = liggghts_path()
+    cmd = [*mpi_command(nprocs), str(exe), "-in", str(deck), "-log", log_name]
     for name, value in (variables or {}).items():
         cmd += ["-var", str(name), str(value)]
     cmd += list(extra_args)
@@ -140,7 +141,7 @@ def run_deck(deck: Path | str, cwd: Path | str, *, nprocs: int = 1, log_name: st
         raise
     seconds = time.monotonic() - start
     if rc != 0 or errors:
-        first = errors[0] if errors else f"LIGGGHTS exited with status {rc}"
+        first = errors[0] if errors else f"LIGGGHTS ({exe}) exited with status {rc}"
         # LIGGGHTS repeats the message with stray bytes on a second line: quote the first.
         raise LiggghtsError(f"LIGGGHTS run {deck} in {cwd} failed: {first}", _tail(log) or "\n".join(recent), rc)
     return RunResult(rc, log, seconds)

@@ -193,7 +193,8 @@ class Scene:
         (bed load s = 2, R_e = 10, Theta = 0.3: 5.5e-3 u_* at 1e-3 d; air s = 2000,
         Theta = 0.1: 3.2e-3 u_*; measured in an air run with SEDTRANS_CHECK_HOLD=1: at most
         0.016 sqrt(gd) over 7.5e7 held grain-steps).  At 1e-3 d the fix's own time falls
-        from ~18% of a one-rank run to ~9% (1000 d bed; on 2 ranks in air 10% -> 7%), and from
+        from ~13% of a one-rank run to ~8.5% (1000 d bed; on 2 ranks in air 10% -> 7% before
+        the inline lookups), and from
         one shared state the summed fluid force differs from the every-step one by -2e-4 of
         the total in bed load, -6e-6 in air.  Paper-size saltation (s = 2000, Theta = 0.1,
         t = 150-250): 0.1206 and 0.1223 with it, 0.1199 with 1e-9 d (the machinery, no

@@ -1,0 +1,41 @@
+"""sedtrans.bench engines: the same deck timed on several engines in one invocation."""
+from __future__ import annotations
+
+import os
+
+import pytest
+
+from sedtrans import bench
+from sedtrans.bench import engines
+from sedtrans.engine import LiggghtsError
+
+from conftest import TINY
+
+
+def test_engines_times_the_same_deck_on_each_engine_with_the_fix_timing_itself(liggghts, cache):
+    r = engines({"a": liggghts, "b": liggghts}, TINY, steps=300, repeats=2, cache=cache)
+    assert set(r["runs"]) == {"a", "b"} and all(len(v) == 2 for v in r["runs"].values())
+    for name, runs in r["runs"].items():
+        for t in runs:
+            assert t["steps"] == 300 and t["atoms"] > r["grains"]  # the base grains too
+            # the fix's own time is part of the run's, never zero (it samples and solves)
+            assert 0.0 < t["fix_own"] < t["loop"]
+            assert 0.0 < t["fix_own_share"] < 1.0
+        assert r["best"][name]["loop"] == min(t["loop"] for t in runs)
+        assert r["best"][name]["fix_own"] == min(t["fix_own"] for t in runs)
+
+
+def test_engines_refuses_what_is_not_an_engine(tmp_path, cache):
+    missing = tmp_path / "no-such-liggghts"
+    with pytest.raises(ValueError, match="no-such-liggghts is not an executable file"):
+        engines({"old": missing}, TINY, steps=10, cache=cache)
+    with pytest.raises(SystemExit):
+        bench.main(["engines", "old"])  # not NAME=PATH
+
+
+def test_engines_runs_the_engine_it_is_given_and_restores_the_environment(cache):
+    """An executable that is no LIGGGHTS fails the run: the path given is the one run."""
+    before = os.environ.get("SEDTRANS_LIGGGHTS")
+    with pytest.raises(LiggghtsError, match="/bin/false"):
+        engines({"false": "/bin/false"}, TINY, steps=10, cache=cache)
+    assert os.environ.get("SEDTRANS_LIGGGHTS") == before
