@@ -177,6 +177,11 @@ void rc_archimedes_force(const rc_column *c, int n, const double *zc, const doub
   for (int i = 0; i < n; ++i) out[i] = c->column.archimedes_force(zc[i], radius[i]);
 }
 
+void rc_fluid_on_grain(const rc_column *c, int n, const double *zc, const double *radius, double *u,
+                       double *arch) {
+  for (int i = 0; i < n; ++i) c->column.fluid_on_grain(zc[i], radius[i], u[i], arch[i]);
+}
+
 void rc_momentum_budget(const rc_column *c, double *out) {
   const Column::Budget b = c->column.momentum_budget();
   out[0] = b.drag;

@@ -64,6 +64,10 @@ double rc_velocity(const rc_column *c, double z);
 double rc_dtau_dz(const rc_column *c, double z);
 /* Horizontal Archimedes force on each of n spheres (Eqs. 5, 14), written to out. */
 void rc_archimedes_force(const rc_column *c, int n, const double *zc, const double *radius, double *out);
+// What the fix applies to each grain (Column::fluid_on_grain): the fluid velocity at its
+// centre and its Archimedes force.
+void rc_fluid_on_grain(const rc_column *c, int n, const double *zc, const double *radius, double *u,
+                       double *arch);
 /* Momentum the fluid gives the grains per unit area: out[0] drag, out[1] Archimedes,
    out[2] rho u_*^2 - tau_f(zlo) (see Column::momentum_budget). */
 void rc_momentum_budget(const rc_column *c, double *out);

@@ -302,3 +302,21 @@ def test_every_cell_gets_the_exact_slice_volume(dz):
     lo, hi = col.z[:-1], col.z[1:]
     expected = np.array([np.sum(_sphere_below(z, r, b) - _sphere_below(z, r, a)) for a, b in zip(lo, hi)])
     np.testing.assert_allclose(phi * np.diff(col.z), expected, rtol=1e-10, atol=1e-12)
+
+
+def test_the_fix_per_grain_path_gives_the_velocity_and_archimedes_force_of_the_column():
+    """Column::fluid_on_grain (what the fix applies, branch-free lookups that may pick the
+    cell beside a node) against velocity() and archimedes_force() (the located cell):
+    grains below the column, poking into it, in the fine zone, in the stretched zone and
+    cut by its top, and centres exactly on nodes, where both neighbouring cubics apply."""
+    params, col, z, r, _, _ = _curved_column(-6.4, 39.8)
+    nodes = col.z[(col.z > col.z[0]) & (col.z < col.z[-1])]
+    z = np.concatenate([z, nodes, nodes + 1e-15, np.nextafter(nodes, -np.inf)])
+    r = np.concatenate([r, np.full(3 * len(nodes), 0.5)])
+    u, arch = col.fluid_on_grain(z, r)
+    u_ref, arch_ref = col.velocity(z), col.archimedes_force(z, r)
+    scale_u = np.abs(u_ref).max()
+    assert np.abs(u - u_ref).max() <= 1e-13 * scale_u
+    assert np.abs(arch - arch_ref).max() <= 1e-13 * np.abs(arch_ref).max()
+    assert np.all(u[z <= col.z[0]] == 0.0)  # fluid at rest below the column
+    assert np.count_nonzero(arch[(z <= col.z[0]) & (z + r > col.z[0])]) > 0  # poking in

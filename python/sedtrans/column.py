@@ -80,6 +80,7 @@ def _open_library():
         "rc_velocity": (ctypes.c_double, [H, ctypes.c_double]),
         "rc_dtau_dz": (ctypes.c_double, [H, ctypes.c_double]),
         "rc_archimedes_force": (None, [H, ctypes.c_int, _DOUBLE_P, _DOUBLE_P, _DOUBLE_P]),
+        "rc_fluid_on_grain": (None, [H, ctypes.c_int, _DOUBLE_P, _DOUBLE_P, _DOUBLE_P, _DOUBLE_P]),
         "rc_momentum_budget": (None, [H, _DOUBLE_P]),
         "rc_bed_mode": (ctypes.c_int, [H]),
         "rc_lambda_b": (ctypes.c_double, [H]),
@@ -327,6 +328,15 @@ class Column:
         out = np.empty(len(z))
         self._lib.rc_archimedes_force(self._h, len(z), _ptr(z), _ptr(r), _ptr(out))
         return out
+
+    def fluid_on_grain(self, zc, radius) -> tuple[np.ndarray, np.ndarray]:
+        """(u, Archimedes force) at each grain by the fix's own per-grain path (one inline
+        function, branch-free cell lookups); equal to :meth:`velocity` and
+        :meth:`archimedes_force` to round-off."""
+        z, r = (np.ascontiguousarray(a, dtype=float) for a in np.broadcast_arrays(zc, radius))
+        u, arch = np.empty(len(z)), np.empty(len(z))
+        self._lib.rc_fluid_on_grain(self._h, len(z), _ptr(z), _ptr(r), _ptr(u), _ptr(arch))
+        return u, arch
 
     def momentum_budget(self) -> dict:
         """What the fluid gives the grains per unit area at the current profile and
