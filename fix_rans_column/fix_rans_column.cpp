@@ -519,6 +519,8 @@ void FixRansColumn::apply_forces(bool fresh) {
   const bool archimedes = params_.archimedes;
   const rans_column::DragLaw drag(params_);
   double drag_sum = 0.0, arch_sum = 0.0, before_sum = 0.0;
+  if (static_cast<int>(work_.size()) < nlocal) work_.resize(nlocal);
+  int nwork = 0;  // first pass: the fluid at each grain in the column
   for (int i = 0; i < nlocal; ++i) {
     if (!(mask[i] & groupbit)) continue;
     const double r = radius[i], z = x[i][2];
@@ -537,7 +539,7 @@ void FixRansColumn::apply_forces(bool fresh) {
                update->ntimestep, atom->tag[i], z, zhi);
       error->one(FLERR, buf);
     }
-    double u = 0.0, fx = 0.0, fy = 0.0, fz = 0.0, arch = 0.0;
+    double u = 0.0, arch = 0.0;
     if (recompute_all || std::fabs(z - held[i][2]) > follow) {
       if (z + r > zlo) {
         column_->fluid_on_grain(z, r, u, arch);  // Eqs. 5, 14 (arch: the sphere's integral)
@@ -560,6 +562,17 @@ void FixRansColumn::apply_forces(bool fresh) {
         hold_error_[2] += 1.0;
       }
     }
+    work_[nwork].i = i;
+    work_[nwork].u = u;
+    work_[nwork].arch = arch;
+    ++nwork;
+  }
+  // second pass: the drag with each grain's velocity, apart from the lookups above so that
+  // the square roots of successive grains overlap
+  for (int k = 0; k < nwork; ++k) {
+    const int i = work_[k].i;
+    const double r = radius[i], z = x[i][2], u = work_[k].u, arch = work_[k].arch;
+    double fx = 0.0, fy = 0.0, fz = 0.0;
     if (z > zlo) {
       const double sx = u - v[i][0], sy = -v[i][1], sz = -v[i][2];
       const double c = drag.coefficient(2.0 * r, std::sqrt(sx * sx + sy * sy + sz * sz));

@@ -81,6 +81,11 @@ class FixRansColumn : public Fix {
   double local_sums_[3], global_sums_[3];
   bigint summed_step_;
   std::vector<double> table_;  // node rows x kColumns, refreshed after each solve
+  struct GrainFluid {
+    int i;
+    double u, arch;
+  };
+  std::vector<GrainFluid> work_;  // apply_forces: the fluid at each grain of the column
   // wall time spent in post_force since the end of setup, and when setup ended (MPI_Wtime):
   // post_run reports the fix's own share of the run (bench cost reads it from the log)
   double own_time_ = 0.0, run_start_ = 0.0;
