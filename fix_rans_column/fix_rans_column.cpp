@@ -516,7 +516,6 @@ void FixRansColumn::apply_forces(bool fresh) {
   const double follow = follow_ > 0.0 ? follow_ : INFINITY;
   const double zlo = zlo_, zhi = column_->grid().zhi();
   const double bx = -params_.rho * gravity_[0], by = -params_.rho * gravity_[1], bz = -params_.rho * gravity_[2];
-  const bool archimedes = params_.archimedes;
   const rans_column::DragLaw drag(params_);
   double drag_sum = 0.0, arch_sum = 0.0, before_sum = 0.0;
   if (static_cast<int>(work_.size()) < nlocal) work_.resize(nlocal);
@@ -542,8 +541,7 @@ void FixRansColumn::apply_forces(bool fresh) {
     double u = 0.0, arch = 0.0;
     if (recompute_all || std::fabs(z - held[i][2]) > follow) {
       if (z + r > zlo) {
-        column_->fluid_on_grain(z, r, u, arch);  // Eqs. 5, 14 (arch: the sphere's integral)
-        if (!archimedes) arch = 0.0;
+        column_->fluid_on_grain(z, r, u, arch);  // Eqs. 5, 14 (arch: the sphere's integral; 0 with archimedes off)
       }
       if (held) {
         held[i][0] = u;
@@ -556,7 +554,6 @@ void FixRansColumn::apply_forces(bool fresh) {
       if (check_hold_ && z + r > zlo) {  // diagnostic: the held fluid against the exact one
         double ue = 0.0, ae = 0.0;
         column_->fluid_on_grain(z, r, ue, ae);
-        if (!archimedes) ae = 0.0;
         hold_error_[0] = std::fmax(hold_error_[0], std::fabs(u - ue));
         hold_error_[1] = std::fmax(hold_error_[1], std::fabs(arch - ae));
         hold_error_[2] += 1.0;

@@ -12,7 +12,6 @@ namespace rans_column {
 
 namespace {
 
-const double kPi = 3.14159265358979323846;
 const double kInf = std::numeric_limits<double>::infinity();
 // Grains over the lowest `bed_average` of the column make it a bed when their
 // mean volume fraction exceeds this; below it zlo is a smooth no-slip wall.
@@ -573,8 +572,7 @@ double Column::velocity(double zz) const {
   if (zz >= g_.zhi()) return u_.back();
   const int k = g_.locate(zz);
   if (ucubic_.empty()) return hermite(g_, u_, dudz_, k, zz);  // before the first solve
-  const double *c = &ucubic_[4 * static_cast<size_t>(k)], s = zz - g_.z(k);
-  return c[0] + s * (c[1] + s * (c[2] + s * c[3]));
+  return cubic_u(k, zz);
 }
 
 double Column::dtau_dz(double zz) const {

@@ -121,6 +121,8 @@ class SolverError : public std::runtime_error {
   double value;
 };
 
+constexpr double kPi = 3.14159265358979323846;
+
 // Grid of Sec. II.D.2c: uniform spacing dz from zlo up to zlo + fine, then
 // growing geometrically by `stretch` per cell up to at most dzmax, ending
 // exactly at zhi.
@@ -177,7 +179,7 @@ class Grid {
 class DragLaw {
  public:
   explicit DragLaw(const Params &p)
-      : k_(0.125 * 3.14159265358979323846 * p.rho), cd_(p.cd_inf),
+      : k_(0.125 * kPi * p.rho), cd_(p.cd_inf),
         cross_(2.0 * std::sqrt(p.cd_inf * p.Ru_c * p.nu)), stokes_(p.Ru_c * p.nu) {}
   double coefficient(double d, double slip) const {
     return k_ * d * (cd_ * d * slip + cross_ * std::sqrt(d * slip) + stokes_);
@@ -306,6 +308,8 @@ class Column {
   // archimedes_force's integral over [a, b] (zlo <= a <= b <= zhi) of a sphere centred
   // at zc, once the solve has prepared the per-cell polynomials
   inline double sphere_integral(double zc, double r, double a, double b) const;
+  // u at zz in cell k from its Hermite cubic (prepare_forces)
+  inline double cubic_u(int k, double zz) const;
 
   Params p_;
   Grid g_;
@@ -348,7 +352,12 @@ inline double Column::sphere_integral(double zc, double r, double a, double b) c
   const double j0 = (eb[1] + eb[0] * yb) - (ea[1] + ea[0] * ya);
   const double j1 = (eb[2] + eb[0] * 0.5 * yb * yb) - (ea[2] + ea[0] * 0.5 * ya * ya);
   const double j2 = (eb[3] + eb[0] * third * yb * yb * yb) - (ea[3] + ea[0] * third * ya * ya * ya);
-  return 3.14159265358979323846 * ((r * r - yc * yc) * j0 + 2.0 * yc * j1 - j2);
+  return kPi * ((r * r - yc * yc) * j0 + 2.0 * yc * j1 - j2);
+}
+
+inline double Column::cubic_u(int k, double zz) const {
+  const double *c = &ucubic_[4 * static_cast<size_t>(k)], s = zz - g_.z(k);
+  return c[0] + s * (c[1] + s * (c[2] + s * c[3]));
 }
 
 inline void Column::fluid_on_grain(double zc, double r, double &u, double &arch) const {
@@ -358,15 +367,9 @@ inline void Column::fluid_on_grain(double zc, double r, double &u, double &arch)
     arch = archimedes_force(zc, r);
     return;
   }
-  if (!(zc > zlo)) {  // centred below the column, where the fluid is at rest (velocity)
-    u = 0.0;
-    arch = p_.archimedes && zc + r > zlo ? sphere_integral(zc, r, zlo, std::min(zc + r, zhi)) : 0.0;
-    return;
-  }
-  const int k = g_.locate_near(zc);
-  const double *c = &ucubic_[4 * static_cast<size_t>(k)], s = zc - g_.z(k);
-  u = c[0] + s * (c[1] + s * (c[2] + s * c[3]));  // velocity's Hermite cubic
-  arch = p_.archimedes ? sphere_integral(zc, r, std::max(zc - r, zlo), std::min(zc + r, zhi)) : 0.0;
+  u = zc > zlo ? cubic_u(g_.locate_near(zc), zc) : 0.0;  // at rest below the column (velocity)
+  arch = p_.archimedes && zc + r > zlo ? sphere_integral(zc, r, std::max(zc - r, zlo), std::min(zc + r, zhi))
+                                       : 0.0;  // archimedes_force, inline
 }
 
 }  // namespace rans_column

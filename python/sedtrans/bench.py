@@ -39,6 +39,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from unittest import mock
 
 import numpy as np
 
@@ -142,19 +143,13 @@ def engines(binaries: dict, scene: Scene | None = None, steps: int = 2000, nproc
         raise ValueError(f"engines: repeats = {repeats} and steps = {steps} must be >= 1")
     bed = prepare_bed(scene, nprocs=nprocs, cache=cache)
     runs: dict = {name: [] for name in binaries}
-    saved = os.environ.get("SEDTRANS_LIGGGHTS")
-    try:
-        with tempfile.TemporaryDirectory() as tmp:
-            for rep in range(repeats):
-                for name, exe in binaries.items():
-                    os.environ["SEDTRANS_LIGGGHTS"] = str(Path(exe).resolve())
+    with tempfile.TemporaryDirectory() as tmp:
+        for rep in range(repeats):
+            for name, exe in binaries.items():
+                # the engine paths.liggghts_binary() gives, for this run only
+                with mock.patch.dict(os.environ, {"SEDTRANS_LIGGGHTS": str(Path(exe).resolve())}):
                     runs[name].append(_time_deck(scene, bed, steps, nprocs, Path(tmp) / f"{name}{rep}",
                                                  with_records=0))
-    finally:
-        if saved is None:
-            os.environ.pop("SEDTRANS_LIGGGHTS", None)
-        else:
-            os.environ["SEDTRANS_LIGGGHTS"] = saved
     best = {name: {"loop": min(t["loop"] for t in ts), "fix_own": min(t.get("fix_own", math.nan) for t in ts),
                    "fix_own_share": [t.get("fix_own_share", math.nan) for t in ts]}
             for name, ts in runs.items()}

@@ -165,7 +165,7 @@ def _cases() -> list[Case]:
         add(f"window{w:g}", "window", values={"fluid_window": w})
     # held fluid forces
     for n in (10, 100, 1000):
-        add(f"forces{n}", "forces", values={"fluid_forces_every": n, "fluid_follow": None})
+        add(f"forces{n}", "forces", values={"fluid_forces_every": n})
     # held until the grain moves (fix keyword follow), in bed load and in air
     for dz in (1e-4, 1e-3, 1e-2):
         add(f"follow{dz:g}", "forces", values={"fluid_follow": dz})
@@ -178,15 +178,15 @@ def _cases() -> list[Case]:
     light = {"density_ratio": 1.1, "reynolds": 0.5}
     add("light_update1000", "combined", values={**light, "fluid_update": 1000})
     add("light_window100", "combined", values={**light, "fluid_window": 100.0})
-    add("light_forces100", "combined", values={**light, "fluid_forces_every": 100, "fluid_follow": None})
-    add("light_forces1000", "combined", values={**light, "fluid_forces_every": 1000, "fluid_follow": None})
+    add("light_forces100", "combined", values={**light, "fluid_forces_every": 100})
+    add("light_forces1000", "combined", values={**light, "fluid_forces_every": 1000})
     add("light_steps10", "combined", values={**light, "steps_per_contact": 10.0})
     # forces held over a whole solve interval of 1000 steps: 10 drag relaxation times
-    held = {"fluid_update": 1000, "fluid_forces_every": 1000, "fluid_follow": None}
+    held = {"fluid_update": 1000, "fluid_forces_every": 1000}
     hold_cases = {"light_hold1000": {**light, **held}, "light_hold1000_shields0": {**light, **held, "shields": 0.0},
-                  "light_hold100_poly0.4": {**light, "fluid_forces_every": 100, "fluid_follow": None,
+                  "light_hold100_poly0.4": {**light, "fluid_forces_every": 100,
                                             "polydispersity": 0.4, "width": 1.1},
-                  "Re0.5_hold100": {"reynolds": 0.5, "fluid_forces_every": 100, "fluid_follow": None}, "hold1000": held}
+                  "Re0.5_hold100": {"reynolds": 0.5, "fluid_forces_every": 100}, "hold1000": held}
     for name, v in hold_cases.items():
         add(name, "hold", values=v)
         add(f"{name}_unguarded", "hold", values=v, unguarded=True)
@@ -201,8 +201,8 @@ def _cases() -> list[Case]:
     add("shields10", "outside", values={"shields": 10.0})
     add("window100_long", "window", values={"fluid_window": 100.0}, run_time=48.0)
     add("air_update1000_forces100", "combined",
-        values={"density_ratio": 2000.0, "shields": 0.05, "fluid_update": 1000, "fluid_forces_every": 100, "fluid_follow": None})
-    add("fast_knobs", "combined", values={"steps_per_contact": 10.0, "fluid_forces_every": 10, "fluid_follow": None,
+        values={"density_ratio": 2000.0, "shields": 0.05, "fluid_update": 1000, "fluid_forces_every": 100})
+    add("fast_knobs", "combined", values={"steps_per_contact": 10.0, "fluid_forces_every": 10,
                                           "fluid_update": 1000})
     add("frozen2", "combined", values={"frozen_depth": 2.0})
     add("shields3_s1.1_Re1000", "combined", values={"shields": 3.0, "density_ratio": 1.1, "reynolds": 1000.0})
