@@ -10,6 +10,7 @@
 
 #include <mpi.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
@@ -564,39 +565,51 @@ void FixRansColumn::apply_forces(bool fresh) {
     work_[nwork].arch = arch;
     ++nwork;
   }
-  // second pass: the drag with each grain's velocity, apart from the lookups above so that
-  // the square roots of successive grains overlap
-  for (int k = 0; k < nwork; ++k) {
-    const int i = work_[k].i;
-    const double r = radius[i], z = x[i][2], u = work_[k].u, arch = work_[k].arch;
-    double fx = 0.0, fy = 0.0, fz = 0.0;
-    if (z > zlo) {
-      const double sx = u - v[i][0], sy = -v[i][1], sz = -v[i][2];
-      const double c = drag.coefficient(2.0 * r, std::sqrt(sx * sx + sy * sy + sz * sz));
-      fx = c * sx;                                // Eq. 3
-      fy = c * sy;
-      fz = c * sz;
+  // second pass, in blocks: the squared slip speeds, then the drag coefficients of the
+  // block at once (DragLaw::coefficients: two grains per instruction, the square roots of
+  // successive grains overlapping), then the forces
+  constexpr int kBlock = 256;
+  double dia[kBlock], slip2[kBlock], coef[kBlock];
+  for (int k0 = 0; k0 < nwork; k0 += kBlock) {
+    const int m = std::min(kBlock, nwork - k0);
+    for (int j = 0; j < m; ++j) {
+      const int i = work_[k0 + j].i;
+      const double sx = work_[k0 + j].u - v[i][0], sy = -v[i][1], sz = -v[i][2];
+      dia[j] = 2.0 * radius[i];
+      slip2[j] = sx * sx + sy * sy + sz * sz;
     }
-    drag_sum += fx;
-    arch_sum += arch;
-    fx += arch;
-    if (buoyancy_) {                                // Eq. 14, -rho_f V g
-      const double vol = 4.0 / 3.0 * kPi * r * r * r;
-      fx += vol * bx;
-      fy += vol * by;
-      fz += vol * bz;
+    drag.coefficients(m, dia, slip2, coef);
+    for (int j = 0; j < m; ++j) {
+      const int i = work_[k0 + j].i;
+      const double r = radius[i], z = x[i][2], u = work_[k0 + j].u, arch = work_[k0 + j].arch;
+      double fx = 0.0, fy = 0.0, fz = 0.0;
+      if (z > zlo) {  // a grain centred below zlo (there for its buoyancy) feels no drag
+        const double c = coef[j];
+        fx = c * (u - v[i][0]);                     // Eq. 3
+        fy = c * -v[i][1];
+        fz = c * -v[i][2];
+      }
+      drag_sum += fx;
+      arch_sum += arch;
+      fx += arch;
+      if (buoyancy_) {                                // Eq. 14, -rho_f V g
+        const double vol = 4.0 / 3.0 * kPi * r * r * r;
+        fx += vol * bx;
+        fy += vol * by;
+        fz += vol * bz;
+      }
+      if (!std::isfinite(fx) || !std::isfinite(fy) || !std::isfinite(fz)) {
+        char buf[512];
+        snprintf(buf, sizeof(buf),
+                 "fix rans/column: step " BIGINT_FORMAT ": non-finite fluid force on grain %d at z = %g "
+                 "(u = %g, velocity %g %g %g)",
+                 update->ntimestep, atom->tag[i], z, u, v[i][0], v[i][1], v[i][2]);
+        error->one(FLERR, buf);
+      }
+      f[i][0] += fx;
+      f[i][1] += fy;
+      f[i][2] += fz;
     }
-    if (!std::isfinite(fx) || !std::isfinite(fy) || !std::isfinite(fz)) {
-      char buf[512];
-      snprintf(buf, sizeof(buf),
-               "fix rans/column: step " BIGINT_FORMAT ": non-finite fluid force on grain %d at z = %g "
-               "(u = %g, velocity %g %g %g)",
-               update->ntimestep, atom->tag[i], z, u, v[i][0], v[i][1], v[i][2]);
-      error->one(FLERR, buf);
-    }
-    f[i][0] += fx;
-    f[i][1] += fy;
-    f[i][2] += fz;
   }
   local_sums_[0] = drag_sum;
   local_sums_[1] = arch_sum;

@@ -196,6 +196,10 @@ double rc_drag_coefficient(const double *p, double diameter, double slip_speed) 
   return rans_column::drag_coefficient(to_params(p), diameter, slip_speed);
 }
 
+void rc_drag_coefficients(const double *p, int n, const double *diameter, const double *slip2, double *c) {
+  rans_column::DragLaw(to_params(p)).coefficients(n, diameter, slip2, c);
+}
+
 void rc_drag_linearised(const double *p, double diameter, double u0, double vx, double vy, double vz,
                         double *beta, double *force) {
   const double v[3] = {vx, vy, vz};

@@ -77,6 +77,9 @@ int rc_iterations(const rc_column *c);
 
 /* Eqs. 3-4: c with f_drag = c (u - u^p), for a grain of diameter d at slip speed |u - u^p|. */
 double rc_drag_coefficient(const double *p, double diameter, double slip_speed);
+/* The same coefficient for n grains at once from the squared slip speeds slip2 (the
+   fix's path: two grains per instruction where SSE2 is there, bit for bit the same). */
+void rc_drag_coefficients(const double *p, int n, const double *diameter, const double *slip2, double *c);
 /* Horizontal drag at fluid velocity u0 for grain velocity v, and its derivative in u:
    f_x(u) ~ force + beta (u - u0). */
 void rc_drag_linearised(const double *p, double diameter, double u0, double vx, double vy, double vz,

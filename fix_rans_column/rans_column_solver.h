@@ -37,6 +37,9 @@
 
 #include <algorithm>
 #include <cmath>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -187,6 +190,27 @@ class DragLaw {
   // |du| dc_p/d|du|: the drag's derivative in u is c_p + slope (du_x/|du|)^2, finite as
   // |du| -> 0
   double slope(double d, double slip) const { return k_ * d * (cd_ * d * slip + 0.5 * cross_ * std::sqrt(d * slip)); }
+  // c[k] = coefficient(d[k], sqrt(slip2[k])) for k < n, slip2 the squared slip speed: the
+  // same operations in the same order, two grains per instruction where SSE2 is there
+  // (x86-64), so that the square roots of successive grains share one instruction.
+  // IEEE add, multiply and square root are correctly rounded in each lane: the result is
+  // bit for bit the scalar one (tests/test_column.py).
+  void coefficients(int n, const double *d, const double *slip2, double *c) const {
+    int k = 0;
+#if defined(__SSE2__)
+    const __m128d k2 = _mm_set1_pd(k_), cd2 = _mm_set1_pd(cd_), cross2 = _mm_set1_pd(cross_),
+                  stokes2 = _mm_set1_pd(stokes_);
+    for (; k + 1 < n; k += 2) {
+      const __m128d dd = _mm_loadu_pd(d + k);
+      const __m128d slip = _mm_sqrt_pd(_mm_loadu_pd(slip2 + k));
+      const __m128d inner = _mm_add_pd(_mm_add_pd(_mm_mul_pd(_mm_mul_pd(cd2, dd), slip),
+                                                  _mm_mul_pd(cross2, _mm_sqrt_pd(_mm_mul_pd(dd, slip)))),
+                                       stokes2);
+      _mm_storeu_pd(c + k, _mm_mul_pd(_mm_mul_pd(k2, dd), inner));
+    }
+#endif
+    for (; k < n; ++k) c[k] = coefficient(d[k], std::sqrt(slip2[k]));
+  }
 
  private:
   double k_, cd_, cross_, stokes_;

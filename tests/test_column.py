@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from sedtrans.column import (Column, ColumnError, ColumnGrid, ColumnParams, clear_fluid_profile,
-                             drag_coefficient, drag_linearised, static_bed_profile)
+                             drag_coefficient, drag_coefficients, drag_linearised, static_bed_profile)
 
 KAPPA = ColumnParams.kappa   # the solver's default, the paper's 0.4
 WALL = ColumnParams(rho=1.0, nu=1.0, ustar=1.0)
@@ -80,6 +80,23 @@ def test_drag_coefficient_limits():
     # R_u -> infinity: (pi/8) rho d^2 C_d^inf |du|
     big = 1e12
     assert drag_coefficient(p, 1.5, big) / big == pytest.approx(math.pi / 8 * 2.0 * 1.5**2 * 0.5, rel=1e-5)
+
+
+def test_batched_drag_coefficients_equal_the_scalar_ones_bit_for_bit():
+    # the fix's path (two grains per SSE2 instruction, a scalar tail for an odd count)
+    # against the scalar law at sqrt(slip^2): equal, not close, since each lane does the
+    # same correctly rounded operations in the same order
+    p = ColumnParams(rho=1.3, nu=0.05, ustar=0.0)
+    rng = np.random.default_rng(7)
+    for n in (0, 1, 2, 7, 1001):
+        d = rng.uniform(0.8, 1.2, n)
+        s2 = 10.0 ** rng.uniform(-12, 4, n)
+        s2[: min(n, 2)] = 0.0  # a grain at rest with the fluid: the Stokes limit
+        c = drag_coefficients(p, d, s2)
+        scalar = np.array([drag_coefficient(p, di, math.sqrt(si)) for di, si in zip(d, s2)])
+        assert c.shape == (n,)
+        assert np.array_equal(c, scalar)
+    assert drag_coefficients(p, 1.5, 0.0) == pytest.approx(3 * math.pi * 1.3 * 0.05 * 1.5, rel=1e-14)
 
 
 def test_drag_linearisation_is_the_derivative_of_the_drag():

@@ -21,6 +21,7 @@ __all__ = [
     "Column",
     "ColumnError",
     "drag_coefficient",
+    "drag_coefficients",
     "drag_linearised",
     "library_path",
     "replay_failure",
@@ -86,6 +87,7 @@ def _open_library():
         "rc_lambda_b": (ctypes.c_double, [H]),
         "rc_iterations": (ctypes.c_int, [H]),
         "rc_drag_coefficient": (ctypes.c_double, [P, ctypes.c_double, ctypes.c_double]),
+        "rc_drag_coefficients": (None, [P, ctypes.c_int, _DOUBLE_P, _DOUBLE_P, _DOUBLE_P]),
         "rc_drag_linearised": (None, [P] + [ctypes.c_double] * 5 + [_DOUBLE_P, _DOUBLE_P]),
     }
     for name, (res, args) in sig.items():
@@ -193,6 +195,19 @@ def drag_coefficient(params: ColumnParams, diameter, slip_speed):
     f = np.vectorize(lambda d, s: lib.rc_drag_coefficient(_ptr(cp), float(d), float(s)))
     out = f(diameter, slip_speed)
     return float(out) if np.ndim(out) == 0 else out
+
+
+def drag_coefficients(params: ColumnParams, diameter, slip_squared) -> np.ndarray:
+    """The coefficient of :func:`drag_coefficient` by the fix's batched path
+    (``DragLaw::coefficients``: two grains per SSE2 instruction), from the squared slip
+    speeds |u - u^p|^2; equal bit for bit to the scalar path at the square root of
+    ``slip_squared``."""
+    lib, cp = _load(), params._c()
+    d, s2 = (np.ascontiguousarray(a, dtype=float) for a in np.broadcast_arrays(diameter, slip_squared))
+    d, s2 = d.ravel().copy(), s2.ravel().copy()
+    out = np.empty(d.size)
+    lib.rc_drag_coefficients(_ptr(cp), d.size, _ptr(d), _ptr(s2), _ptr(out))
+    return out.reshape(np.shape(np.broadcast_arrays(diameter, slip_squared)[0]))
 
 
 def drag_linearised(params: ColumnParams, diameter, u0, vx=0.0, vy=0.0, vz=0.0):
