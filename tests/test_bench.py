@@ -39,3 +39,21 @@ def test_engines_runs_the_engine_it_is_given_and_restores_the_environment(cache)
     with pytest.raises(LiggghtsError, match="/bin/false"):
         engines({"false": "/bin/false"}, TINY, steps=10, cache=cache)
     assert os.environ.get("SEDTRANS_LIGGGHTS") == before
+
+
+def test_bench_runs_are_cached_by_the_code_as_well_as_the_scene(tmp_path, monkeypatch):
+    # a cached reference or knob run of another engine must not be reused: its numbers and
+    # its wall time are that engine's
+    from sedtrans.scene import RunControl, Scene
+    scene, control = Scene(density_ratio=2.0, shields=0.3, length=50.0), RunControl()
+    a, b = tmp_path / "a", tmp_path / "b"
+    a.write_bytes(b"engine one")
+    b.write_bytes(b"engine two")
+    monkeypatch.setenv("SEDTRANS_LIGGGHTS", str(a))
+    key_a = bench.case_key(scene, control)
+    assert bench.case_key(scene, control) == key_a  # deterministic
+    assert bench.case_key(scene, RunControl(max_time=900.0)) != key_a
+    monkeypatch.setenv("SEDTRANS_LIGGGHTS", str(b))
+    assert bench.case_key(scene, control) != key_a
+    b.write_bytes(b"engine one")  # the same content again: the same key
+    assert bench.case_key(scene, control) == key_a

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import hashlib
 import json
 import math
@@ -46,12 +47,13 @@ import numpy as np
 from . import analysis, decks, engine
 from .bed import prepare_bed
 from .deckvalues import transport_values
-from .paths import repo_root
+from .paths import inputs_dir, liggghts_binary, repo_root
 from .results import read_result
 from .run import intervals, run_scene
 from .scene import RunControl, Scene
 
-__all__ = ["loop_times", "cost", "engines", "REFERENCES", "knob_cases", "run_knobs", "scaling", "pareto_front"]
+__all__ = ["loop_times", "cost", "engines", "REFERENCES", "knob_cases", "case_key", "code_fingerprint", "run_knobs",
+           "scaling", "pareto_front"]
 
 BENCH_DIR = repo_root() / "bench"
 
@@ -269,12 +271,38 @@ def _profile_difference(case: dict, ref: dict, key: str, zmin: float, zmax: floa
     return (float(np.sqrt(np.mean((a - b) ** 2)) / scale), float(np.sqrt(np.mean(ea**2 + eb**2)) / scale))
 
 
+@functools.lru_cache(maxsize=8)
+def _file_digest(path: str, size: int, mtime_ns: int) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def code_fingerprint() -> str:
+    """Hash of what makes a run's numbers and its wall time: the engine binary (the fix is
+    compiled into it) and the decks a transport run is written from.  Part of the cache key
+    of the bench runs, so that a changed engine or deck reruns them instead of reusing
+    numbers, or timings, of another code."""
+    h = hashlib.sha256()
+    for path in (liggghts_binary().resolve(), inputs_dir() / "transport.in", inputs_dir() / "contacts.in"):
+        st = path.stat()
+        h.update(_file_digest(str(path), st.st_size, st.st_mtime_ns).encode())
+    return h.hexdigest()[:16]
+
+
+def case_key(scene: Scene, control: RunControl) -> str:
+    """Cache key of one bench run: its scene, its run control and the code (engine, decks)."""
+    blob = json.dumps({"scene": scene.to_dict(), "control": control.to_dict(), "code": code_fingerprint()},
+                      sort_keys=True).encode()
+    return hashlib.sha256(blob).hexdigest()[:16]
+
+
 def _run_case(label: str, scene: Scene, control: RunControl, where: Path) -> dict:
-    """One bench run, cached by scene and control: wall time of the bed (if new) and of the
-    transport run, and the measurements of :func:`_measure`."""
-    blob = json.dumps({"scene": scene.to_dict(), "control": control.to_dict()}, sort_keys=True).encode()
-    key = hashlib.sha256(blob).hexdigest()[:16]
-    out = where / key
+    """One bench run, cached by scene, control and code (:func:`case_key`): wall time of the
+    bed (if new) and of the transport run, and the measurements of :func:`_measure`."""
+    out = where / case_key(scene, control)
     done = out / "bench.json"
     if done.exists():
         return json.loads(done.read_text())
