@@ -535,7 +535,10 @@ class RunControl:
     #: overshoots and relaxes over ~100 more while the bed compacts under shear (measured:
     #: 200 d box, s = 2, Theta = 0.3: 10-sqrt(d/g) means 0.64 at t = 50, 0.57 from t = 150;
     #: phi 3-5 d deep 0.566 -> 0.574 over 800), and a drift test over a few blocks cannot
-    #: see so slow a decay
+    #: see so slow a decay.  The decay goes on beyond it: at 1000 d the bed keeps compacting
+    #: and sorting its larger grains to the surface (finer ones in air) up to t = 500 at
+    #: least, while the bed-load flux falls from ~0.645 (t = 50-150) to ~0.60-0.61 (t =
+    #: 350-500), README "Speed and accuracy"
     min_transient: float = 150.0
     #: a killed run loses at most one segment
     segment_time: float = 50.0
