@@ -114,3 +114,21 @@ def test_time_averaged_bin_sums_are_exact_averages_of_the_sums():
     np.testing.assert_allclose(avg, sums.mean(axis=0), rtol=1e-14)
     naive = count.mean(axis=0) * (sums / count).mean(axis=0)
     assert np.max(np.abs(naive / sums.mean(axis=0) - 1)) > 0.05
+
+
+def test_bed_sorting_finds_large_grains_on_top_and_the_median_height():
+    # 100 grains: diameters 0.8..1.2 rising with height, so the top 15 are the 15 largest
+    z = np.linspace(0.0, 9.9, 100)
+    d = np.linspace(0.8, 1.2, 100)
+    rng = np.random.default_rng(3)
+    order = rng.permutation(100)  # the order of the grains does not matter
+    d_top, z_med = analysis.bed_sorting(z[order], d[order], 0.15)
+    assert d_top == pytest.approx(d[-15:].mean(), rel=1e-14)
+    assert z_med == pytest.approx(4.95, rel=1e-14)
+    # a well-mixed bed: the top has the mean diameter on average
+    mixed = rng.uniform(0.8, 1.2, 200_000)
+    assert analysis.bed_sorting(rng.uniform(0, 10, 200_000), mixed)[0] == pytest.approx(1.0, abs=3e-3)
+    with pytest.raises(ValueError, match="top_fraction = 0"):
+        analysis.bed_sorting(z, d, 0)
+    with pytest.raises(ValueError, match="same nonzero length"):
+        analysis.bed_sorting(z, d[:5])

@@ -32,6 +32,7 @@ __all__ = [
     "roughness_length",
     "terminal_velocity",
     "exchange_decay",
+    "bed_sorting",
 ]
 
 
@@ -298,6 +299,34 @@ def exchange_decay(t, u_snapshots, area: float, threshold: float = 0.5):
     with np.errstate(invalid="ignore", divide="ignore"):
         nt = np.where(s2 > 0, s1**2 / (area * s2), 0.0)
     return np.asarray(t) - t[0], nt
+
+
+def bed_sorting(z, diameter, top_fraction: float = 0.15):
+    """How a polydisperse bed has sorted and packed, from one snapshot: the mean diameter
+    of the highest ``top_fraction`` of the grains (by centre height) and the median
+    centre height.  Over a run, a rising first value is a surface coarsening (larger
+    grains sorted upwards, as in bed load), a falling second one a compaction (README,
+    "Speed and accuracy": both drift for hundreds of sqrt(d/g) with the flux).
+
+    Parameters
+    ----------
+    z, diameter : array (N,)
+        Centre heights and diameters of the mobile grains (d).
+    top_fraction : float in (0, 1]
+
+    Returns
+    -------
+    (d_top, z_median) : floats, in d
+    """
+    z, diameter = np.asarray(z, float), np.asarray(diameter, float)
+    if z.shape != diameter.shape or z.ndim != 1 or z.size == 0:
+        raise ValueError(f"z and diameter must be two 1D arrays of the same nonzero length, got {z.shape} "
+                         f"and {diameter.shape}")
+    if not 0.0 < top_fraction <= 1.0:
+        raise ValueError(f"top_fraction = {top_fraction!r} must be in (0, 1]")
+    k = max(1, int(round(top_fraction * z.size)))
+    top = np.argpartition(z, z.size - k)[z.size - k:]
+    return float(diameter[top].mean()), float(np.median(z))
 
 
 # ===========================================================================
