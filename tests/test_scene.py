@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import dataclasses
 
+import numpy as np
+
 import pytest
 
 from sedtrans.scene import RunControl, Scene, SceneError
@@ -113,3 +115,18 @@ def test_the_fluid_hold_gives_the_fix_its_forces_interval():
     for bad in (0.0, -1e-3, 0.5, float("nan")):
         with pytest.raises(SceneError, match=r"^fluid_follow = "):
             dataclasses.replace(s, fluid_follow=bad).validate()
+
+
+def test_a_whole_number_and_its_float_are_one_scene():
+    # --param steps_per_contact=50 parses as an int: the same scene as 50.0, with the same
+    # run identity and bed cache key (their JSON differs), so that resuming, start_from and
+    # the bed cache recognise it
+    a = Scene(density_ratio=2, shields=0.3, seed=3.0, steps_per_contact=50, length=np.float64(200))
+    b = Scene(density_ratio=2.0, shields=0.3, seed=3, steps_per_contact=50.0, length=200.0)
+    assert a.key() == b.key() and a.bed_key() == b.bed_key()
+    assert type(a.steps_per_contact) is float and type(a.length) is float and type(a.seed) is int
+    assert Scene.from_dict({**b.to_dict(), "steps_per_contact": 50}).key() == b.key()
+    assert RunControl(nprocs=2.0, max_time=400).to_dict() == RunControl(nprocs=2, max_time=400.0).to_dict()
+    # a value that is not whole stays as given, for validate to name
+    with pytest.raises(SceneError, match="seed"):
+        Scene(density_ratio=2.0, shields=0.3, seed=2.5).validate()

@@ -93,6 +93,24 @@ def _finite(x) -> bool:
     return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
 
 
+def _normalise_numbers(obj) -> None:
+    """Give every numeric field of a frozen dataclass the type it is declared with: a whole
+    float for an ``int`` field becomes an int, an int for a ``float`` field a float, so that
+    ``steps_per_contact=50`` (as ``--param`` parses it) and ``50.0`` are one scene with one
+    cache key and one run identity (their JSON differs).  Anything else is left for
+    ``validate`` to name."""
+    for f in fields(obj):
+        v, kind = getattr(obj, f.name), str(f.type).split("|")[0].strip()
+        if isinstance(v, bool) or v is None:
+            continue
+        if kind == "float" and isinstance(v, (int, float)) and type(v) is not float:
+            object.__setattr__(obj, f.name, float(v))
+        elif kind == "int" and isinstance(v, float) and v.is_integer():
+            object.__setattr__(obj, f.name, int(v))
+        elif kind == "float" and hasattr(v, "dtype"):  # a numpy scalar
+            object.__setattr__(obj, f.name, float(v))
+
+
 @dataclass(frozen=True)
 class Scene:
     """One steady, homogeneous transport scene in code units (d, g, ρ_p; Table I).
@@ -242,6 +260,9 @@ class Scene:
     fluid_update: int | None = None
     fluid_sample: int | None = None
     seed: int = 1
+
+    def __post_init__(self):
+        _normalise_numbers(self)
 
     # ---- derived quantities (code units) -------------------------------
     @property
@@ -560,6 +581,9 @@ class RunControl:
     #: blocking error of a short window sees only the fast fluctuations; at 1000 d (s = 2,
     #: Theta = 0.3) 50 sqrt(d/g) means scatter by 1-3% while it reports 0.3-0.4% (issue 9)
     target_error: float | None = 0.02
+
+    def __post_init__(self):
+        _normalise_numbers(self)
 
     def validate(self) -> "RunControl":
         for f in fields(self):
