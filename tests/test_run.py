@@ -377,3 +377,20 @@ def test_a_long_bed_built_from_copies_is_statistically_the_same(tmp_path):
     assert copied.info["phi_bed"] == pytest.approx(poured.info["phi_bed"], rel=0.06)
     assert copied.surface == pytest.approx(poured.surface, abs=0.6)
     assert copied.info["ke_per_grain"] < 1e-6 and copied.info["settle_time"] < poured.info["settle_time"]
+
+
+def test_the_cli_run_can_start_from_another_run(tmp_path, tiny_result, cache):
+    out = tmp_path / "cont"
+    proc = _cli([*TINY_ARGS, "--out", str(out), "--start-from", str(tiny_result.parent)],
+                env={"SEDTRANS_CACHE": str(cache)})
+    stdout, stderr = proc.communicate(timeout=300)
+    assert proc.returncode == 0, stderr
+    r, first = read_result(out / "result.h5"), read_result(tiny_result)
+    assert r.attrs["start_from"] == str(tiny_result.parent.resolve())
+    # its first record is the other run's last state
+    assert r.timeseries["sum_u"][0] == pytest.approx(first.timeseries["sum_u"][-1], rel=1e-12)
+    # a directory that is not a run is refused, naming it
+    proc = _cli([*TINY_ARGS, "--out", str(tmp_path / "x"), "--start-from", str(tmp_path)],
+                env={"SEDTRANS_CACHE": str(cache)})
+    stdout, stderr = proc.communicate(timeout=60)
+    assert proc.returncode != 0 and str(tmp_path) in stderr

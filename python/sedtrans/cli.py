@@ -183,7 +183,8 @@ def _run(args) -> int:
     if phys is not None:
         out.mkdir(parents=True, exist_ok=True)
         physical.write_record(out, phys)
-    path = run_scene(scene, control, out, progress=None if args.progress is None else args.progress)
+    path = run_scene(scene, control, out, progress=None if args.progress is None else args.progress,
+                     start_from=Path(args.start_from) if args.start_from else None)
     if phys is not None:
         physical.write_record(out, phys)
     res = read_result(path)
@@ -348,6 +349,9 @@ def main(argv=None) -> int:
                    help="any other scene parameter (see sedtrans.scene.Scene), e.g. length=200")
     p.add_argument("--out", required=True, help="run directory (resumable)")
     p.add_argument("--no-plot", action="store_true", help="do not write profiles.png and grains.png")
+    p.add_argument("--start-from", metavar="RUN_DIR",
+                   help="start from the final grains and fluid of another finished run on the same bed "
+                        "(instead of the bed at rest): e.g. a long run whose bed has finished sorting")
     _physical_args(p)
     _control_args(p)
     progress_flags(p)
