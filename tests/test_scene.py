@@ -121,7 +121,7 @@ def test_a_whole_number_and_its_float_are_one_scene():
     # --param steps_per_contact=50 parses as an int: the same scene as 50.0, with the same
     # run identity and bed cache key (their JSON differs), so that resuming, start_from and
     # the bed cache recognise it
-    a = Scene(density_ratio=2, shields=0.3, seed=3.0, steps_per_contact=50, length=np.float64(200))
+    a = Scene(density_ratio=2, shields=0.3, seed=np.int64(3), steps_per_contact=50, length=np.float32(200))
     b = Scene(density_ratio=2.0, shields=0.3, seed=3, steps_per_contact=50.0, length=200.0)
     assert a.key() == b.key() and a.bed_key() == b.bed_key()
     assert type(a.steps_per_contact) is float and type(a.length) is float and type(a.seed) is int

@@ -103,12 +103,11 @@ def _normalise_numbers(obj) -> None:
         v, kind = getattr(obj, f.name), str(f.type).split("|")[0].strip()
         if isinstance(v, bool) or v is None:
             continue
-        if kind == "float" and isinstance(v, (int, float)) and type(v) is not float:
+        number = isinstance(v, (int, float)) or hasattr(v, "dtype")  # numpy scalars too
+        if kind == "float" and number and type(v) is not float:
             object.__setattr__(obj, f.name, float(v))
-        elif kind == "int" and isinstance(v, float) and v.is_integer():
+        elif kind == "int" and number and type(v) is not int and float(v).is_integer():
             object.__setattr__(obj, f.name, int(v))
-        elif kind == "float" and hasattr(v, "dtype"):  # a numpy scalar
-            object.__setattr__(obj, f.name, float(v))
 
 
 @dataclass(frozen=True)
@@ -557,9 +556,9 @@ class RunControl:
     #: 200 d box, s = 2, Theta = 0.3: 10-sqrt(d/g) means 0.64 at t = 50, 0.57 from t = 150;
     #: phi 3-5 d deep 0.566 -> 0.574 over 800), and a drift test over a few blocks cannot
     #: see so slow a decay.  The decay goes on beyond it: at 1000 d the bed keeps compacting
-    #: and sorting its larger grains to the surface (finer ones in air) up to t = 500 at
-    #: least, while the bed-load flux falls from ~0.645 (t = 50-150) to ~0.60-0.61 (t =
-    #: 350-500), README "Speed and accuracy"
+    #: and sorting its larger grains to the surface (finer ones in air) for ~500, while the
+    #: bed-load flux falls from ~0.65 (t = 50-150) to 0.585 after t = 500 (seed-3 bed, run to
+    #: 803), README "Speed and accuracy"
     min_transient: float = 150.0
     #: a killed run loses at most one segment
     segment_time: float = 50.0
