@@ -330,6 +330,17 @@ def test_a_run_cannot_start_from_a_run_on_another_bed(tiny_result, tmp_path, cac
         run_scene(other, QUICK, tmp_path / "x", progress=False, cache=cache, start_from=tiny_result.parent)
 
 
+def test_a_run_can_go_on_at_another_time_step(tiny_result, tmp_path, cache):
+    """The same grains at another time step (a state reached at one dt, continued at
+    another): accepted, started from the other run's last state, at its own dt."""
+    from dataclasses import replace
+    finer = replace(TINY, steps_per_contact=2 * TINY.steps_per_contact)
+    path = run_scene(finer, QUICK, tmp_path / "finer", progress=False, cache=cache, start_from=tiny_result.parent)
+    r, first = read_result(path), read_result(tiny_result)
+    assert r.attrs["timestep"] == pytest.approx(first.attrs["timestep"] / 2, rel=1e-12)
+    assert r.timeseries["sum_u"][0] == pytest.approx(first.timeseries["sum_u"][-1], rel=1e-12)
+
+
 @pytest.mark.parametrize("hold", [{"fluid_forces_every": 10}, {"fluid_follow": 1e-3}], ids=["every10", "follow"])
 def test_fluid_forces_held_between_recomputations_keep_flux_and_budget(tiny_result, tmp_path, cache, hold):
     """The fluid at each grain recomputed every 10 steps (0.006 sqrt(d/g), far below a grain's

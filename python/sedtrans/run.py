@@ -133,7 +133,13 @@ def _source_state(scene: Scene, start_from: Path):
     except integrity.CorruptFileError as exc:
         raise RunError(f"start_from {src}: not a sedtrans run directory ({exc})") from None
     other = Scene.from_dict(ident["scene"])
-    if other.bed_key() != scene.bed_key():
+    # the same grains, box and contacts; the time step the bed was settled with may differ
+    # (a state reached at t_c/50 can go on at t_c/25: positions, velocities and the contact
+    # histories, which are displacements, do not depend on dt)
+    ours, theirs = scene.bed_dict(), other.bed_dict()
+    ours.pop("steps_per_contact")
+    theirs.pop("steps_per_contact")
+    if ours != theirs:
         raise RunError(f"start_from {src}: its bed differs from this scene's (grains, box, contacts or seed); "
                        "a run can start only from a run on the same bed")
     if not state["segments"]:
