@@ -203,11 +203,11 @@ def drag_coefficients(params: ColumnParams, diameter, slip_squared) -> np.ndarra
     speeds |u - u^p|^2; equal bit for bit to the scalar path at the square root of
     ``slip_squared``."""
     lib, cp = _load(), params._c()
-    d, s2 = (np.ascontiguousarray(a, dtype=float) for a in np.broadcast_arrays(diameter, slip_squared))
-    d, s2 = d.ravel().copy(), s2.ravel().copy()
+    shape = np.broadcast(diameter, slip_squared).shape
+    d, s2 = (np.ascontiguousarray(np.broadcast_to(a, shape), dtype=float).ravel() for a in (diameter, slip_squared))
     out = np.empty(d.size)
     lib.rc_drag_coefficients(_ptr(cp), d.size, _ptr(d), _ptr(s2), _ptr(out))
-    return out.reshape(np.shape(np.broadcast_arrays(diameter, slip_squared)[0]))
+    return out.reshape(shape)
 
 
 def drag_linearised(params: ColumnParams, diameter, u0, vx=0.0, vy=0.0, vz=0.0):

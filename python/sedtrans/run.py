@@ -136,10 +136,10 @@ def _source_state(scene: Scene, start_from: Path):
     # the same grains, box and contacts; the time step the bed was settled with may differ
     # (a state reached at t_c/50 can go on at t_c/25: positions, velocities and the contact
     # histories, which are displacements, do not depend on dt)
-    ours, theirs = scene.bed_dict(), other.bed_dict()
-    ours.pop("steps_per_contact")
-    theirs.pop("steps_per_contact")
-    if ours != theirs:
+    def grains(s: Scene) -> dict:
+        return {k: v for k, v in s.bed_dict().items() if k != "steps_per_contact"}
+
+    if grains(other) != grains(scene):
         raise RunError(f"start_from {src}: its bed differs from this scene's (grains, box, contacts or seed); "
                        "a run can start only from a run on the same bed")
     if not state["segments"]:
