@@ -57,3 +57,7 @@ def test_bench_runs_are_cached_by_the_code_as_well_as_the_scene(tmp_path, monkey
     assert bench.case_key(scene, control) != key_a
     b.write_bytes(b"engine one")  # the same content again: the same key
     assert bench.case_key(scene, control) == key_a
+    # a bed made by another layout is another bed: another key
+    import sedtrans.bed
+    monkeypatch.setattr(sedtrans.bed, "LAYOUT_VERSION", sedtrans.bed.LAYOUT_VERSION + 1)
+    assert bench.case_key(scene, control) != key_a

@@ -27,14 +27,15 @@ from .paths import inputs_dir
 from .rawio import load_dump
 from .scene import Scene
 
-__all__ = ["BedError", "Bed", "cache_dir", "initial_packing", "write_data_file", "prepare_bed"]
+__all__ = ["BedError", "Bed", "cache_dir", "initial_packing", "write_data_file", "prepare_bed",
+           "bed_recipe"]
 
 #: Mean kinetic energy per grain (m g d) below which a bed counts as settled:
 #: an rms speed of about 1.4e-3 sqrt(gd), far below any transport velocity.
 SETTLED_KE = 1e-6
 #: Version of the bed generation in this module, part of the cache key (bump when
 #: initial_packing or _measure change; the decks are hashed into the key anyway).
-LAYOUT_VERSION = 3
+LAYOUT_VERSION = 4
 
 
 def _recipe_hash() -> str:
@@ -43,6 +44,12 @@ def _recipe_hash() -> str:
     for name in ("bed_prepare.in", "contacts.in"):
         h.update((inputs_dir() / name).read_bytes())
     return h.hexdigest()[:8]
+
+
+def bed_recipe() -> str:
+    """What the beds are made by: the layout version and the hash of the bed decks (part
+    of every bed's cache key, and of the bench runs' keys)."""
+    return f"v{LAYOUT_VERSION}-{_recipe_hash()}"
 
 
 class BedError(RuntimeError):
@@ -106,6 +113,15 @@ def initial_packing(scene: Scene):
     ix = np.arange(n) % per_row
     iy = (np.arange(n) // per_row) % rows
     iz = np.arange(n) // per_layer
+    # the top layer, when partial, takes sites spread evenly along the whole length: filled
+    # from x = 0 it made the poured bed one layer thicker over part of the box (a 1000 d
+    # bed +4% over x < 600, -3 to -6% beyond), a step the flux then took ~500 sqrt(d/g) of
+    # transport to smooth out, raising it by up to 15% meanwhile (README, "Speed and accuracy")
+    full = (layers - 1) * per_layer
+    m = n - full
+    if m < per_layer:
+        site = np.floor((np.arange(m) + 0.5) * (per_layer / m)).astype(int)  # x-major: rows at each x
+        ix[full:], iy[full:] = site // rows, site % rows
     x = ((ix + 0.5 * ((iz + iy) % 2)) * (L / per_row) + rng.uniform(-0.05, 0.05, n)) % L
     z0 = 2.0 * hi + 0.5 * a
     z = z0 + iz * a
@@ -232,7 +248,7 @@ def prepare_bed(scene: Scene, *, settle_time: float = 30.0, max_chunks: int = 8,
     scene.validate()
     root = Path(cache or cache_dir()).resolve() / "beds"
     root.mkdir(parents=True, exist_ok=True)
-    key = f"{scene.bed_key()}-v{LAYOUT_VERSION}-{_recipe_hash()}"
+    key = f"{scene.bed_key()}-{bed_recipe()}"
     final = root / key
     with open(root / f"{key}.lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)

@@ -45,7 +45,7 @@ from unittest import mock
 import numpy as np
 
 from . import analysis, decks, engine
-from .bed import prepare_bed
+from .bed import bed_recipe, prepare_bed
 from .deckvalues import transport_values
 from .paths import inputs_dir, liggghts_binary, repo_root
 from .results import read_result
@@ -284,8 +284,9 @@ def code_fingerprint() -> str:
     """Hash of what makes a run's numbers and its wall time: the engine binary (the fix is
     compiled into it) and the decks a transport run is written from.  Part of the cache key
     of the bench runs, so that a changed engine or deck reruns them instead of reusing
-    numbers, or timings, of another code."""
-    h = hashlib.sha256()
+    numbers, or timings, of another code.  The bed recipe (layout version, bed decks) is in
+    it too: a bed made another way is another bed."""
+    h = hashlib.sha256(bed_recipe().encode())
     for path in (liggghts_binary().resolve(), inputs_dir() / "transport.in", inputs_dir() / "contacts.in"):
         st = path.stat()
         h.update(_file_digest(str(path), st.st_size, st.st_mtime_ns).encode())
