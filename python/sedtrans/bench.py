@@ -175,9 +175,9 @@ REFERENCES = {
 LANDED = {"steps_per_contact": 50.0, "frozen_depth": None, "column_depth": 5.0, "fluid_update": 100,
           "fluid_sample": 10, "grid_fraction": None, "fluid_window": None, "neighbor_skin": 0.3,
           "fluid_forces_every": None, "fluid_follow": None, "bed_unit": None}
-#: The reference runs long, averaging after the slow relaxation of the flux (after an
-#: overshoot it relaxes over ~100-150 sqrt(d/g) in bed load, as the sheared surface settles):
-#: (min_transient, max_time) in sqrt(d/g).
+#: The reference runs long, averaging after the transient: (min_transient, max_time) in
+#: sqrt(d/g).  On the flat beds of layout 4 the paper-size bed-load flux is level from t ~ 50
+#: (the overshoot and relaxation measured before were the thickness step of layout 3).
 REFERENCE_TIME = {"quick": (150.0, 800.0), "paper": (150.0, 500.0)}
 #: Every knob run averages to this relative error of q_sat (after the default transient).
 CASE_ERROR = {"quick": 0.02, "paper": 0.01}

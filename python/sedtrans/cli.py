@@ -351,7 +351,7 @@ def main(argv=None) -> int:
     p.add_argument("--no-plot", action="store_true", help="do not write profiles.png and grains.png")
     p.add_argument("--start-from", metavar="RUN_DIR",
                    help="start from the final grains and fluid of another finished run on the same bed "
-                        "(instead of the bed at rest): e.g. a long run whose bed has finished sorting")
+                        "(instead of the bed at rest): e.g. a walk in Shields number, or a run at another time step")
     _physical_args(p)
     _control_args(p)
     progress_flags(p)

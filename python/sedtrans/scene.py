@@ -551,14 +551,12 @@ class RunControl:
     max_time: float = 1000.0
     #: averaging after steadiness: about 3 exchange times T_ex ~ 70 (Sec. V.B)
     average_time: float = 200.0
-    #: no steadiness test before this: in bed load the flux of a bed at rest rises in ~20,
-    #: overshoots and relaxes over ~100 more while the bed compacts under shear (measured:
-    #: 200 d box, s = 2, Theta = 0.3: 10-sqrt(d/g) means 0.64 at t = 50, 0.57 from t = 150;
-    #: phi 3-5 d deep 0.566 -> 0.574 over 800), and a drift test over a few blocks cannot
-    #: see so slow a decay.  The decay goes on beyond it: at 1000 d the bed keeps compacting
-    #: and sorting its larger grains to the surface (finer ones in air) for ~500, while the
-    #: bed-load flux falls from ~0.65 (t = 50-150) to 0.585 after t = 500 (seed-3 bed, run to
-    #: 803), README "Speed and accuracy"
+    #: no steadiness test before this: the flux of a bed at rest rises in ~30 (bed load) to
+    #: ~75 (saltation), and a drift test over a few blocks cannot see a slow decay.  Chosen on
+    #: the poured beds of layout 3, whose thickness step made the bed-load flux overshoot and
+    #: relax for ~100 (200 d box) to ~500 (1000 d); on the flat beds of layout 4 the paper-size
+    #: bed-load flux is level from t ~ 50 (50-sqrt(d/g) means 0.549-0.570 over t = 50-500 at
+    #: t_c/50, while the surface coarsens and the bed compacts), README "Speed and accuracy"
     min_transient: float = 150.0
     #: a killed run loses at most one segment
     segment_time: float = 50.0
@@ -575,10 +573,10 @@ class RunControl:
     #: MPI ranks per run
     nprocs: int = 1
     #: relative standard error of q_sat at which to stop averaging; None: average for
-    #: average_time.  0.02: with the run-to-run spread of the slowly relaxing flux (~3.5% in a
-    #: 200 d box, less in longer ones) a smaller statistical error buys little.  Caution: the
-    #: blocking error of a short window sees only the fast fluctuations; at 1000 d (s = 2,
-    #: Theta = 0.3) 50 sqrt(d/g) means scatter by 1-3% while it reports 0.3-0.4% (issue 9)
+    #: average_time.  0.02: with the flux's slow fluctuations a smaller statistical error buys
+    #: little.  Caution: the blocking error of a short window sees only the fast fluctuations;
+    #: at 1000 d (s = 2, Theta = 0.3) 50 sqrt(d/g) means scatter by ~1.5% while it reports
+    #: 0.3-0.6% (issue 9)
     target_error: float | None = 0.02
 
     def __post_init__(self):
