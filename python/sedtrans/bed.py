@@ -79,7 +79,9 @@ def initial_packing(scene: Scene):
     z = 0 (in the periodic geometry, rows across the width no further apart than the
     smallest grain), one per mean diameter of length; the gaps between them are smaller
     than the smallest grain.  Mobile grains start on a lattice with spacing
-    1.02 (1+p) d, odd layers shifted by half a spacing, so none overlap.  In the
+    1.02 (1+p) d, odd layers shifted by half a spacing; a partial top layer takes
+    sites spread evenly along the box, so that every stretch of the box holds the same
+    number of grains (layout 4; a top layer filled from x = 0 made a thickness step).  In the
     ``planar`` geometry every centre is at y = width/2 (exactly the same float, so
     no y force ever arises); in the ``periodic`` one the lattice has as many rows
     across the width as are (1+p) d apart, neighbouring rows shifted in x by half a

@@ -552,7 +552,7 @@ class RunControl:
     #: averaging after steadiness: about 3 exchange times T_ex ~ 70 (Sec. V.B)
     average_time: float = 200.0
     #: no steadiness test before this: the flux of a bed at rest rises in ~30 (bed load) to
-    #: ~75 (saltation), and a drift test over a few blocks cannot see a slow decay.  Chosen on
+    #: ~100 (saltation), and a drift test over a few blocks cannot see a slow decay.  Chosen on
     #: the poured beds of layout 3, whose thickness step made the bed-load flux overshoot and
     #: relax for ~100 (200 d box) to ~500 (1000 d); on the flat beds of layout 4 the paper-size
     #: bed-load flux is level from t ~ 50 (50-sqrt(d/g) means 0.549-0.570 over t = 50-500 at
