@@ -551,8 +551,9 @@ class RunControl:
     max_time: float = 1000.0
     #: averaging after steadiness: about 3 exchange times T_ex ~ 70 (Sec. V.B)
     average_time: float = 200.0
-    #: no steadiness test before this: the flux of a bed at rest rises in ~30 (bed load) to
-    #: ~100 (saltation), and a drift test over a few blocks cannot see a slow decay.  Chosen on
+    #: no steadiness test before this: the flux of a bed at rest rises in ~30 (bed load); in
+    #: saltation it rises over ~80 and overshoots until ~150 (flat beds, 1000 d), and a drift
+    #: test over a few blocks cannot see so slow a decay.  Chosen on
     #: the poured beds of layout 3, whose thickness step made the bed-load flux overshoot and
     #: relax for ~100 (200 d box) to ~500 (1000 d); on the flat beds of layout 4 the paper-size
     #: bed-load flux is level from t ~ 50 (50-sqrt(d/g) means 0.549-0.570 over t = 50-500 at
