@@ -23,6 +23,7 @@
 #include "error.h"
 #include "fix_gravity.h"
 #include "fix_property_atom.h"
+#include "group.h"
 #include "modify.h"
 #include "update.h"
 
@@ -55,11 +56,11 @@ FixRansColumn::FixRansColumn(LAMMPS *lmp, int narg, char **arg)
   const char *check = getenv("SEDTRANS_CHECK_HOLD");
   check_hold_ = check && strcmp(check, "1") == 0;
   hold_error_[0] = hold_error_[1] = hold_error_[2] = 0.0;
-  local_sums_[0] = local_sums_[1] = local_sums_[2] = 0.0;
-  global_sums_[0] = global_sums_[1] = global_sums_[2] = 0.0;
+  for (int k = 0; k < kSums; ++k) local_sums_[k] = global_sums_[k] = 0.0;
   gravity_[0] = gravity_[1] = gravity_[2] = 0.0;
   for (const rans_column::RealParam &q : rans_column::real_params())
     if (q.required) params_.*q.member = NAN;  // "missing" until given
+  moving_bit_ = groupbit;
   parse(narg, arg);
 
   // The grid's defaults need the grains' radii already here, so this check cannot wait for init().
@@ -112,7 +113,7 @@ FixRansColumn::FixRansColumn(LAMMPS *lmp, int narg, char **arg)
       error->one(FLERR, msg.c_str());
     }
     fprintf(budget_out_, "step time drag_grains archimedes_grains drag_column archimedes_column loss_column "
-                         "force_before\n");
+                         "force_before fluid_held\n");
     fflush(budget_out_);
   }
 }
@@ -277,6 +278,12 @@ void FixRansColumn::parse(int narg, char **arg) {
       iarg += 2;
     } else if (strcmp(k, "buoyancy") == 0) {
       buoyancy_ = onoff(iarg, k);
+      iarg += 2;
+    } else if (strcmp(k, "moving") == 0) {
+      if (iarg + 1 >= narg) bad("keyword moving needs a group ID");
+      const int g = group->find(arg[iarg + 1]);
+      if (g < 0) bad(std::string("keyword moving: no group '") + arg[iarg + 1] + "'");
+      moving_bit_ = group->bitmask[g];
       iarg += 2;
     } else if (strcmp(k, "output") == 0) {
       file_and_every(iarg, "output", output_name_, output_every_);
@@ -518,13 +525,13 @@ void FixRansColumn::apply_forces(bool fresh) {
   const double zlo = zlo_, zhi = column_->grid().zhi();
   const double bx = -params_.rho * gravity_[0], by = -params_.rho * gravity_[1], bz = -params_.rho * gravity_[2];
   const rans_column::DragLaw drag(params_);
-  double drag_sum = 0.0, arch_sum = 0.0, before_sum = 0.0;
+  double drag_sum = 0.0, arch_sum = 0.0, before_sum = 0.0, held_sum = 0.0;
   if (static_cast<int>(work_.size()) < nlocal) work_.resize(nlocal);
   int nwork = 0;  // first pass: the fluid at each grain in the column
   for (int i = 0; i < nlocal; ++i) {
     if (!(mask[i] & groupbit)) continue;
     const double r = radius[i], z = x[i][2];
-    before_sum += f[i][0];
+    if (mask[i] & moving_bit_) before_sum += f[i][0];
     if (z + r <= zlo && !buoyancy_) {  // below the column: the fluid is at rest there
       if (held) {
         held[i][0] = held[i][1] = 0.0;
@@ -592,6 +599,7 @@ void FixRansColumn::apply_forces(bool fresh) {
       drag_sum += fx;
       arch_sum += arch;
       fx += arch;
+      if (!(mask[i] & moving_bit_)) held_sum += fx;  // a grain held at rest passes it to what holds it
       if (buoyancy_) {                                // Eq. 14, -rho_f V g
         const double vol = 4.0 / 3.0 * kPi * r * r * r;
         fx += vol * bx;
@@ -614,6 +622,7 @@ void FixRansColumn::apply_forces(bool fresh) {
   local_sums_[0] = drag_sum;
   local_sums_[1] = arch_sum;
   local_sums_[2] = before_sum;
+  local_sums_[3] = held_sum;
   summed_step_ = -1;
 }
 
@@ -623,13 +632,15 @@ void FixRansColumn::apply_forces(bool fresh) {
 //   3 A int F_x dz, the drag the column's cell data take from the fluid
 //   4 A int phi dtau/dz dz, the Archimedes part the column takes (0 with archimedes off)
 //   5 A (rho_f u_*^2 - tau_f(zlo)), what the fluid loses by its own profile
-//   6 sum of the x forces the grains carried before this fix added its own (contacts,
-//     walls and fixes that come before it)
+//   6 sum of the x forces the moving grains (keyword moving; default the group) carried
+//     before this fix added its own (contacts, walls and fixes that come before it)
+//   7 sum of the x fluid force (drag + Archimedes) applied to the group's grains that are not
+//     moving (a frozen bed: they pass it on to what holds them; 0 by default)
 // 1 + 2 = 3 + 4 exactly when the drag was linearised at the current profile (a bed at
 // rest after convergence), on time average otherwise; 3 + 4 = 5 to the solver tolerance.
 double FixRansColumn::compute_vector(int i) {
   if (summed_step_ != update->ntimestep) {
-    MPI_Allreduce(local_sums_, global_sums_, 3, MPI_DOUBLE, MPI_SUM, world);
+    MPI_Allreduce(local_sums_, global_sums_, kSums, MPI_DOUBLE, MPI_SUM, world);
     summed_step_ = update->ntimestep;
   }
   const double a = area();
@@ -641,6 +652,7 @@ double FixRansColumn::compute_vector(int i) {
     case 3: return a * b.archimedes;
     case 4: return a * b.loss;
     case 5: return global_sums_[2];
+    case 6: return global_sums_[3];
     default: return 0.0;
   }
 }

@@ -38,7 +38,7 @@ class FixRansColumn : public Fix {
   // Number of columns of the global array and the output table.
   static const int kColumns = 7;
   // Length of the global vector (the momentum budget, see compute_vector).
-  static const int kBudget = 6;
+  static const int kBudget = 7;
 
  private:
   void parse(int narg, char **arg);
@@ -66,6 +66,9 @@ class FixRansColumn : public Fix {
   class FixPropertyAtom *held_;
   char *held_id_;
   double window_;
+  // moving GROUP: the grains the integrator moves (default: the fix group); the budget's
+  // force before (vector 6) sums over these, its vector 7 the fluid force on the others
+  int moving_bit_ = 0;
   bool buoyancy_;
   double gravity_[3];
   class FixGravity *gravity_fix_ = NULL;
@@ -76,9 +79,10 @@ class FixRansColumn : public Fix {
   char *budget_name_;
   int budget_every_;
   FILE *budget_out_;
-  // per-step sums over the local grains (drag, Archimedes, x force before this fix),
-  // reduced over ranks on demand
-  double local_sums_[3], global_sums_[3];
+  // per-step sums over the local grains (drag, Archimedes, x force before this fix on the
+  // moving grains, fluid x force on the others), reduced over ranks on demand
+  static const int kSums = 4;
+  double local_sums_[kSums], global_sums_[kSums];
   bigint summed_step_;
   std::vector<double> table_;  // node rows x kColumns, refreshed after each solve
   struct GrainFluid {

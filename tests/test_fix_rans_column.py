@@ -297,6 +297,8 @@ def test_restarted_run_continues_with_the_same_fluid(tmp_path, tiny_bed):
     (("output ${profile_file} 1", "output ${profile_file}"), "keyword output needs FILE N"),
     (("output ${profile_file} 1", "output ${profile_file} 0"), "output N = 0 is out of range"),
     (("buoyancy off", "buoyancy on"), "buoyancy needs exactly one fix gravity"),
+    (("buoyancy off", "buoyancy off moving nosuchgroup"), "keyword moving: no group 'nosuchgroup'"),
+    (("output ${profile_file} 1", "output ${profile_file} 1 moving"), "keyword moving needs a group ID"),
 ])
 def test_bad_keyword_is_named_in_the_error(tmp_path, change, message):
     text = decks.render("smooth_wall.in", {"height": 100.0})

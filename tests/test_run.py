@@ -121,6 +121,23 @@ def test_finished_run_is_not_run_again(tiny_result, cache):
     assert again == tiny_result and again.stat().st_mtime_ns == before
 
 
+def test_segments_of_an_older_recording_are_not_joined(tiny_result, tmp_path):
+    """A segment recorded before a budget column existed (here: without the fluid force on
+    frozen grains) is refused by name, not joined with zeros or shifted columns."""
+    import shutil
+    from sedtrans.segments import RunStore, StoreError
+    run = tmp_path / "old"
+    shutil.copytree(tiny_result.parent, run)
+    seg = sorted((run / "segments").iterdir())[0] / "data.npz"
+    with np.load(seg) as npz:
+        data = {k: npz[k] for k in npz.files if k != "ts_fluid_force_held"}
+    np.savez_compressed(seg, **data)
+    with RunStore(run) as store:
+        store.open_segments()
+        with pytest.raises(StoreError, match=r"0000/data.npz: recorded without ts_fluid_force_held"):
+            store.load()
+
+
 def test_run_directory_of_another_scene_is_refused(tiny_result, cache):
     other = Scene(density_ratio=2.0, shields=0.4, length=12.0, bed_depth=6.0, column_depth=4.0)
     with pytest.raises(RuntimeError, match="holds a run of another scene"):
@@ -313,6 +330,18 @@ def test_a_frozen_deep_bed_gives_the_same_flux(tiny_result, tmp_path, cache):
         diffs.append(runs[1].summary["q_sat"] - runs[0].summary["q_sat"])
         fluxes += [x.summary["q_sat"] for x in runs]
         r = runs[1]
+        # the contact budget closes with a frozen bed too: what the mobile grains' contacts
+        # put on the fixed set (base and frozen grains, summed by the fixed group's own
+        # compute) is what the fix summed over the mobile grains (vector 6), once the fluid's
+        # force on the frozen grains (vector 7) is taken out; it is small but not zero
+        s = r.summary
+        assert s["contact_force_base"] + s["contact_force_mobile"] == pytest.approx(0.0, abs=1e-9)
+        assert s["contact_force_base"] == pytest.approx(s["fluid_force_grains"], abs=4 * s["contact_force_base_err"])
+        held = r.timeseries["fluid_force_held"]
+        assert np.all(np.isfinite(held)) and np.any(held != 0.0)
+        total = np.mean(r.timeseries["drag_grains"] + r.timeseries["archimedes_grains"])
+        assert np.mean(np.abs(held)) < 1e-2 * total  # 2-4 d below the surface the fluid is nearly at rest
+        assert np.all(runs[0].timeseries["fluid_force_held"] == 0.0)  # nothing is held without frozen grains
     assert min(fluxes) > 0.1  # every bed transports
     assert abs(np.mean(diffs)) < 3 * np.std(diffs, ddof=1) / math.sqrt(len(diffs)), diffs
     snap = r.snapshots()

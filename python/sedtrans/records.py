@@ -44,7 +44,7 @@ SUMS = (
 #: Further columns of the time series.
 EXTRA_TIMESERIES = (
     Quantity("c_basefx", "contact_force_base", "m g",
-             "x force on the fixed base grains (contacts only: they are not integrated)"),
+             "x force on the fixed grains (base and frozen: they are not integrated), fluid included"),
 )
 #: The momentum budget: the global vector of fix rans/column (fix_rans_column/README.md).
 BUDGET = (
@@ -55,6 +55,8 @@ BUDGET = (
     Quantity("f_fluid[5]", "loss_column", "m g", "A (rho_f u_*^2 - tau_f(zlo)): what the fluid loses"),
     Quantity("f_fluid[6]", "contact_force_mobile", "m g",
              "x force on the mobile grains before the fluid's (contacts and walls), summed"),
+    Quantity("f_fluid[7]", "fluid_force_held", "m g",
+             "fluid x force on the grains held at rest (frozen bed), summed: they pass it to the base"),
 )
 #: Values of the grain profiles (``fix gp ave/spatial``, centre-binned, norm all: per bin
 #: the mean count over the samples and the per-grain means of the values).

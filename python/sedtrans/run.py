@@ -255,7 +255,8 @@ def build_result(scene: Scene, control: RunControl, bed: Bed, path: Path, data: 
         "fluid_force_grains": (data["ts_drag_grains"] + data["ts_archimedes_grains"]) * per_area,
         "fluid_force_column": (data["ts_drag_column"] + data["ts_archimedes_column"]) * per_area,
         "contact_force_mobile": data["ts_contact_force_mobile"] * per_area,
-        "contact_force_base": data["ts_contact_force_base"] * per_area,
+        # contacts only: the frozen grains (fixed, not integrated) also carry the fluid's force
+        "contact_force_base": (data["ts_contact_force_base"] - data["ts_fluid_force_held"]) * per_area,
     }
     series["fluid_force_mismatch"] = series["fluid_force_grains"] - series["fluid_force_column"]
     budget = {}

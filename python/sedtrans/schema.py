@@ -43,7 +43,7 @@ SUMMARY = (
     Field("fluid_force_column", STRESS, "Eqs. 15, 18b", "what the fluid column lost to the grains, per unit area", True),
     Field("fluid_force_mismatch", STRESS, "", "fluid_force_grains - fluid_force_column", True),
     Field("contact_force_mobile", STRESS, "", "x force of contacts and walls on the moving grains, per unit area", True),
-    Field("contact_force_base", STRESS, "", "x force on the fixed grains (base, frozen bed), per unit area", True),
+    Field("contact_force_base", STRESS, "", "x force of the mobile grains' contacts on the fixed ones (base, frozen bed), per unit area", True),
 )
 
 _BY_NAME = {f.name: f for f in SUMMARY}

@@ -190,8 +190,14 @@ class RunStore:
         segment boundary once); each segment is read from disk once."""
         for s in self.state["segments"]:
             if s["index"] not in self._loaded:
-                self._loaded[s["index"]] = integrity.load_npz(
-                    self.segdir / f"{s['index']:04d}" / "data.npz", ("ts_steps", "fl_steps", "gp_steps", "sn_steps"))
+                path = self.segdir / f"{s['index']:04d}" / "data.npz"
+                part = integrity.load_npz(path, ("ts_steps", "fl_steps", "gp_steps", "sn_steps"))
+                missing = [f"ts_{q.name}" for q in (*records.timeseries_columns(), *records.BUDGET)
+                           if f"ts_{q.name}" not in part]
+                if missing:  # recorded by an older sedtrans: its segments cannot be joined with new ones
+                    raise StoreError(f"{path}: recorded without {', '.join(missing)} (an older sedtrans); "
+                                     f"run the scene into a new --out")
+                self._loaded[s["index"]] = part
         parts = [self._loaded[s["index"]] for s in self.state["segments"]]
         data = {}
         for prefix in ("ts", "fl", "gp", "sn"):
