@@ -115,29 +115,42 @@ def test_momentum_budget_and_stress_decay_in_the_bed(tmp_path, tiny_bed):
     assert p["tau_f"][0] < 1e-3 * T
 
 
-def test_roughness_length_has_smooth_and_rough_regimes(tiny_bed):
-    """Fig. 2 on the settled bed: z0 ~ 0.13 nu/u_* for d u_*/nu <~ 1 (smooth), z0 ~ d/5 at
-    d u_*/nu ~ 100 (rough).  Measured (d+: z0/d): 0.1: 1.31, 0.3: 0.438, 30: 0.053, 60: ~0.12,
-    100: 0.19; beyond d+ ~ 200 z0/d keeps growing (0.47 at 300) as Eq. 26 lets turbulence
-    into the bed."""
-    g = tiny_bed.grains()
+def _roughness_lengths(bed, dplus_values):
+    """z0 (in d) of the static bed's column at each d u_*/nu, from the log-layer fit."""
+    g = bed.grains()
     area = TINY.length * TINY.width
     z0 = {}
-    for dplus in (0.1, 0.3, 60.0, 100.0):
+    for dplus in dplus_values:
         ustar, nu = 0.5, 0.5 / dplus
         params = ColumnParams(rho=1.0, nu=nu, ustar=ustar, bed_average=1.0)
         dz = 0.2 * min(0.19, nu / ustar)
-        zlo = tiny_bed.surface - 4.0
+        zlo = bed.surface - 4.0
         col = Column(params, ColumnGrid(zlo, zlo + 4.0 + 3000.0 * max(1.0, nu / ustar), dz, 6.0, 1.05))
         prof = static_bed_profile(col, g["z"], g["radius"], area)
-        zr = prof.z - tiny_bed.surface
+        zr = prof.z - bed.surface
         top = zr[-1]
         z0[dplus] = analysis.roughness_length(zr, prof.u, ustar, 0.05 * top, 0.2 * top, params.kappa)
-    smooth = [z0[d] * d for d in (0.1, 0.3)]          # z0 u_*/nu, with d = 1
-    assert all(0.08 < v < 0.2 for v in smooth)
-    assert smooth[0] == pytest.approx(smooth[1], rel=0.15)
-    rough = [z0[d] for d in (60.0, 100.0)]            # z0/d
-    assert all(0.08 < v < 0.3 for v in rough)
+    return z0
+
+
+def test_roughness_length_has_smooth_and_rough_regimes(tiny_bed, tmp_path_factory):
+    """Fig. 2 on settled beds: z0 ~ 0.13 nu/u_* for d u_*/nu <~ 1 (smooth, the same on every
+    bed), z0 ~ d/8 at d u_*/nu ~ 100 (rough).  The rough value is the surface's, and a 12 d
+    bed has a dozen surface grains: on nine tiny beds (seeds 1-3, each settled at t_c/15,
+    t_c/25 and t_c/50) z0/d at d+ = 100 ran 0.107-0.206 and at d+ = 60 0.061-0.136, so the
+    rough regime is asserted on the mean of three beds.  Beyond d+ ~ 200 z0/d keeps growing
+    (0.47 at 300) as Eq. 26 lets turbulence into the bed."""
+    cache = tmp_path_factory.mktemp("roughcache")
+    beds = [tiny_bed] + [prepare_bed(dataclasses.replace(TINY, seed=seed), cache=cache) for seed in (2, 3)]
+    rough = []
+    for bed in beds:
+        z0 = _roughness_lengths(bed, (0.1, 0.3, 60.0, 100.0))
+        smooth = [z0[d] * d for d in (0.1, 0.3)]          # z0 u_*/nu, with d = 1
+        assert all(0.11 < v < 0.15 for v in smooth)
+        assert smooth[0] == pytest.approx(smooth[1], rel=0.05)
+        rough.append(z0[100.0])
+        assert z0[100.0] > z0[60.0]                       # still growing towards the rough regime
+    assert 0.08 < np.mean(rough) < 0.3                    # z0/d
 
 
 # ---------------------------------------------------------------------------

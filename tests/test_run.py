@@ -81,14 +81,27 @@ def test_both_sides_of_the_fluid_budget_agree_in_a_transport_run(tiny_result):
 
 def test_flux_density_integrates_to_the_saturated_flux(tiny_result):
     """Eq. 29 and the profile it is the integral of: the time average of sum V u per bin
-    (exact per sample, see test_analysis).  The bins are sampled on every fluid update, the
-    flux on every other one, so the two averages differ by sampling only: well within the
-    statistical error of q_sat (it was 1-13% short before issue 7)."""
+    (exact per sample, see test_analysis).  The tiny run records the flux and samples the
+    bins on the same steps (every fluid update); the grain profiles average the profile
+    records whose interval lies inside [t_steady, t_end], so the flux averaged over the same
+    samples equals the integral to the files' precision (it was 1-13% short before issue 7).
+    That window starts up to one profile interval after t_steady (0.57 sqrt(d/g) here)."""
+    from sedtrans.records import intervals
+    iv = intervals(TINY.timestep, TINY.update_every, QUICK)
+    assert iv.timeseries == TINY.update_every  # one flux record per bin sample
     r = read_result(tiny_result)
     g = r.grain_profiles
     width = g["z"][1] - g["z"][0]
     s = r.summary
-    assert abs(np.sum(g["flux_density"]) * width - s["q_sat"]) < s["q_sat_err"]
+    t, q = r.timeseries["t"], r.timeseries["q"]
+    # the profile records whose whole interval lies in [t_steady, t_end], and their samples
+    prof = iv.profile * TINY.timestep
+    first = math.ceil((s["t_steady"] + prof) / prof - 1e-9) * prof - prof
+    last = math.floor(s["t_end"] / prof + 1e-9) * prof
+    same = (t > first + 1e-9) & (t <= last + 1e-9)
+    assert np.sum(g["flux_density"]) * width == pytest.approx(np.mean(q[same]), rel=1e-5)
+    # and so, within its error, the reported q_sat (which also counts the record at t_steady)
+    assert abs(np.sum(g["flux_density"]) * width - s["q_sat"]) < 2 * s["q_sat_err"]
 
 
 def test_grains_of_a_planar_bed_stay_in_their_plane(tiny_result):
@@ -166,7 +179,7 @@ def _liggghts_in(run_dir: Path):
 
 
 TINY_ARGS = ["run", "--density-ratio", "2", "--shields", "0.3", "--param", "length=12", "--param", "bed_depth=6",
-             "--param", "column_depth=4", "--max-time", "14", "--average-time", "6", "--min-transient", "2",
+             "--param", "column_depth=4", "--param", "seed=4", "--min-average-time", "0", "--max-time", "14", "--average-time", "6", "--min-transient", "2",
              "--segment-time", "4", "--block-time", "0.5", "--snapshot-interval", "1", "--profile-interval", "0.5",
              "--no-plot", "--no-progress"]
 
@@ -306,30 +319,68 @@ def test_a_target_error_stops_the_run_as_soon_as_it_is_reached(tmp_path, cache):
     assert s["t_end"] < control.max_time  # it stopped early
 
 
+def test_error_target_waits_for_the_minimum_averaging_time(tmp_path, cache):
+    """With min_average_time, a target the tiny run meets within a few blocks does not stop
+    it before that long after steadiness (the default 150 sqrt(d/g) is for the flux's slow
+    wander at the paper's size, which a short window's blocking error cannot see)."""
+    from dataclasses import replace
+    control = replace(QUICK, target_error=0.5, max_time=40.0, segment_time=1.0, snapshot_interval=1.0,
+                      min_average_time=9.0)
+    r = read_result(run_scene(TINY, control, tmp_path / "min", progress=False, cache=cache))
+    s = r.summary
+    assert r.attrs["stop_reason"] == "target_error"
+    assert s["t_end"] - s["t_steady"] >= 9.0 - 1e-6        # without the minimum: ~4 (8 blocks of 0.5)
+    # it stops within a few segments of it (segments end on snapshots, 1.13 here, and the
+    # steady start is re-judged at every segment end)
+    assert s["t_end"] - s["t_steady"] < 9.0 + 3.5
+    assert s["t_end"] < control.max_time
+
+
 # ---------------------------------------------------------------------------
 # skipping the deep bed; starting from another run's state
 
-def test_a_frozen_deep_bed_gives_the_same_flux(tiny_result, tmp_path, cache):
+#: beds of the paired comparisons: one pair is not enough, a tiny run's blocking error
+#: understates its spread
+PAIR_SEEDS = (2, 3, 4, 5)
+
+
+@pytest.fixture(scope="module")
+def default_runs(tiny_result, tmp_path_factory, cache):
+    """The tiny scene at the defaults on each bed of PAIR_SEEDS (TINY's own: tiny_result)."""
+    from dataclasses import replace
+    out = tmp_path_factory.mktemp("defaults")
+    runs = {}
+    for seed in PAIR_SEEDS:
+        scene = replace(TINY, seed=seed)
+        runs[seed] = read_result(tiny_result if scene == TINY else
+                                 run_scene(scene, QUICK, out / f"s{seed}", progress=False, cache=cache))
+    return runs
+
+
+def _paired_differences_agree(default_runs, changed: dict, where, cache) -> list:
+    """q_sat of the tiny scene with ``changed`` against the defaults, bed by bed: the mean
+    paired difference within three standard errors of the differences."""
+    from dataclasses import replace
+    diffs, results = [], []
+    for seed, base in default_runs.items():
+        r = read_result(run_scene(replace(TINY, seed=seed, **changed), QUICK, where / f"s{seed}", progress=False,
+                                  cache=cache))
+        diffs.append(r.summary["q_sat"] - base.summary["q_sat"])
+        results.append(r)
+    assert min(x.summary["q_sat"] for x in (*default_runs.values(), *results)) > 0.1  # every bed transports
+    assert abs(np.mean(diffs)) < 3 * np.std(diffs, ddof=1) / math.sqrt(len(diffs)), diffs
+    return results
+
+
+def test_a_frozen_deep_bed_gives_the_same_flux(default_runs, tmp_path, cache):
     """Grains more than 2 d below the surface held at rest (not integrated, no contacts
     among themselves): over four beds the flux agrees with the runs where everything moves,
     within three standard errors of the mean paired difference, and the frozen grains did
     not move.  One pair is not enough: a tiny run's blocking error understates its spread
-    (seeds 1-4 gave q_sat 0.33-0.47 at +-0.006-0.034, the paired differences -0.098,
-    -0.074, +0.028, -0.019 on layout-4 beds)."""
-    from dataclasses import replace
-    diffs, fluxes = [], []
-    for seed in (1, 2, 3, 4):
-        runs = []
-        for depth in (None, 2.0):
-            scene = replace(TINY, seed=seed, frozen_depth=depth)
-            if scene == TINY:
-                runs.append(read_result(tiny_result))
-                continue
-            runs.append(read_result(run_scene(scene, QUICK, tmp_path / f"s{seed}-{depth}", progress=False,
-                                              cache=cache)))
-        diffs.append(runs[1].summary["q_sat"] - runs[0].summary["q_sat"])
-        fluxes += [x.summary["q_sat"] for x in runs]
-        r = runs[1]
+    (on layout-4 beds at t_c/25, seeds 1-4 gave q_sat 0.33-0.47 at +-0.006-0.034 and paired
+    differences -0.098, -0.074, +0.028, -0.019)."""
+    frozen = _paired_differences_agree(default_runs, {"frozen_depth": 2.0}, tmp_path, cache)
+    for r, base in zip(frozen, default_runs.values()):
         # the contact budget closes with a frozen bed too: what the mobile grains' contacts
         # put on the fixed set (base and frozen grains, summed by the fixed group's own
         # compute) is what the fix summed over the mobile grains (vector 6), once the fluid's
@@ -341,9 +392,8 @@ def test_a_frozen_deep_bed_gives_the_same_flux(tiny_result, tmp_path, cache):
         assert np.all(np.isfinite(held)) and np.any(held != 0.0)
         total = np.mean(r.timeseries["drag_grains"] + r.timeseries["archimedes_grains"])
         assert np.mean(np.abs(held)) < 1e-2 * total  # 2-4 d below the surface the fluid is nearly at rest
-        assert np.all(runs[0].timeseries["fluid_force_held"] == 0.0)  # nothing is held without frozen grains
-    assert min(fluxes) > 0.1  # every bed transports
-    assert abs(np.mean(diffs)) < 3 * np.std(diffs, ddof=1) / math.sqrt(len(diffs)), diffs
+        assert np.all(base.timeseries["fluid_force_held"] == 0.0)  # nothing is held without frozen grains
+    r = frozen[-1]
     snap = r.snapshots()
     deep = snap["z"][0] < -2.5        # well inside the frozen zone at every segment
     assert deep.sum() > 20
@@ -368,7 +418,7 @@ def test_a_run_can_start_from_the_final_state_of_another(tiny_result, tmp_path, 
 
 def test_a_run_cannot_start_from_a_run_on_another_bed(tiny_result, tmp_path, cache):
     from dataclasses import replace
-    other = replace(TINY, seed=2)
+    other = replace(TINY, seed=3)
     with pytest.raises(RuntimeError, match="its bed differs"):
         run_scene(other, QUICK, tmp_path / "x", progress=False, cache=cache, start_from=tiny_result.parent)
 
@@ -398,18 +448,18 @@ def test_fluid_forces_held_between_recomputations_keep_flux_and_budget(tiny_resu
     assert abs(b["fluid_force_mismatch"]) < 3 * b["fluid_force_mismatch_err"] + 1e-3 * TINY.shields
 
 
-def test_with_every_skip_off_the_flux_is_the_landed_one(tiny_result, tmp_path, cache):
+def test_with_every_skip_off_the_flux_is_the_landed_one(default_runs, tmp_path, cache):
     """Every skip of the benchmark off at once (``bench.LANDED``: t_c/50, the fluid at each
-    grain recomputed every step, the landed skin, no frozen bed, a poured bed): the same
-    flux as the defaults within the statistical errors, and the fluid budget still closes."""
-    from dataclasses import replace
+    grain recomputed every step, the landed skin, no frozen bed, a poured bed): on four beds
+    the same flux as the defaults (the mean paired difference within three standard errors
+    of the differences; each bed is settled at its run's time step, so the pairs share the
+    grains and the initial packing, not the settled positions), and the fluid budget still
+    closes."""
     from sedtrans.bench import LANDED
-    landed = replace(TINY, **LANDED)
-    assert landed.steps_per_contact == 50.0 and landed.fluid_forces_every is None and landed.fluid_follow is None
-    r = read_result(run_scene(landed, QUICK, tmp_path / "landed", progress=False, cache=cache))
-    a, b = read_result(tiny_result).summary, r.summary
-    assert abs(a["q_sat"] - b["q_sat"]) < 3 * math.hypot(a["q_sat_err"], b["q_sat_err"])
-    assert abs(b["fluid_force_mismatch"]) < 3 * b["fluid_force_mismatch_err"] + 1e-3 * TINY.shields
+    assert LANDED["steps_per_contact"] == 50.0 and LANDED["fluid_forces_every"] is None
+    for b in _paired_differences_agree(default_runs, LANDED, tmp_path, cache):
+        s = b.summary
+        assert abs(s["fluid_force_mismatch"]) < 3 * s["fluid_force_mismatch_err"] + 1e-3 * TINY.shields
 
 
 def test_a_long_bed_built_from_copies_is_statistically_the_same(tmp_path):

@@ -25,8 +25,8 @@ def test_air_scene_gets_the_papers_box_height():
 
 def test_timestep_resolves_the_contact():
     s = Scene(density_ratio=2.0, shields=0.3)
-    # 25 steps per contact: a binary collision keeps its restitution to 0.4% (test_collision)
-    assert s.contact_time / s.timestep == pytest.approx(25.0)
+    # 15 steps per contact: a binary collision keeps its restitution to 0.4% (test_collision)
+    assert s.contact_time / s.timestep == pytest.approx(15.0)
 
 
 @pytest.mark.parametrize("field,value,words", [
@@ -108,7 +108,7 @@ def test_the_fluid_hold_gives_the_fix_its_forces_interval():
     interval is the solve interval; off (the default), every step; fluid_forces_every wins."""
     s = dataclasses.replace(Scene(density_ratio=2.0, shields=0.3), fluid_follow=1e-3)
     assert Scene(density_ratio=2.0, shields=0.3).fluid_follow is None
-    assert s.forces_every == s.update_every == 100
+    assert s.forces_every == s.update_every == 90  # six contact times at t_c/15
     assert dataclasses.replace(s, fluid_follow=None).forces_every == 1
     assert dataclasses.replace(s, fluid_forces_every=10).forces_every == 10
     assert dataclasses.replace(s, fluid_follow=None, fluid_update=40, fluid_sample=10).forces_every == 1

@@ -312,13 +312,14 @@ def test_time_limit_grows_with_the_scene_and_has_a_floor():
     paper = Scene(density_ratio=2.0, shields=0.3)
     quick, full = RunControl(**CONTROL), RunControl()
     assert slurm.time_limit(small, quick) == slurm.MIN_MINUTES
-    # the paper's box (~14,000 grains, 1000 sqrt(d/g)): hours, from the cost model by hand
+    # the paper's box (~11,000 grains, 1000 sqrt(d/g) at t_c/15): most of an hour, from the
+    # cost model by hand
     steps = (full.max_time + 8 * full.settle_time) / paper.timestep
     segments = math.ceil(full.max_time / full.segment_time) + 8
     by_hand = (slurm.SAFETY * steps * (slurm.STEP_SECONDS + slurm.GRAIN_STEP_SECONDS * paper.n_grains)
                + slurm.JOB_START_SECONDS + segments * slurm.SEGMENT_START_SECONDS) / 60
     assert slurm.time_limit(paper, full) == pytest.approx(by_hand, rel=0.05)
-    assert 60 < slurm.time_limit(paper, full) < 24 * 60
+    assert 30 < slurm.time_limit(paper, full) < 24 * 60
     two = RunControl(nprocs=2)
     assert slurm.time_limit(paper, two) < slurm.time_limit(paper, full)
 

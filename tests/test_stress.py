@@ -120,10 +120,10 @@ def test_a_scene_outside_the_supported_range_is_warned_about_with_the_reason(nam
 
 
 def test_the_skips_at_a_high_shields_number_are_warned_about():
-    """Above SKIPS_MAX_SHIELDS the held fluid and t_c/25 cost the exchange a few per cent of
+    """Above SKIPS_MAX_SHIELDS the held fluid and a time step above t_c/50 cost the exchange a few per cent of
     Theta (make stress at Theta = 3): warned about, and not once the skips are off."""
     from sedtrans.scene import SKIPS_MAX_SHIELDS
-    with pytest.warns(UserWarning, match=r"^shields = 3 with fluid_forces_every = None and steps_per_contact = 25"):
+    with pytest.warns(UserWarning, match=r"^shields = 3 with fluid_forces_every = None and steps_per_contact = 15"):
         Scene(density_ratio=2.0, shields=3.0).validate()
     with warnings.catch_warnings():
         warnings.simplefilter("error")

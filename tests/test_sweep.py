@@ -12,10 +12,10 @@ from sedtrans import engine
 from sedtrans.scene import SceneError
 from sedtrans.sweep import expand, load_spec, run_sweep, scene_dir
 
-FIXED = {"density_ratio": 2.0, "length": 12.0, "bed_depth": 6.0, "column_depth": 4.0}
+FIXED = {"density_ratio": 2.0, "length": 12.0, "bed_depth": 6.0, "column_depth": 4.0, "seed": 4}  # conftest.TINY
 COMPLETED = {"steady", "not_steady"}
 CONTROL = {"max_time": 14.0, "average_time": 6.0, "min_transient": 2.0, "segment_time": 4.0, "block_time": 0.5,
-           "snapshot_interval": 1.0, "profile_interval": 0.5}
+           "snapshot_interval": 1.0, "profile_interval": 0.5, "min_average_time": 0.0}
 
 
 @pytest.fixture

@@ -196,6 +196,7 @@ KNOBS = {
     "bed_depth": [6.0, 10.0, 14.0],
     "nprocs": [1, 2],
     "target_error": [0.05, 0.03, 0.02, 0.01],
+    "min_average_time": [0.0, 50.0, 150.0, 250.0],
 }
 SCENE_KNOBS = {f.name for f in dataclasses.fields(Scene)}
 
@@ -208,7 +209,8 @@ def knob_cases(reference: str, size: str = "quick", defaults: dict | None = None
     base = Scene(**ref["scene"], **ref[size])
     ref_scene = dataclasses.replace(base, **LANDED)
     t0, t1 = window or REFERENCE_TIME[size]
-    control = RunControl(min_transient=t0, max_time=t1, average_time=t1 - t0)
+    # fixed averaging over [t0, t1] (no error target: it would stop the reference early)
+    control = RunControl(min_transient=t0, max_time=t1, average_time=t1 - t0, target_error=None)
     cases = [("reference", None, None, ref_scene, control)]
     default_scene = dataclasses.replace(base, **(defaults or {}))
     # with a window, every run averages over the same [t0, t1], so that differences are the
@@ -222,7 +224,10 @@ def knob_cases(reference: str, size: str = "quick", defaults: dict | None = None
                     kw["fluid_sample"] = max(1, int(value) // 10)
                 scene, ctrl = dataclasses.replace(default_scene, **kw), default_control
             else:
-                scene, ctrl = default_scene, dataclasses.replace(default_control, **{knob: value})
+                kw = {knob: value}
+                if knob == "target_error":  # the target alone, without the minimum averaging time
+                    kw["min_average_time"] = 0.0
+                scene, ctrl = default_scene, dataclasses.replace(default_control, **kw)
             cases.append((f"{knob}={value}", knob, value, scene, ctrl))
     return cases
 

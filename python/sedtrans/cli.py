@@ -27,7 +27,7 @@ from .scene import RunControl, SceneError
 
 DEMO_SCENE = {"density_ratio": 2.0, "shields": 0.3, "length": 120.0, "bed_depth": 8.0}
 DEMO_CONTROL = {"max_time": 160.0, "average_time": 100.0, "min_transient": 20.0, "segment_time": 20.0,
-                "block_time": 5.0, "snapshot_interval": 5.0}
+                "block_time": 5.0, "snapshot_interval": 5.0, "min_average_time": 0.0}
 
 #: Command-line options of a scene in physical units -> PhysicalScene field, unit.
 PHYSICAL_OPTIONS = {"grain-diameter": ("grain_diameter", "m"), "grain-density": ("grain_density", "kg/m^3"),

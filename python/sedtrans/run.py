@@ -155,7 +155,7 @@ def _plan(t, q, t_end: float, control: RunControl):
     """Where the run stands: (t_steady or None, the time it expects to end at, the reason
     to stop now or None).  Fixed averaging: ``average_time`` after steadiness.  Target
     error: until the blocking error of q over [t_steady, t_end] is within the target
-    (over at least MIN_TARGET_BLOCKS blocks); the next goal is the time the error
+    (over at least MIN_TARGET_BLOCKS blocks and ``min_average_time``); the next goal is the time the error
     should take to get there, falling as 1/sqrt(averaging time)."""
     block = control.block_time
     t0 = analysis.steady_start(t, q, block, control.min_transient) if len(t) else None
@@ -168,10 +168,11 @@ def _plan(t, q, t_end: float, control: RunControl):
         return t0, goal, ("averaged" if t_end >= goal - 1e-9 else None)
     mean, err, nblocks = analysis.mean_and_error(t, q, block, t0, t_end)
     target = control.target_error * abs(mean)
-    if nblocks >= MIN_TARGET_BLOCKS and err <= target:
-        return t0, t_end, "target_error"
     averaged = t_end - t0
-    need = MIN_TARGET_BLOCKS * block - averaged
+    long_enough = averaged >= control.min_average_time - 1e-9
+    if nblocks >= MIN_TARGET_BLOCKS and err <= target and long_enough:
+        return t0, t_end, "target_error"
+    need = max(MIN_TARGET_BLOCKS * block, control.min_average_time) - averaged
     if nblocks >= 2 and err > 0 and target > 0:
         need = max(need, averaged * ((err / target) ** 2 - 1.0))
     return t0, min(control.max_time, t_end + max(need, block)), None

@@ -173,10 +173,14 @@ class Scene:
         (paper Sec. II.D.2: "typically 4-5 grains depth is enough").
     steps_per_contact : float
         DEM time step dt = t_c / steps_per_contact, t_c the contact time of two
-        mean grains (Sec. II.E).  25: a binary collision keeps its restitution within
-        0.4% from t_c/50 to t_c/10 (grain-grain and grain-base), and on the 200 d
-        bed-load benchmark q_sat shows no trend from t_c/50 to t_c/15 beyond the
-        run-to-run spread (~3.5%); half the steps of the landed t_c/50.
+        mean grains (Sec. II.E).  15: a binary collision keeps its restitution within
+        0.4% from t_c/50 to t_c/10 (grain-grain and grain-base); at the paper's size on
+        flat beds (1000 d, averaged over t = 100-503 in bed load, 150-403 in saltation)
+        t_c/15 against t_c/50 on the same bed gives +0.2% and +0.5% (bed load, s = 2,
+        Theta = 0.3, two beds) and -1.5% (saltation, s = 2000, Theta = 0.1, one bed),
+        inside the spread of equivalent runs (1-2.5%); 0.68x (bed load) and ~0.8x
+        (saltation) the wall time of t_c/25 per sqrt(d/g).  The drag's guard (dt <=
+        t_d/2) asks for more only at R_e ~ 0.1 (9 steps at s = 2).
     frozen_depth : float or None
         Skip of the deep bed: at the start of every segment, the grains centred more
         than this (d) below the current bed surface are frozen (held at rest, not
@@ -226,8 +230,13 @@ class Scene:
         half the time of a 100 d air box; 1.0 d: every 8 steps, -33% wall time).
     fluid_update, fluid_sample : int or None
         Steps between fluid solves and between drag samples of ``fix rans/column``;
-        ``None`` takes the fix's defaults (:data:`sedtrans.column.FIX_DEFAULTS`, with
-        their reasons in fix_rans_column/README.md).
+        ``None``: the fix's defaults (:data:`sedtrans.column.FIX_DEFAULTS`, 100 and 10,
+        with their reasons in fix_rans_column/README.md), the solve interval rounded down
+        to whole contact times (90 steps at t_c/15) and the sample interval to the largest
+        divisor of it up to 10.  A bed at rest jitters at about the contact frequency; a
+        block of whole contact times sampled evenly averages that out, where 100 steps at
+        t_c/15 (6.67 t_c) left a residual that returned every third block (the stress
+        map's alternation of u, 1.35-1.50 at s = 10^4, Theta = 0.05, against 0.95 at t_c/25).
     seed : int
         Seed of the random bed (diameters and initial positions).
     """
@@ -249,7 +258,7 @@ class Scene:
     bed_grains: int | None = None
     bed_unit: float | None = None
     column_depth: float = 5.0
-    steps_per_contact: float = 25.0
+    steps_per_contact: float = 15.0
     frozen_depth: float | None = None
     grid_fraction: float | None = None
     fluid_window: float | None = None
@@ -278,13 +287,23 @@ class Scene:
 
     @property
     def update_every(self) -> int:
-        """Steps between fluid solves (``fluid_update`` or the fix's default)."""
-        return int(FIX_DEFAULTS["update"] if self.fluid_update is None else self.fluid_update)
+        """Steps between fluid solves: ``fluid_update``, else the fix's default rounded down
+        to whole contact times (at least one)."""
+        if self.fluid_update is not None:
+            return int(self.fluid_update)
+        per_contact = self.steps_per_contact
+        if not float(per_contact).is_integer() or per_contact > FIX_DEFAULTS["update"]:
+            return int(FIX_DEFAULTS["update"])
+        return int(per_contact * (FIX_DEFAULTS["update"] // per_contact))
 
     @property
     def sample_every(self) -> int:
-        """Steps between drag samples (``fluid_sample`` or the fix's default)."""
-        return int(FIX_DEFAULTS["sample"] if self.fluid_sample is None else self.fluid_sample)
+        """Steps between drag samples: ``fluid_sample``, else the largest divisor of the
+        solve interval up to the fix's default."""
+        if self.fluid_sample is not None:
+            return int(self.fluid_sample)
+        update = self.update_every
+        return next(n for n in range(int(FIX_DEFAULTS["sample"]), 0, -1) if update % n == 0)
 
     @property
     def forces_every(self) -> int:
@@ -540,7 +559,8 @@ class RunControl:
     (see :func:`sedtrans.analysis.steady_start`), then for ``average_time`` more,
     and stops at ``max_time`` whatever happens.  With ``target_error`` set, it
     averages instead until the relative standard error of q_sat (by blocking) is
-    at most that, over at least :data:`MIN_TARGET_BLOCKS` blocks, or until ``max_time``.  Per-grain snapshots are taken
+    at most that, over at least :data:`MIN_TARGET_BLOCKS` blocks and for at least
+    ``min_average_time``, or until ``max_time``.  Per-grain snapshots are taken
     every ``snapshot_interval``: 14 per exchange time T_ex ~ 70 sqrt(d/g) (Sec. V.B),
     and the result keeps those of the steady window.
     """
@@ -579,6 +599,13 @@ class RunControl:
     #: at 1000 d (s = 2, Theta = 0.3) 50 sqrt(d/g) means scatter by ~1.5% while it reports
     #: 0.3-0.6% (issue 9)
     target_error: float | None = 0.02
+    #: with target_error: average for at least this long after steadiness, whatever the
+    #: blocking error says (0: no minimum).  At 1000 d in bed load (s = 2, Theta = 0.3, flat
+    #: beds, six long runs) a window's mean is off the converged flux by 1.6% rms over 50
+    #: sqrt(d/g), 1.2% over 100, 0.9-1.2% over 150 (95% of windows within 1.6-2.5%) and
+    #: 0.7-1.0% over 200, while its blocking error says 0.3-0.7%: the flux wanders over
+    #: ~100-150 sqrt(d/g), which a short window cannot see (README "Speed and accuracy")
+    min_average_time: float = 150.0
 
     def __post_init__(self):
         _normalise_numbers(self)
@@ -587,6 +614,8 @@ class RunControl:
         for f in fields(self):
             v = getattr(self, f.name)
             if v is None and f.name == "target_error":
+                continue
+            if f.name == "min_average_time" and _finite(v) and v >= 0:
                 continue
             if not _finite(v) or v <= 0:
                 raise SceneError(f.name, v, "must be a finite number > 0")
