@@ -321,7 +321,7 @@ def test_a_target_error_stops_the_run_as_soon_as_it_is_reached(tmp_path, cache):
 
 def test_error_target_waits_for_the_minimum_averaging_time(tmp_path, cache):
     """With min_average_time, a target the tiny run meets within a few blocks does not stop
-    it before that long after steadiness (the default 150 sqrt(d/g) is for the flux's slow
+    it before that long after steadiness (the default 200 sqrt(d/g) is for the flux's slow
     wander at the paper's size, which a short window's blocking error cannot see)."""
     from dataclasses import replace
     control = replace(QUICK, target_error=0.5, max_time=40.0, segment_time=1.0, snapshot_interval=1.0,

@@ -601,11 +601,12 @@ class RunControl:
     target_error: float | None = 0.02
     #: with target_error: average for at least this long after steadiness, whatever the
     #: blocking error says (0: no minimum).  At 1000 d in bed load (s = 2, Theta = 0.3, flat
-    #: beds, six long runs) a window's mean is off the converged flux by 1.6% rms over 50
-    #: sqrt(d/g), 1.2% over 100, 0.9-1.2% over 150 (95% of windows within 1.6-2.5%) and
-    #: 0.7-1.0% over 200, while its blocking error says 0.3-0.7%: the flux wanders over
-    #: ~100-150 sqrt(d/g), which a short window cannot see (README "Speed and accuracy")
-    min_average_time: float = 150.0
+    #: beds, eight long runs on four beds) a window's mean is off the converged flux by 1.5%
+    #: rms over 50 sqrt(d/g), 1.2% over 100, 1.0% over 150 and 0.9% over 200 (95% of windows
+    #: within 2.9%, 2.6%, 2.3% and 2.0%; the worst 6.6%, 5.5%, 4.1% and 2.8%), while its
+    #: blocking error says 0.3-0.7%: the flux wanders for up to ~250 sqrt(d/g), which a short
+    #: window cannot see (README "Speed and accuracy")
+    min_average_time: float = 200.0
 
     def __post_init__(self):
         _normalise_numbers(self)
