@@ -84,10 +84,17 @@ def test_planar_bed_has_fewer_grains_than_the_periodic_one_of_the_same_depth():
 
 
 @pytest.mark.parametrize("field,value", [("max_time", 50.0), ("block_time", 100.0), ("segment_time", -1.0),
-                                         ("nprocs", 1.5), ("snapshot_interval", 1e9)])
+                                         ("nprocs", 1.5), ("snapshot_interval", 1e9),
+                                         ("min_average_time", -1.0), ("min_average_time", float("inf"))])
 def test_bad_run_control_is_named(field, value):
     with pytest.raises(SceneError, match=f"^{field} = "):
         dataclasses.replace(RunControl(), **{field: value}).validate()
+
+
+def test_no_minimum_averaging_time_is_allowed():
+    assert dataclasses.replace(RunControl(), min_average_time=0.0).validate().min_average_time == 0.0
+    with pytest.raises(SceneError, match=r"min_average_time = -1.*>= 0 \(0: no minimum\)"):
+        dataclasses.replace(RunControl(), min_average_time=-1.0).validate()
 
 
 def test_unknown_parameter_in_a_dict_is_refused():

@@ -196,7 +196,7 @@ KNOBS = {
     "bed_depth": [6.0, 10.0, 14.0],
     "nprocs": [1, 2],
     "target_error": [0.05, 0.03, 0.02, 0.01],
-    "min_average_time": [0.0, 50.0, 150.0, 250.0],
+    "min_average_time": [0.0, 50.0, 150.0, 200.0, 250.0],
 }
 SCENE_KNOBS = {f.name for f in dataclasses.fields(Scene)}
 

@@ -176,8 +176,8 @@ class Scene:
         mean grains (Sec. II.E).  15: a binary collision keeps its restitution within
         0.4% from t_c/50 to t_c/10 (grain-grain and grain-base); at the paper's size on
         flat beds (1000 d, averaged over t = 100-503 in bed load, 150-403 in saltation)
-        t_c/15 against t_c/50 on the same bed gives +0.2% and +0.5% (bed load, s = 2,
-        Theta = 0.3, two beds) and -1.5% (saltation, s = 2000, Theta = 0.1, one bed),
+        t_c/15 against t_c/50 on the same seed gives +0.2% and +0.5% (bed load, s = 2,
+        Theta = 0.3, two seeds) and -1.5% (saltation, s = 2000, Theta = 0.1, one seed),
         inside the spread of equivalent runs (1-2.5%); 0.68x (bed load) and ~0.8x
         (saltation) the wall time of t_c/25 per sqrt(d/g).  The drag's guard (dt <=
         t_d/2) asks for more only at R_e ~ 0.1 (9 steps at s = 2).
@@ -616,7 +616,9 @@ class RunControl:
             v = getattr(self, f.name)
             if v is None and f.name == "target_error":
                 continue
-            if f.name == "min_average_time" and _finite(v) and v >= 0:
+            if f.name == "min_average_time":
+                if not (_finite(v) and v >= 0):
+                    raise SceneError(f.name, v, "must be a finite number >= 0 (0: no minimum)")
                 continue
             if not _finite(v) or v <= 0:
                 raise SceneError(f.name, v, "must be a finite number > 0")
