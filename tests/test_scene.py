@@ -137,3 +137,17 @@ def test_a_whole_number_and_its_float_are_one_scene():
     # a value that is not whole stays as given, for validate to name
     with pytest.raises(SceneError, match="seed"):
         Scene(density_ratio=2.0, shields=0.3, seed=2.5).validate()
+
+
+@pytest.mark.parametrize("steps,update,sample", [(15.0, 90, 10), (25.0, 100, 10), (50.0, 100, 10), (12.0, 96, 8),
+                                                 (35.0, 70, 10), (7.5, 100, 10), (150.0, 100, 10)])
+def test_fluid_solves_span_whole_contact_times(steps, update, sample):
+    """The default solve interval is the fix's 100 steps rounded down to whole contact times
+    (a resting bed's jitter at the contact frequency then averages out in every block), the
+    sample interval the largest divisor of it up to 10; a non-integer or a longer contact
+    keeps 100.  Given values are kept."""
+    s = Scene(density_ratio=2.0, shields=0.3, steps_per_contact=steps)
+    assert (s.update_every, s.sample_every) == (update, sample)
+    assert s.update_every % s.sample_every == 0
+    given = Scene(density_ratio=2.0, shields=0.3, steps_per_contact=steps, fluid_update=40, fluid_sample=4)
+    assert (given.update_every, given.sample_every) == (40, 4)
