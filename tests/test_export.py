@@ -13,11 +13,8 @@ import pytest
 
 from sedtrans.results import read_result
 from sedtrans.run import run_scene
-from sedtrans.scene import RunControl, Scene
 
-TINY = Scene(density_ratio=2.0, shields=0.3, length=12.0, bed_depth=6.0, column_depth=4.0, seed=4)  # conftest.TINY
-QUICK = RunControl(max_time=14.0, average_time=6.0, min_transient=2.0, segment_time=4.0, block_time=0.5,
-                   snapshot_interval=1.0, profile_interval=0.5, min_average_time=0.0)
+from conftest import QUICK, TINY  # the tests' tiny scene and short run control
 
 
 @pytest.fixture(scope="module")

@@ -188,12 +188,12 @@ class RunStore:
     def load(self) -> dict:
         """The processed data of the completed segments, concatenated (a record on a
         segment boundary once); each segment is read from disk once."""
+        columns = [f"ts_{q.name}" for q in (*records.timeseries_columns(), *records.BUDGET)]
         for s in self.state["segments"]:
             if s["index"] not in self._loaded:
                 path = self.segdir / f"{s['index']:04d}" / "data.npz"
                 part = integrity.load_npz(path, ("ts_steps", "fl_steps", "gp_steps", "sn_steps"))
-                missing = [f"ts_{q.name}" for q in (*records.timeseries_columns(), *records.BUDGET)
-                           if f"ts_{q.name}" not in part]
+                missing = [k for k in columns if k not in part]
                 if missing:  # recorded by an older sedtrans: its segments cannot be joined with new ones
                     raise StoreError(f"{path}: recorded without {', '.join(missing)} (an older sedtrans); "
                                      f"run the scene into a new --out")
