@@ -25,6 +25,8 @@
 #include "fix_property_atom.h"
 #include "group.h"
 #include "modify.h"
+#include "neighbor.h"
+#include "output.h"
 #include "update.h"
 
 using namespace LAMMPS_NS;
@@ -55,6 +57,11 @@ FixRansColumn::FixRansColumn(LAMMPS *lmp, int narg, char **arg)
   // the exact one at the grain's current height and report the largest difference
   const char *check = getenv("SEDTRANS_CHECK_HOLD");
   check_hold_ = check && strcmp(check, "1") == 0;
+  // diagnostic (environment SEDTRANS_FIX_PLAIN=1): the per-step work without its exact
+  // shortcuts (every grain visited, budget sums every step, samples in their own pass), for
+  // comparing a run against it
+  const char *plain = getenv("SEDTRANS_FIX_PLAIN");
+  plain_ = plain && strcmp(plain, "1") == 0;
   hold_error_[0] = hold_error_[1] = hold_error_[2] = 0.0;
   for (int k = 0; k < kSums; ++k) local_sums_[k] = global_sums_[k] = 0.0;
   gravity_[0] = gravity_[1] = gravity_[2] = 0.0;
@@ -372,6 +379,7 @@ void FixRansColumn::setup(int /*vflag*/) {
     // fix gravity computes its vector in its own init(), which may come after ours
     gravity_fix_->get_gravity(gravity_);
   }
+  list_nlocal_ = -1;  // setup may have renumbered the atoms at an unchanged step
   // A fresh fix starts from a profile solved on the grains as they are; a restarted
   // one continues with the fluid of its restart file.
   if (column_->solves() == 0) {
@@ -390,14 +398,19 @@ void FixRansColumn::setup(int /*vflag*/) {
 void FixRansColumn::post_force(int /*vflag*/) {
   const double t0 = MPI_Wtime();
   const bigint step = update->ntimestep;
-  if (step % sample_every_ == 0) sample();
-  if (step % update_every_ == 0) {
+  const bool solve = step % update_every_ == 0;
+  // A sample on a step without a solve is taken by the force pass itself, which evaluates
+  // the same drag at the same grains (unless the fluid at the grains is held: then the
+  // sample needs the exact velocity at each, as here before a solve)
+  const bool fed = !solve && step % sample_every_ == 0 && !plain_ && !held_;
+  if (step % sample_every_ == 0 && !fed) sample();
+  if (solve) {
     column_->end_block(1.0 / window_);
     solve_fluid();
   }
   if (output_every_ > 0 && step % output_every_ == 0) write_profile();
   // a fresh solve changes the profile: the held forces are recomputed with it
-  apply_forces(step % update_every_ == 0);
+  apply_forces(solve, fed);
   if (budget_every_ > 0 && step % budget_every_ == 0) write_budget();
   own_time_ += MPI_Wtime() - t0;
 }
@@ -419,6 +432,10 @@ void FixRansColumn::post_run() {
   snprintf(line, sizeof(line), "fix rans/column own time: %.6g s of %.6g s (%.3f%%), mean over %d rank(s)\n",
            mean, elapsed, elapsed > 0.0 ? 100.0 * mean / elapsed : 0.0, comm->nprocs);
   report();
+  if (plain_) {
+    snprintf(line, sizeof(line), "fix rans/column: SEDTRANS_FIX_PLAIN=1, ran without its exact shortcuts\n");
+    report();
+  }
   if (check_hold_) {
     double mx[2], n = 0.0;
     MPI_Allreduce(hold_error_, mx, 2, MPI_DOUBLE, MPI_MAX, world);
@@ -435,10 +452,9 @@ double FixRansColumn::area() const { return domain->xprd * domain->yprd; }
 // grain, shared among the cells its sphere crosses, summed over all ranks.
 void FixRansColumn::sample() {
   double **x = atom->x, **v = atom->v, *radius = atom->radius;
-  const int *mask = atom->mask;
+  if (plain_ || atom->nlocal != list_nlocal_ || neighbor->lastcall != list_lastcall_) build_list();
   const double zlo = zlo_, zhi = column_->grid().zhi();
-  for (int i = 0; i < atom->nlocal; ++i) {
-    if (!(mask[i] & groupbit)) continue;
+  for (const int i : list_) {
     const double r = radius[i], z = x[i][2];
     if (z + r <= zlo || z - r >= zhi) continue;
     if (z <= zlo) {
@@ -450,6 +466,10 @@ void FixRansColumn::sample() {
     rans_column::drag_linearised(params_, 2.0 * r, column_->velocity(z), v[i], beta, force);
     column_->add_grain(z, r, beta, force);
   }
+  close_sample();
+}
+
+void FixRansColumn::close_sample() {
   MPI_Allreduce(MPI_IN_PLACE, column_->sample_data(), column_->sample_size(), MPI_DOUBLE, MPI_SUM, world);
   column_->end_sample(area());
 }
@@ -502,17 +522,77 @@ void FixRansColumn::refresh_table() {
   }
 }
 
-// Eqs. 2-4 and 14 on every grain of the group: drag with the full slip velocity at the
-// centre, the fluid velocity being horizontal; buoyancy; the horizontal Archimedes force
-// as the integral of dtau_f/dz over the sphere (the part inside the column), so that the
-// grains receive what the column's 1/(1 - phi) term takes (Eqs. 15, 18b).  Grains
-// centred below zlo feel no drag (fluid at rest there).  The sums of what was applied,
-// and of the x force the grains carried before (contacts, walls), are kept for the
-// momentum budget (compute_vector).
-void FixRansColumn::apply_forces(bool fresh) {
+// The grains the per-step work visits: the group's grains whose sphere reaches above
+// zlo - margin, by local index in ascending order (the order of the sums, as in a loop over
+// every atom).  Rebuilt whenever the atoms may have been renumbered or exchanged (on each
+// neighbour-list build, and whenever the number of local atoms changes).  Between two
+// builds no atom moves more than half the skin (neighbour checks every step, no delay), so
+// with margin = skin no grain outside the list can enter the column before the next build.
+// Every grain is listed when that bound does not hold (other neighbour settings), with
+// buoyancy (it acts on every grain) and with SEDTRANS_FIX_PLAIN=1.
+void FixRansColumn::build_list() {
+  const int nlocal = atom->nlocal;
+  const bool all = plain_ || buoyancy_ || neighbor->every != 1 || neighbor->delay != 0 || !neighbor->dist_check;
+  const double floor = all ? -INFINITY : zlo_ - neighbor->skin;
+  double **x = atom->x, *radius = atom->radius;
+  const int *mask = atom->mask;
+  double **held = held_ ? held_->array_atom : NULL;
+  list_.clear();
+  listed_.assign(nlocal, 0);
+  for (int i = 0; i < nlocal; ++i) {
+    if (!(mask[i] & groupbit)) continue;
+    if (x[i][2] + radius[i] > floor) {
+      list_.push_back(i);
+      listed_[i] = 1;
+    } else if (held) {
+      held[i][0] = held[i][1] = 0.0;  // recomputed when it enters the column
+      held[i][2] = kNeverHeld;
+    }
+  }
+  list_nlocal_ = nlocal;
+  list_lastcall_ = neighbor->lastcall;
+}
+
+// Whether the budget's sums are kept this step: wherever the global vector can be read
+// (LAMMPS reads a fix's vector only on multiples of its global_freq, the solve interval;
+// thermo also on the last step of a run), on the budget file's steps, and in setup.
+bool FixRansColumn::sums_due(bigint step) const {
+  return plain_ || step % update_every_ == 0 || (budget_every_ > 0 && step % budget_every_ == 0) ||
+         step == update->laststep || step == output->next_thermo || update->setupflag;
+}
+
+// Eqs. 2-4 and 14 on every grain of the group in the column (the list above): drag with
+// the full slip velocity at the centre, the fluid velocity being horizontal; buoyancy; the
+// horizontal Archimedes force as the integral of dtau_f/dz over the sphere (the part inside
+// the column), so that the grains receive what the column's 1/(1 - phi) term takes
+// (Eqs. 15, 18b).  Grains centred below zlo feel no drag (fluid at rest there).  On the
+// steps where the momentum budget can be read, the sums of what was applied and of the x
+// force the grains carried before (contacts, walls) are kept (compute_vector).
+// With feed_sample the same pass also adds every grain to the fluid's open sample (Eqs.
+// 8-11), with the drag it has just evaluated and its derivative in u: what sample() would
+// add, with the fluid velocity at the centre from the same table (fresh, not held).
+void FixRansColumn::apply_forces(bool fresh, bool feed_sample) {
   double **x = atom->x, **v = atom->v, **f = atom->f, *radius = atom->radius;
   const int *mask = atom->mask;
   const int nlocal = atom->nlocal;
+  const bigint step = update->ntimestep;
+  if (plain_ || nlocal != list_nlocal_ || neighbor->lastcall != list_lastcall_) build_list();
+  const bool sums = sums_due(step);
+  double drag_sum = 0.0, arch_sum = 0.0, before_sum = 0.0, held_sum = 0.0;
+  if (sums) {
+    for (int i = 0; i < nlocal; ++i) {
+      if ((mask[i] & groupbit) && (mask[i] & moving_bit_)) before_sum += f[i][0];
+      // a grain outside the list inside the column: the margin did not hold
+      if (!listed_[i] && (mask[i] & groupbit) && x[i][2] + radius[i] > zlo_) {
+        char buf[512];
+        snprintf(buf, sizeof(buf),
+                 "fix rans/column: step " BIGINT_FORMAT ": grain %d entered the column (z = %g) between two "
+                 "neighbour-list builds by more than the skin",
+                 step, atom->tag[i], x[i][2]);
+        error->one(FLERR, buf);
+      }
+    }
+  }
   // forces N: the fluid at each grain (its velocity u there and the Archimedes force, the
   // costly part: cell lookups, interpolation, the sphere's integral) is recomputed every N
   // steps and on every solve, and held in between; the drag is evaluated every step with the
@@ -520,75 +600,76 @@ void FixRansColumn::apply_forces(bool fresh) {
   // (follow DZ: also as soon as the grain has moved DZ in z since, so that a flying grain is
   // recomputed every step and a grain of the bed at rest only on solves)
   double **held = held_ ? held_->array_atom : NULL;
-  const bool recompute_all = !held || fresh || update->ntimestep % forces_every_ == 0;
+  const bool recompute_all = !held || fresh || step % forces_every_ == 0;
+  if (feed_sample && !(recompute_all && follow_ <= 0.0)) fail("internal: a fed sample needs fresh fluid at every grain");
   const double follow = follow_ > 0.0 ? follow_ : INFINITY;
   const double zlo = zlo_, zhi = column_->grid().zhi();
   const double bx = -params_.rho * gravity_[0], by = -params_.rho * gravity_[1], bz = -params_.rho * gravity_[2];
   const rans_column::DragLaw drag(params_);
-  double drag_sum = 0.0, arch_sum = 0.0, before_sum = 0.0, held_sum = 0.0;
-  if (static_cast<int>(work_.size()) < nlocal) work_.resize(nlocal);
-  int nwork = 0;  // first pass: the fluid at each grain in the column
-  for (int i = 0; i < nlocal; ++i) {
-    if (!(mask[i] & groupbit)) continue;
-    const double r = radius[i], z = x[i][2];
-    if (mask[i] & moving_bit_) before_sum += f[i][0];
-    if (z + r <= zlo && !buoyancy_) {  // below the column: the fluid is at rest there
-      if (held) {
-        held[i][0] = held[i][1] = 0.0;
-        held[i][2] = kNeverHeld;  // recomputed when it enters the column
-      }
-      continue;
-    }
-    if (z > zhi) {
-      char buf[512];
-      snprintf(buf, sizeof(buf),
-               "fix rans/column: step " BIGINT_FORMAT ": grain %d at z = %g is above the column top zhi = %g",
-               update->ntimestep, atom->tag[i], z, zhi);
-      error->one(FLERR, buf);
-    }
-    double u = 0.0, arch = 0.0;
-    if (recompute_all || std::fabs(z - held[i][2]) > follow) {
-      if (z + r > zlo) {
-        column_->fluid_on_grain(z, r, u, arch);  // Eqs. 5, 14 (arch: the sphere's integral; 0 with archimedes off)
-      }
-      if (held) {
-        held[i][0] = u;
-        held[i][1] = arch;
-        held[i][2] = z;
-      }
-    } else {
-      u = held[i][0];
-      arch = held[i][1];
-      if (check_hold_ && z + r > zlo) {  // diagnostic: the held fluid against the exact one
-        double ue = 0.0, ae = 0.0;
-        column_->fluid_on_grain(z, r, ue, ae);
-        hold_error_[0] = std::fmax(hold_error_[0], std::fabs(u - ue));
-        hold_error_[1] = std::fmax(hold_error_[1], std::fabs(arch - ae));
-        hold_error_[2] += 1.0;
-      }
-    }
-    work_[nwork].i = i;
-    work_[nwork].u = u;
-    work_[nwork].arch = arch;
-    ++nwork;
-  }
-  // second pass, in blocks: the squared slip speeds, then the drag coefficients of the
-  // block at once (DragLaw::coefficients: two grains per instruction, the square roots of
-  // successive grains overlapping), then the forces
+  // In blocks of the list: first the fluid at each grain in the column, then the squared
+  // slip speeds, the drag coefficients of the block at once (DragLaw::coefficients: two
+  // grains per instruction, the square roots of successive grains overlapping), then the
+  // forces
   constexpr int kBlock = 256;
-  double dia[kBlock], slip2[kBlock], coef[kBlock];
-  for (int k0 = 0; k0 < nwork; k0 += kBlock) {
-    const int m = std::min(kBlock, nwork - k0);
-    for (int j = 0; j < m; ++j) {
-      const int i = work_[k0 + j].i;
-      const double sx = work_[k0 + j].u - v[i][0], sy = -v[i][1], sz = -v[i][2];
-      dia[j] = 2.0 * radius[i];
-      slip2[j] = sx * sx + sy * sy + sz * sz;
+  int idx[kBlock];
+  double ub[kBlock], archb[kBlock], dia[kBlock], slip2[kBlock], coef[kBlock], slope[kBlock], slip[kBlock];
+  const int nlist = static_cast<int>(list_.size());
+  for (int k0 = 0; k0 < nlist; k0 += kBlock) {
+    const int kend = std::min(nlist, k0 + kBlock);
+    int m = 0;
+    for (int k = k0; k < kend; ++k) {
+      const int i = list_[k];
+      const double r = radius[i], z = x[i][2];
+      if (z + r <= zlo && !buoyancy_) {  // below the column: the fluid is at rest there
+        if (held) {
+          held[i][0] = held[i][1] = 0.0;
+          held[i][2] = kNeverHeld;  // recomputed when it enters the column
+        }
+        continue;
+      }
+      if (z > zhi) {
+        char buf[512];
+        snprintf(buf, sizeof(buf),
+                 "fix rans/column: step " BIGINT_FORMAT ": grain %d at z = %g is above the column top zhi = %g",
+                 step, atom->tag[i], z, zhi);
+        error->one(FLERR, buf);
+      }
+      double u = 0.0, arch = 0.0;
+      if (recompute_all || std::fabs(z - held[i][2]) > follow) {
+        if (z + r > zlo) {
+          column_->fluid_on_grain(z, r, u, arch);  // Eqs. 5, 14 (arch: the sphere's integral; 0 with archimedes off)
+        }
+        if (held) {
+          held[i][0] = u;
+          held[i][1] = arch;
+          held[i][2] = z;
+        }
+      } else {
+        u = held[i][0];
+        arch = held[i][1];
+        if (check_hold_ && z + r > zlo) {  // diagnostic: the held fluid against the exact one
+          double ue = 0.0, ae = 0.0;
+          column_->fluid_on_grain(z, r, ue, ae);
+          hold_error_[0] = std::fmax(hold_error_[0], std::fabs(u - ue));
+          hold_error_[1] = std::fmax(hold_error_[1], std::fabs(arch - ae));
+          hold_error_[2] += 1.0;
+        }
+      }
+      const double sx = u - v[i][0], sy = -v[i][1], sz = -v[i][2];
+      idx[m] = i;
+      ub[m] = u;
+      archb[m] = arch;
+      dia[m] = 2.0 * r;
+      slip2[m] = sx * sx + sy * sy + sz * sz;
+      ++m;
     }
-    drag.coefficients(m, dia, slip2, coef);
+    if (feed_sample)
+      drag.coefficients(m, dia, slip2, coef, slope, slip);
+    else
+      drag.coefficients(m, dia, slip2, coef);
     for (int j = 0; j < m; ++j) {
-      const int i = work_[k0 + j].i;
-      const double r = radius[i], z = x[i][2], u = work_[k0 + j].u, arch = work_[k0 + j].arch;
+      const int i = idx[j];
+      const double r = radius[i], z = x[i][2], u = ub[j], arch = archb[j];
       double fx = 0.0, fy = 0.0, fz = 0.0;
       if (z > zlo) {  // a grain centred below zlo (there for its buoyancy) feels no drag
         const double c = coef[j];
@@ -596,11 +677,22 @@ void FixRansColumn::apply_forces(bool fresh) {
         fy = c * -v[i][1];
         fz = c * -v[i][2];
       }
-      drag_sum += fx;
-      arch_sum += arch;
+      if (feed_sample && z + r > zlo) {
+        // drag_linearised: beta = d f_x/du = c + |du| dc/d|du| (du_x/|du|)^2 (Eqs. 3-4)
+        double beta = 0.0;
+        if (z > zlo) {
+          const double dx = u - v[i][0], cos2 = slip[j] > 0.0 ? (dx / slip[j]) * (dx / slip[j]) : 0.0;
+          beta = coef[j] + slope[j] * cos2;
+        }
+        column_->add_grain(z, r, beta, fx);
+      }
+      if (sums) {
+        drag_sum += fx;
+        arch_sum += arch;
+      }
       fx += arch;
-      if (!(mask[i] & moving_bit_)) held_sum += fx;  // a grain held at rest passes it to what holds it
-      if (buoyancy_) {                                // Eq. 14, -rho_f V g
+      if (sums && !(mask[i] & moving_bit_)) held_sum += fx;  // a grain held at rest passes it to what holds it
+      if (buoyancy_) {                                        // Eq. 14, -rho_f V g
         const double vol = 4.0 / 3.0 * kPi * r * r * r;
         fx += vol * bx;
         fy += vol * by;
@@ -611,7 +703,7 @@ void FixRansColumn::apply_forces(bool fresh) {
         snprintf(buf, sizeof(buf),
                  "fix rans/column: step " BIGINT_FORMAT ": non-finite fluid force on grain %d at z = %g "
                  "(u = %g, velocity %g %g %g)",
-                 update->ntimestep, atom->tag[i], z, u, v[i][0], v[i][1], v[i][2]);
+                 step, atom->tag[i], z, u, v[i][0], v[i][1], v[i][2]);
         error->one(FLERR, buf);
       }
       f[i][0] += fx;
@@ -619,10 +711,14 @@ void FixRansColumn::apply_forces(bool fresh) {
       f[i][2] += fz;
     }
   }
-  local_sums_[0] = drag_sum;
-  local_sums_[1] = arch_sum;
-  local_sums_[2] = before_sum;
-  local_sums_[3] = held_sum;
+  if (feed_sample) close_sample();
+  if (sums) {
+    local_sums_[0] = drag_sum;
+    local_sums_[1] = arch_sum;
+    local_sums_[2] = before_sum;
+    local_sums_[3] = held_sum;
+    sums_step_ = step;
+  }
   summed_step_ = -1;
 }
 
@@ -640,6 +736,12 @@ void FixRansColumn::apply_forces(bool fresh) {
 // rest after convergence), on time average otherwise; 3 + 4 = 5 to the solver tolerance.
 double FixRansColumn::compute_vector(int i) {
   if (summed_step_ != update->ntimestep) {
+    if (sums_step_ != update->ntimestep) {
+      char buf[256];
+      snprintf(buf, sizeof(buf), "fix rans/column: its momentum budget (global vector) was read on step " BIGINT_FORMAT
+               ", which is not a multiple of update = %d (nor of budget N)", update->ntimestep, update_every_);
+      error->all(FLERR, buf);
+    }
     MPI_Allreduce(local_sums_, global_sums_, kSums, MPI_DOUBLE, MPI_SUM, world);
     summed_step_ = update->ntimestep;
   }

@@ -46,9 +46,12 @@ class FixRansColumn : public Fix {
   void build_column(const rans_column::Grid &grid);
   void grain_stats(double &dmean, double &ztop, double &count);
   void sample();
+  void close_sample();
+  void build_list();
+  bool sums_due(bigint step) const;
   void solve_fluid();
   void refresh_table();
-  void apply_forces(bool fresh = false);
+  void apply_forces(bool fresh = false, bool feed_sample = false);
   void write_profile();
   void write_budget();
   double area() const;
@@ -85,11 +88,14 @@ class FixRansColumn : public Fix {
   double local_sums_[kSums], global_sums_[kSums];
   bigint summed_step_;
   std::vector<double> table_;  // node rows x kColumns, refreshed after each solve
-  struct GrainFluid {
-    int i;
-    double u, arch;
-  };
-  std::vector<GrainFluid> work_;  // apply_forces: the fluid at each grain of the column
+  bigint sums_step_ = -1;  // the step local_sums_ were last kept on (sums_due)
+  // build_list: local indices of the group's grains the per-step work visits, which atoms
+  // are in it, and the atom count and neighbour-list build it was made for
+  std::vector<int> list_;
+  std::vector<char> listed_;
+  int list_nlocal_ = -1;
+  bigint list_lastcall_ = -1;
+  bool plain_ = false;  // SEDTRANS_FIX_PLAIN=1: no list, sums every step, samples on their own
   // wall time spent in post_force since the end of setup, and when setup ended (MPI_Wtime):
   // post_run reports the fix's own share of the run (bench cost reads it from the log)
   double own_time_ = 0.0, run_start_ = 0.0;

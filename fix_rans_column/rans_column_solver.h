@@ -195,21 +195,35 @@ class DragLaw {
   // (x86-64), so that the square roots of successive grains share one instruction.
   // IEEE add, multiply and square root are correctly rounded in each lane: the result is
   // bit for bit the scalar one (tests/test_column.py).
-  void coefficients(int n, const double *d, const double *slip2, double *c) const {
+  // With `slope` given, also slope[k] = slope(d[k], sqrt(slip2[k])) (bit for bit too), and
+  // slip[k] = sqrt(slip2[k]), for the linearised drag of the fluid's sample (drag_linearised).
+  void coefficients(int n, const double *d, const double *slip2, double *c, double *slope = nullptr,
+                    double *slip = nullptr) const {
     int k = 0;
 #if defined(__SSE2__)
     const __m128d k2 = _mm_set1_pd(k_), cd2 = _mm_set1_pd(cd_), cross2 = _mm_set1_pd(cross_),
-                  stokes2 = _mm_set1_pd(stokes_);
+                  half_cross2 = _mm_set1_pd(0.5 * cross_), stokes2 = _mm_set1_pd(stokes_);
     for (; k + 1 < n; k += 2) {
       const __m128d dd = _mm_loadu_pd(d + k);
-      const __m128d slip = _mm_sqrt_pd(_mm_loadu_pd(slip2 + k));
-      const __m128d inner = _mm_add_pd(_mm_add_pd(_mm_mul_pd(_mm_mul_pd(cd2, dd), slip),
-                                                  _mm_mul_pd(cross2, _mm_sqrt_pd(_mm_mul_pd(dd, slip)))),
-                                       stokes2);
-      _mm_storeu_pd(c + k, _mm_mul_pd(_mm_mul_pd(k2, dd), inner));
+      const __m128d s = _mm_sqrt_pd(_mm_loadu_pd(slip2 + k));
+      const __m128d linear = _mm_mul_pd(_mm_mul_pd(cd2, dd), s), root = _mm_sqrt_pd(_mm_mul_pd(dd, s));
+      const __m128d kd = _mm_mul_pd(k2, dd);
+      const __m128d inner = _mm_add_pd(_mm_add_pd(linear, _mm_mul_pd(cross2, root)), stokes2);
+      _mm_storeu_pd(c + k, _mm_mul_pd(kd, inner));
+      if (slope) {
+        _mm_storeu_pd(slope + k, _mm_mul_pd(kd, _mm_add_pd(linear, _mm_mul_pd(half_cross2, root))));
+        _mm_storeu_pd(slip + k, s);
+      }
     }
 #endif
-    for (; k < n; ++k) c[k] = coefficient(d[k], std::sqrt(slip2[k]));
+    for (; k < n; ++k) {
+      const double s = std::sqrt(slip2[k]);
+      c[k] = coefficient(d[k], s);
+      if (slope) {
+        slope[k] = this->slope(d[k], s);
+        slip[k] = s;
+      }
+    }
   }
 
  private:
@@ -369,7 +383,7 @@ class Column {
 // (prepare_forces): pi [(r^2 - yc^2) dG_0 + 2 yc dG_1 - dG_2] over [a, b], O(1) per grain
 // however many cells the sphere crosses.  The moments about zlo cancel by ~(yc/r)^2 in
 // relative terms, an absolute error ~1e-16 G y^2 (1e-10 of rho u_*^2 at 1000 d).
-inline double Column::sphere_integral(double zc, double r, double a, double b) const {
+__attribute__((always_inline)) inline double Column::sphere_integral(double zc, double r, double a, double b) const {
   const double zlo = g_.zlo(), ya = a - zlo, yb = b - zlo, yc = zc - zlo, third = 1.0 / 3.0;
   const double *ea = &cellpoly_[4 * static_cast<size_t>(g_.locate_near(a))];
   const double *eb = &cellpoly_[4 * static_cast<size_t>(g_.locate_near(b))];
@@ -379,12 +393,12 @@ inline double Column::sphere_integral(double zc, double r, double a, double b) c
   return kPi * ((r * r - yc * yc) * j0 + 2.0 * yc * j1 - j2);
 }
 
-inline double Column::cubic_u(int k, double zz) const {
+__attribute__((always_inline)) inline double Column::cubic_u(int k, double zz) const {
   const double *c = &ucubic_[4 * static_cast<size_t>(k)], s = zz - g_.z(k);
   return c[0] + s * (c[1] + s * (c[2] + s * c[3]));
 }
 
-inline void Column::fluid_on_grain(double zc, double r, double &u, double &arch) const {
+__attribute__((always_inline)) inline void Column::fluid_on_grain(double zc, double r, double &u, double &arch) const {
   const double zlo = g_.zlo(), zhi = g_.zhi();
   if (ucubic_.empty() || !(zc < zhi)) {  // before the first solve, or above the column
     u = velocity(zc);

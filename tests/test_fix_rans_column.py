@@ -219,6 +219,35 @@ def test_held_fluid_of_moving_grains_stays_within_its_bound(tmp_path, tiny_bed, 
     assert 0.0 < du <= 1.5 * bound
 
 
+def test_the_fix_shortcuts_change_no_number(tmp_path, tiny_bed, monkeypatch):
+    """The fix visits only the grains the column can reach (a list rebuilt with the neighbour
+    lists, with the skin as margin), keeps the budget's sums only on the steps they can be
+    read on, and takes the fluid's samples between solves in its force pass: exact
+    shortcuts.  On 2 ranks (grains change rank and are re-sorted), a transport segment with
+    its records gives the same fluid profiles, budget and time series, bit for bit, as with
+    SEDTRANS_FIX_PLAIN=1 (every grain every step, sums every step, samples in their own
+    pass).  (The fed sample takes u from the same cubic through locate_near instead of
+    locate, which can differ only by round-off at a cell boundary; it did not in any run.)"""
+    from sedtrans.deckvalues import transport_values
+    from sedtrans.run import intervals
+    from sedtrans.scene import RunControl
+    iv = intervals(TINY, RunControl())
+    vals = transport_values(TINY, tiny_bed, iv, tiny_bed.restart, 1500)
+    out = {}
+    for name, plain in (("fast", None), ("plain", "1")):
+        if plain:
+            monkeypatch.setenv("SEDTRANS_FIX_PLAIN", plain)
+        where = tmp_path / name
+        where.mkdir()
+        _run(where, "transport.in", vals, nprocs=2)
+        assert ("without its exact shortcuts" in (where / "log.transport").read_text()) == bool(plain)
+        out[name] = {f: np.loadtxt(where / f"seg_{f}.txt", skiprows=1) for f in ("fluid", "budget", "timeseries")}
+    assert out["fast"]["budget"].shape[0] >= 1500 // iv.timeseries
+    assert np.any(out["fast"]["timeseries"][:, 1] != 0.0)  # the grains move: a flux to compare
+    for f in ("fluid", "budget", "timeseries"):
+        np.testing.assert_array_equal(out["fast"][f], out["plain"][f], err_msg=f)
+
+
 def _contact_sum_after_restart(tmp_path, scene):
     bed = prepare_bed(scene, cache=tmp_path / "cache")
     _, allfx = _frozen(tmp_path, bed, scene, steps=200, fluid=0)
