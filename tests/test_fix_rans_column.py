@@ -352,6 +352,21 @@ def test_bad_keyword_is_named_in_the_error(tmp_path, change, message):
     assert "fix rans/column" in str(info.value) and message in str(info.value)
 
 
+@pytest.mark.parametrize("args,message", [
+    ("", "compute transport/grain takes one value: ZCUT (a height)"),
+    ("1.0 2.0", "compute transport/grain takes one value: ZCUT (a height)"),
+    ("abc", "compute transport/grain: ZCUT must be a finite number, got 'abc'"),
+    ("inf", "compute transport/grain: ZCUT must be a finite number, got 'inf'"),
+])
+def test_bad_compute_transport_grain_is_named_in_the_error(tmp_path, args, message):
+    text = decks.render("settling.in", {"steps": 10})
+    line = next(ln for ln in text.splitlines() if ln.startswith("run"))
+    (tmp_path / "bad.in").write_text(text.replace(line, f"compute g all transport/grain {args}\n{line}", 1))
+    with pytest.raises(engine.LiggghtsError) as info:
+        engine.run_deck("bad.in", tmp_path)
+    assert message in str(info.value)
+
+
 def test_grain_above_the_column_top_is_an_error(tmp_path):
     text = decks.render("settling.in", {"steps": 10})
     (tmp_path / "bad.in").write_text(text.replace("zhi ${height}", "zhi 30"))

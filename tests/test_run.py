@@ -104,6 +104,34 @@ def test_flux_density_integrates_to_the_saturated_flux(tiny_result):
     assert abs(np.sum(g["flux_density"]) * width - s["q_sat"]) < 2 * s["q_sat_err"]
 
 
+def test_recorded_sums_are_those_of_the_snapshot_grains(tiny_result):
+    """compute transport/grain's columns, summed by the deck, against the same sums taken
+    here from the snapshots (every grain's radius, height and velocity, stored as float32)
+    at the steps they share: V u, u, u^2, V u^2, V w^2, V, and the sums over the grains
+    above the cut, which must be those of the highest k grains for one k."""
+    r = read_result(tiny_result)
+    ts, snap = r.timeseries, r.snapshots()
+    vol = 4.0 / 3.0 * np.pi * snap["radius"].astype(float) ** 3
+    checked = 0
+    for k, t in enumerate(snap["t"]):
+        i = int(np.argmin(np.abs(ts["t"] - t)))
+        if abs(ts["t"][i] - t) > 1e-9:
+            continue
+        u, w, z = (snap[c][k].astype(float) for c in ("vx", "vz", "z"))
+        scale = np.sum(vol * u * u) + 1.0
+        for name, value in (("sum_volume_u", vol * u), ("sum_u", u), ("sum_u2", u * u),
+                            ("sum_volume_u2", vol * u * u), ("sum_volume_w2", vol * w * w), ("sum_volume", vol)):
+            assert ts[name][i] == pytest.approx(np.sum(value), rel=1e-5, abs=1e-6 * scale), name
+        top = np.argsort(-z)
+        cum_u, cum_u2 = np.concatenate([[0.0], np.cumsum(u[top])]), np.concatenate([[0.0], np.cumsum((u * u)[top])])
+        n_above = int(np.argmin(np.abs(cum_u2 - ts["sum_u2_above"][i])))
+        assert 0 < n_above < len(z)  # the cut is inside the bed: some grains above, most below
+        assert ts["sum_u2_above"][i] == pytest.approx(cum_u2[n_above], rel=1e-5, abs=1e-6 * scale)
+        assert ts["sum_u_above"][i] == pytest.approx(cum_u[n_above], rel=1e-5, abs=1e-6 * scale)
+        checked += 1
+    assert checked >= 3
+
+
 def test_grains_of_a_planar_bed_stay_in_their_plane(tiny_result):
     """No force or velocity ever gets a y component: after the run every centre is still
     at y = width / 2 exactly."""

@@ -106,7 +106,7 @@ def read_ave_spatial(path: Path, names=None):
     Parameters
     ----------
     names : iterable of str, optional
-        Value columns that must be present (e.g. ``v_vu``); a missing one raises
+        Value columns that must be present (e.g. ``c_grain[2]``); a missing one raises
         :class:`RawFileError` naming it.
 
     Returns

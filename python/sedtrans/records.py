@@ -29,17 +29,18 @@ class Quantity:
     description: str
 
 
-#: Per-atom inputs of ``compute sums mobile reduce sum`` (V = (4/3) pi r^3 of each grain):
-#: the sums of Eqs. 29, 32, 33, and of the grains above the cut ``zcut``.
+#: Per-atom inputs of ``compute sums grains reduce sum`` (V = (4/3) pi r^3 of each grain;
+#: ``c_grain`` is ``compute transport/grain``, fix_rans_column/README.md): the sums of Eqs.
+#: 29, 32, 33, and of the grains above the cut ``zcut``.
 SUMS = (
-    Quantity("v_vu", "sum_volume_u", "d^3 sqrt(g d)", "sum of V u over the mobile grains (Eq. 29)"),
+    Quantity("c_grain[2]", "sum_volume_u", "d^3 sqrt(g d)", "sum of V u over the mobile grains (Eq. 29)"),
     Quantity("vx", "sum_u", "sqrt(g d)", "sum of u over the mobile grains (Eqs. 32-33)"),
-    Quantity("v_u2", "sum_u2", "g d", "sum of u^2 over the mobile grains (Eqs. 32-33)"),
-    Quantity("v_vu2", "sum_volume_u2", "d^3 g d", "sum of V u^2 over the mobile grains"),
-    Quantity("v_vw2", "sum_volume_w2", "d^3 g d", "sum of V w^2 over the mobile grains (Fig. 8)"),
-    Quantity("v_vol", "sum_volume", "d^3", "sum of V over the mobile grains"),
-    Quantity("v_ua", "sum_u_above", "sqrt(g d)", "sum of u over the grains centred above zcut"),
-    Quantity("v_ua2", "sum_u2_above", "g d", "sum of u^2 over the grains centred above zcut"),
+    Quantity("c_grain[3]", "sum_u2", "g d", "sum of u^2 over the mobile grains (Eqs. 32-33)"),
+    Quantity("c_grain[4]", "sum_volume_u2", "d^3 g d", "sum of V u^2 over the mobile grains"),
+    Quantity("c_grain[5]", "sum_volume_w2", "d^3 g d", "sum of V w^2 over the mobile grains (Fig. 8)"),
+    Quantity("c_grain[1]", "sum_volume", "d^3", "sum of V over the mobile grains"),
+    Quantity("c_grain[6]", "sum_u_above", "sqrt(g d)", "sum of u over the grains centred above zcut"),
+    Quantity("c_grain[7]", "sum_u2_above", "g d", "sum of u^2 over the grains centred above zcut"),
 )
 #: Further columns of the time series.
 EXTRA_TIMESERIES = (
@@ -61,14 +62,14 @@ BUDGET = (
 #: Values of the grain profiles (``fix gp ave/spatial``, centre-binned, norm all: per bin
 #: the mean count over the samples and the per-grain means of the values).
 GRAIN_PROFILE = (
-    Quantity("v_vol", "volume", "d^3", "grain volume V"),
-    Quantity("v_vu", "volume_u", "d^3 sqrt(g d)", "V u (flux density, Eq. 29)"),
-    Quantity("v_vw2", "volume_w2", "d^3 g d", "V w^2"),
+    Quantity("c_grain[1]", "volume", "d^3", "grain volume V"),
+    Quantity("c_grain[2]", "volume_u", "d^3 sqrt(g d)", "V u (flux density, Eq. 29)"),
+    Quantity("c_grain[5]", "volume_w2", "d^3 g d", "V w^2"),
 )
 #: The grain profiles are sampled on every fluid solve (fix rans/column's update): ~0.06
 #: sqrt(d/g) at the defaults, far below the time over which a bed-load profile changes
-#: (a grain's drag relaxation, ~1 sqrt(d/g)), and cheap (LIGGGHTS evaluates the per-atom
-#: variables of every grain at each sample: every 10 steps they cost ~4% of a step).
+#: (a grain's drag relaxation, ~1 sqrt(d/g)), and cheap (compute transport/grain: one
+#: pass over the grains; the atom-style variables it replaced cost 2% of a run).
 #: Per-grain fields of the snapshots (``dump snap``).
 SNAPSHOT = ("id", "radius", "x", "y", "z", "vx", "vz")
 #: Thermo fields: the progress display reads the step and the flux sum by name.
