@@ -601,7 +601,7 @@ void FixRansColumn::apply_forces(bool fresh, bool feed_sample) {
   // recomputed every step and a grain of the bed at rest only on solves)
   double **held = held_ ? held_->array_atom : NULL;
   const bool recompute_all = !held || fresh || step % forces_every_ == 0;
-  if (feed_sample && !(recompute_all && follow_ <= 0.0)) fail("internal: a fed sample needs fresh fluid at every grain");
+  if (feed_sample && held) fail("internal: a fed sample needs fresh fluid at every grain, not held");
   const double follow = follow_ > 0.0 ? follow_ : INFINITY;
   const double zlo = zlo_, zhi = column_->grid().zhi();
   const double bx = -params_.rho * gravity_[0], by = -params_.rho * gravity_[1], bz = -params_.rho * gravity_[2];

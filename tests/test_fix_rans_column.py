@@ -234,18 +234,22 @@ def test_the_fix_shortcuts_change_no_number(tmp_path, tiny_bed, monkeypatch):
     iv = intervals(TINY, RunControl())
     vals = transport_values(TINY, tiny_bed, iv, tiny_bed.restart, 1500)
     out = {}
-    for name, plain in (("fast", None), ("plain", "1")):
+    # "follow": the keyword follow given with forces 1 holds nothing (follow only acts with
+    # forces N > 1), so it too must be the same run, samples fed by the force pass
+    for name, plain, extra in (("fast", None, {}), ("follow", None, {"fluid_forces": 1, "fluid_follow": 1e-3}),
+                               ("plain", "1", {})):
         if plain:
             monkeypatch.setenv("SEDTRANS_FIX_PLAIN", plain)
         where = tmp_path / name
         where.mkdir()
-        _run(where, "transport.in", vals, nprocs=2)
+        _run(where, "transport.in", {**vals, **extra}, nprocs=2)
         assert ("without its exact shortcuts" in (where / "log.transport").read_text()) == bool(plain)
         out[name] = {f: np.loadtxt(where / f"seg_{f}.txt", skiprows=1) for f in ("fluid", "budget", "timeseries")}
     assert out["fast"]["budget"].shape[0] >= 1500 // iv.timeseries
     assert np.any(out["fast"]["timeseries"][:, 1] != 0.0)  # the grains move: a flux to compare
     for f in ("fluid", "budget", "timeseries"):
         np.testing.assert_array_equal(out["fast"][f], out["plain"][f], err_msg=f)
+        np.testing.assert_array_equal(out["follow"][f], out["plain"][f], err_msg=f)
 
 
 def _contact_sum_after_restart(tmp_path, scene):
