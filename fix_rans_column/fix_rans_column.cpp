@@ -452,7 +452,7 @@ double FixRansColumn::area() const { return domain->xprd * domain->yprd; }
 // grain, shared among the cells its sphere crosses, summed over all ranks.
 void FixRansColumn::sample() {
   double **x = atom->x, **v = atom->v, *radius = atom->radius;
-  if (plain_ || atom->nlocal != list_nlocal_ || neighbor->lastcall != list_lastcall_) build_list();
+  refresh_list();
   const double zlo = zlo_, zhi = column_->grid().zhi();
   for (const int i : list_) {
     const double r = radius[i], z = x[i][2];
@@ -553,6 +553,11 @@ void FixRansColumn::build_list() {
   list_lastcall_ = neighbor->lastcall;
 }
 
+// The list, rebuilt if the atoms may have changed since it was made (build_list).
+void FixRansColumn::refresh_list() {
+  if (plain_ || atom->nlocal != list_nlocal_ || neighbor->lastcall != list_lastcall_) build_list();
+}
+
 // Whether the budget's sums are kept this step: wherever the global vector can be read
 // (LAMMPS reads a fix's vector only on multiples of its global_freq, the solve interval;
 // thermo also on the last step of a run), on the budget file's steps, and in setup.
@@ -576,7 +581,7 @@ void FixRansColumn::apply_forces(bool fresh, bool feed_sample) {
   const int *mask = atom->mask;
   const int nlocal = atom->nlocal;
   const bigint step = update->ntimestep;
-  if (plain_ || nlocal != list_nlocal_ || neighbor->lastcall != list_lastcall_) build_list();
+  refresh_list();
   const bool sums = sums_due(step);
   double drag_sum = 0.0, arch_sum = 0.0, before_sum = 0.0, held_sum = 0.0;
   if (sums) {
@@ -678,12 +683,8 @@ void FixRansColumn::apply_forces(bool fresh, bool feed_sample) {
         fz = c * -v[i][2];
       }
       if (feed_sample && z + r > zlo) {
-        // drag_linearised: beta = d f_x/du = c + |du| dc/d|du| (du_x/|du|)^2 (Eqs. 3-4)
-        double beta = 0.0;
-        if (z > zlo) {
-          const double dx = u - v[i][0], cos2 = slip[j] > 0.0 ? (dx / slip[j]) * (dx / slip[j]) : 0.0;
-          beta = coef[j] + slope[j] * cos2;
-        }
+        // as drag_linearised: beta = d f_x/du (Eqs. 3-4)
+        const double beta = z > zlo ? rans_column::DragLaw::derivative(coef[j], slope[j], u - v[i][0], slip[j]) : 0.0;
         column_->add_grain(z, r, beta, fx);
       }
       if (sums) {

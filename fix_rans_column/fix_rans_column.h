@@ -48,6 +48,7 @@ class FixRansColumn : public Fix {
   void sample();
   void close_sample();
   void build_list();
+  void refresh_list();
   bool sums_due(bigint step) const;
   void solve_fluid();
   void refresh_table();

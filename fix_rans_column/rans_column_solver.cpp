@@ -132,8 +132,7 @@ void drag_linearised(const Params &p, double d, double u0, const double v[3], do
   // d f_x/du = c + |du| dc/d|du| (du_x/|du|)^2 (Eqs. 3-4)
   const DragLaw law(p);
   const double c = law.coefficient(d, slip);
-  const double cos2 = slip > 0.0 ? (dx / slip) * (dx / slip) : 0.0;
-  beta = c + law.slope(d, slip) * cos2;
+  beta = DragLaw::derivative(c, law.slope(d, slip), dx, slip);
   force = c * dx;
 }
 

@@ -190,6 +190,12 @@ class DragLaw {
   // |du| dc_p/d|du|: the drag's derivative in u is c_p + slope (du_x/|du|)^2, finite as
   // |du| -> 0
   double slope(double d, double slip) const { return k_ * d * (cd_ * d * slip + 0.5 * cross_ * std::sqrt(d * slip)); }
+  // The drag's derivative in u from its coefficient c and slope at slip speed |du| with
+  // x slip dx: beta = c + slope (dx/|du|)^2 (Eqs. 3-4; drag_linearised and the fix's sample)
+  static double derivative(double c, double slope, double dx, double slip) {
+    const double cos2 = slip > 0.0 ? (dx / slip) * (dx / slip) : 0.0;
+    return c + slope * cos2;
+  }
   // c[k] = coefficient(d[k], sqrt(slip2[k])) for k < n, slip2 the squared slip speed: the
   // same operations in the same order, two grains per instruction where SSE2 is there
   // (x86-64), so that the square roots of successive grains share one instruction.
