@@ -124,6 +124,30 @@ def test_the_fluid_hold_gives_the_fix_its_forces_interval():
             dataclasses.replace(s, fluid_follow=bad).validate()
 
 
+def test_fluid_kicks_fall_on_the_samples_and_stay_short_against_the_drag():
+    """fluid_impulse N: the samples (and so the solves) fall on kicks, so the default sample
+    interval becomes the largest multiple of N dividing the solve interval; N dt must stay
+    within IMPULSE_FRACTION of the smallest grain's t_d; the other holds exclude it."""
+    from sedtrans.scene import IMPULSE_FRACTION
+    s = Scene(density_ratio=2.0, shields=0.3)
+    assert s.impulse_every == 1 and s.sample_every == 10
+    assert dataclasses.replace(s, fluid_impulse=10).sample_every == 10
+    assert dataclasses.replace(s, fluid_impulse=9).sample_every == 9    # update 90
+    assert dataclasses.replace(s, fluid_impulse=18).sample_every == 18
+    dataclasses.replace(s, fluid_impulse=10).validate()
+    with pytest.raises(SceneError, match=r"^fluid_sample = 10 .*multiple of fluid_impulse = 4"):
+        dataclasses.replace(s, fluid_impulse=4, fluid_sample=10).validate()
+    # bed load: t_d = 0.49 sqrt(d/g) at dt = 0.0021: at most 23 steps
+    limit = int(IMPULSE_FRACTION * s.drag_relaxation_time / s.timestep)
+    assert limit == 23
+    with pytest.raises(SceneError, match=r"^fluid_impulse = 30 .*at most 23 steps"):
+        dataclasses.replace(s, fluid_impulse=30, fluid_update=90).validate()
+    with pytest.raises(SceneError, match=r"^fluid_impulse = 10 .*choose one"):
+        dataclasses.replace(s, fluid_impulse=10, fluid_follow=1e-3).validate()
+    with pytest.raises(SceneError, match=r"^fluid_impulse = 0 "):
+        dataclasses.replace(s, fluid_impulse=0).validate()
+
+
 def test_a_whole_number_and_its_float_are_one_scene():
     # --param steps_per_contact=50 parses as an int: the same scene as 50.0, with the same
     # run identity and bed cache key (their JSON differs), so that resuming, start_from and

@@ -237,7 +237,7 @@ def drag_relaxation_time(scene: Scene) -> float:
 # the probe: the transport deck continued, with records at every solve
 
 _RUN_LINE = "run             ${steps}"
-_FORCES_LINE = "forces ${fluid_forces} follow ${fluid_follow} moving mobile &"
+_FORCES_LINE = "forces ${fluid_forces} follow ${fluid_follow} impulse ${fluid_impulse} moving mobile &"
 
 
 def _probe_deck(values: dict, dump_every: int, nodes: list[int] | None, fix_keywords: str) -> str:
@@ -263,7 +263,7 @@ def _probe_deck(values: dict, dump_every: int, nodes: list[int] | None, fix_keyw
             raise RuntimeError(f"inputs/transport.in: the probe needs exactly one line with {anchor!r}")
     text = text.replace(_RUN_LINE, "\n".join(extra) + "\n" + _RUN_LINE)
     if fix_keywords:
-        text = text.replace(_FORCES_LINE, f"forces ${{fluid_forces}} follow ${{fluid_follow}} {fix_keywords} &")
+        text = text.replace(_FORCES_LINE, f"forces ${{fluid_forces}} follow ${{fluid_follow}} impulse ${{fluid_impulse}} {fix_keywords} &")
     return text
 
 
