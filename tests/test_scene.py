@@ -148,6 +148,16 @@ def test_fluid_kicks_fall_on_the_samples_and_stay_short_against_the_drag():
         dataclasses.replace(s, fluid_impulse=0).validate()
 
 
+def test_a_new_parameter_at_its_default_keeps_the_scene_identity():
+    """fluid_impulse came after runs and sweeps existed: at its default (None) a scene keeps
+    the key it had before (these keys are those of 35fd325), so its run directory and sweep
+    rows are found again; given, it is another scene."""
+    assert Scene(density_ratio=2.0, shields=0.3).key() == "b428d9e2fa751210"
+    assert Scene(density_ratio=2000.0, shields=0.1, fluid_follow=1e-3, length=200.0).key() == "32e29d0a26fd50ea"
+    assert Scene(density_ratio=2.0, shields=0.3, fluid_impulse=10).key() != "b428d9e2fa751210"
+    assert Scene(density_ratio=2.0, shields=0.3, fluid_impulse=1).key() != "b428d9e2fa751210"
+
+
 def test_a_whole_number_and_its_float_are_one_scene():
     # --param steps_per_contact=50 parses as an int: the same scene as 50.0, with the same
     # run identity and bed cache key (their JSON differs), so that resuming, start_from and

@@ -81,6 +81,10 @@ SKIPS_MAX_SHIELDS = 1.0
 UNSUPPORTED_GEOMETRY: dict = {}  # both geometries are supported (the map's periodic cases pass)
 
 
+#: Scene parameters newer than existing runs, left out of Scene.key() when None (their default).
+KEY_OMITS_AT_DEFAULT = ("fluid_impulse",)
+
+
 class SceneError(ValueError):
     """A parameter is out of its allowed range; the message names it, its value and the range."""
 
@@ -578,8 +582,14 @@ class Scene:
         return hashlib.sha256(blob).hexdigest()[:16]
 
     def key(self) -> str:
-        """Identity of the whole scene (run directories, sweep rows)."""
-        blob = json.dumps(self.to_dict(), sort_keys=True).encode()
+        """Identity of the whole scene (run directories, sweep rows).  Parameters added after
+        runs existed (:data:`KEY_OMITS_AT_DEFAULT`) are left out at their default, so that a
+        scene that does not use them keeps the identity it had (its run directory, its sweep row)."""
+        d = self.to_dict()
+        for name in KEY_OMITS_AT_DEFAULT:
+            if d[name] is None:
+                del d[name]
+        blob = json.dumps(d, sort_keys=True).encode()
         return hashlib.sha256(blob).hexdigest()[:16]
 
     @property

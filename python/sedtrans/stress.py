@@ -110,7 +110,8 @@ class Case:
     fix_keywords: str = ""
     probe_time: float = 10.0
     run_time: float | None = None
-    #: run with Scene.validate's hold rule lifted (HOLD_FRACTION): what the rule refuses
+    #: run with Scene.validate's hold and kick rules lifted (HOLD_FRACTION, IMPULSE_FRACTION):
+    #: what the rules refuse
     unguarded: bool = False
 
     def scene(self) -> Scene:
@@ -170,6 +171,14 @@ def _cases() -> list[Case]:
     for dz in (1e-4, 1e-3, 1e-2):
         add(f"follow{dz:g}", "forces", values={"fluid_follow": dz})
     add("air_follow1e-4", "forces", values={"density_ratio": 2000.0, "shields": 0.1, "fluid_follow": 1e-4})
+    # kicks of the fluid force (fix keyword impulse): at the largest N the sample interval
+    # allows, in bed load, in air and at Theta = 3; and 100 steps (0.43 t_d in bed load, beyond
+    # Scene.validate's 0.1 t_d), where the exponential integrator must still not overshoot
+    add("impulse10", "impulse", values={"fluid_impulse": 10})
+    add("air_impulse10", "impulse", values={"density_ratio": 2000.0, "shields": 0.1, "fluid_impulse": 10})
+    add("shields3_impulse10", "impulse", values={"shields": 3.0, "fluid_impulse": 10})
+    add("impulse100_unguarded", "impulse", values={"fluid_impulse": 100, "fluid_sample": 100,
+                                                   "fluid_update": 900}, unguarded=True)
     # time step up to the DEM limit (Scene.validate: at least 10 steps per contact)
     for n in (10.0, 20.0):
         add(f"steps_per_contact{n:g}", "timestep", values={"steps_per_contact": n})
@@ -644,14 +653,15 @@ def run_campaign(out: Path, cases=None, cores: int = 2, cache: Path | None = Non
                        for c in cases if not c.unguarded}
             for fut in as_completed(futures):
                 done(futures[fut], fut.result())
-        # the hold rule is a module constant of sedtrans.scene: lifted for these alone, one at a time
+        # the hold and kick rules are module constants of sedtrans.scene: lifted for these
+        # alone, one at a time
         for c in (c for c in cases if c.unguarded):
-            saved = scene_module.HOLD_FRACTION
-            scene_module.HOLD_FRACTION = math.inf
+            saved = scene_module.HOLD_FRACTION, scene_module.IMPULSE_FRACTION
+            scene_module.HOLD_FRACTION = scene_module.IMPULSE_FRACTION = math.inf
             try:
                 done(c, run_case(c, out, cache, retry_failed, warned[c.name]))
             finally:
-                scene_module.HOLD_FRACTION = saved
+                scene_module.HOLD_FRACTION, scene_module.IMPULSE_FRACTION = saved
     return [rows[c.name] for c in cases]
 
 
