@@ -50,7 +50,7 @@ FixRansColumn::FixRansColumn(LAMMPS *lmp, int narg, char **arg)
       fine_(-1.0),
       stretch_(defaults::stretch), dzmax_(-1.0), update_every_(static_cast<int>(defaults::update)),
       sample_every_(static_cast<int>(defaults::sample)), forces_every_(static_cast<int>(defaults::forces)),
-      follow_(defaults::follow), impulse_every_(static_cast<int>(defaults::impulse)),
+      follow_(defaults::follow), hold_every_(static_cast<int>(defaults::hold)),
       held_(NULL), held_id_(NULL), window_(defaults::window), buoyancy_(true), output_name_(NULL), output_every_(0), out_(NULL), budget_name_(NULL),
       budget_every_(0), budget_out_(NULL), summed_step_(-1) {
   // diagnostic (environment SEDTRANS_CHECK_HOLD=1): compare every held fluid value with
@@ -227,7 +227,7 @@ void FixRansColumn::parse(int narg, char **arg) {
   const IntKeyword ints[] = {{"update", &update_every_},
                              {"sample", &sample_every_},
                              {"forces", &forces_every_},
-                             {"impulse", &impulse_every_}};
+                             {"hold", &hold_every_}};
 
   int iarg = 3;
   while (iarg < narg) {
@@ -324,16 +324,16 @@ void FixRansColumn::parse(int narg, char **arg) {
     snprintf(buf, sizeof(buf), "update = %d must be a multiple of sample = %d", update_every_, sample_every_);
     bad(buf);
   }
-  if (sample_every_ % impulse_every_ != 0) {
+  if (sample_every_ % hold_every_ != 0) {
     char buf[256];
-    snprintf(buf, sizeof(buf), "sample = %d must be a multiple of impulse = %d (samples and solves are taken on kicks)",
-             sample_every_, impulse_every_);
+    snprintf(buf, sizeof(buf), "sample = %d must be a multiple of hold = %d (the samples are taken by the "
+             "evaluations of the force)", sample_every_, hold_every_);
     bad(buf);
   }
-  if (impulse_every_ > 1 && (forces_every_ > 1 || follow_ > 0.0)) {
+  if (hold_every_ > 1 && (forces_every_ > 1 || follow_ > 0.0)) {
     char buf[256];
-    snprintf(buf, sizeof(buf), "impulse = %d cannot be combined with forces = %d or follow = %g (two ways of "
-             "applying the fluid less often: choose one)", impulse_every_, forces_every_, follow_);
+    snprintf(buf, sizeof(buf), "hold = %d cannot be combined with forces = %d or follow = %g (two ways of "
+             "holding the fluid: choose one)", hold_every_, forces_every_, follow_);
     bad(buf);
   }
   if (dzmax_ > 0.0 && dz_ > 0.0 && dzmax_ < dz_) {
@@ -403,10 +403,7 @@ void FixRansColumn::setup(int /*vflag*/) {
     solve_fluid();
     if (output_every_ > 0 && update->ntimestep % output_every_ == 0) write_profile();
   }
-  // with impulse N the kicks fall on the multiples of N, in setup too, so that a run continued
-  // from a restart applies what one run would have; between two kicks setup only evaluates
-  // the force (scale 0) for the budget's sums
-  apply_forces(true, false, update->ntimestep % impulse_every_ == 0 ? impulse_every_ : 0.0);
+  apply_forces(true);
   if (budget_every_ > 0 && update->ntimestep % budget_every_ == 0) write_budget();
   own_time_ = 0.0;
   run_start_ = MPI_Wtime();
@@ -416,8 +413,10 @@ void FixRansColumn::setup(int /*vflag*/) {
 void FixRansColumn::post_force(int /*vflag*/) {
   const double t0 = MPI_Wtime();
   const bigint step = update->ntimestep;
-  // impulse N: on the multiples of N only (sample and update are multiples of N)
-  const bool kick = step % impulse_every_ == 0;
+  // hold N: the force evaluated on the multiples of N (sample and update are) and whenever
+  // the list was rebuilt (the held forces belong to the list's grains), held in between
+  refresh_list();
+  const bool evaluate = step % hold_every_ == 0 || !hold_valid_;
   const bool solve = step % update_every_ == 0;
   // A sample on a step without a solve is taken by the force pass itself, which evaluates
   // the same drag at the same grains (unless the fluid at the grains is held: then the
@@ -430,10 +429,10 @@ void FixRansColumn::post_force(int /*vflag*/) {
   }
   if (output_every_ > 0 && step % output_every_ == 0) write_profile();
   // a fresh solve changes the profile: the held forces are recomputed with it
-  if (kick)
-    apply_forces(solve, fed, impulse_every_);
-  else if (sums_due(step))
-    keep_sums_between_kicks();
+  if (evaluate)
+    apply_forces(solve, fed);
+  else
+    apply_held();
   if (budget_every_ > 0 && step % budget_every_ == 0) write_budget();
   own_time_ += MPI_Wtime() - t0;
 }
@@ -474,7 +473,7 @@ double FixRansColumn::area() const { return domain->xprd * domain->yprd; }
 // Eqs. 8-11: volume and drag (linearised in u around the current profile) of every
 // grain, shared among the cells its sphere crosses, summed over all ranks.
 void FixRansColumn::sample() {
-  double **x = atom->x, **v = atom->v, *radius = atom->radius, *rmass = atom->rmass;
+  double **x = atom->x, **v = atom->v, *radius = atom->radius;
   refresh_list();
   const double zlo = zlo_, zhi = column_->grid().zhi();
   for (const int i : list_) {
@@ -486,18 +485,7 @@ void FixRansColumn::sample() {
       continue;
     }
     double beta, force;
-    const double u = column_->velocity(z);
-    rans_column::drag_linearised(params_, 2.0 * r, u, v[i], beta, force);
-    if (impulse_every_ > 1) {  // samples fall on kicks: the drag the kick gives (apply_forces)
-      const rans_column::DragLaw law(params_);
-      const double dx = u - v[i][0], slip = std::sqrt(dx * dx + v[i][1] * v[i][1] + v[i][2] * v[i][2]);
-      const double phi = rans_column::DragLaw::impulse_factor(
-          (impulse_every_ - 1) * update->dt * (law.coefficient(2.0 * r, slip) + law.slope(2.0 * r, slip)) / rmass[i]);
-      const double vol = buoyancy_ ? 4.0 / 3.0 * kPi * r * r * r : 0.0;  // as apply_forces, in its order
-      const double cx = column_->archimedes_force(z, r) + vol * (-params_.rho * gravity_[0]);
-      beta *= phi;
-      force = phi * (force + cx) - cx;
-    }
+    rans_column::drag_linearised(params_, 2.0 * r, column_->velocity(z), v[i], beta, force);
     column_->add_grain(z, r, beta, force);
   }
   close_sample();
@@ -583,6 +571,9 @@ void FixRansColumn::build_list() {
       held[i][2] = kNeverHeld;
     }
   }
+  // the held forces belong to the atoms of the previous list: gone once atoms may have been
+  // renumbered (a rebuild with SEDTRANS_FIX_PLAIN=1 alone keeps the same atoms, in order)
+  if (nlocal != list_nlocal_ || neighbor->lastcall != list_lastcall_) hold_valid_ = false;
   list_nlocal_ = nlocal;
   list_lastcall_ = neighbor->lastcall;
 }
@@ -610,15 +601,17 @@ bool FixRansColumn::sums_due(bigint step) const {
 // With feed_sample the same pass also adds every grain to the fluid's open sample (Eqs.
 // 8-11), with the drag it has just evaluated and its derivative in u: what sample() would
 // add, with the fluid velocity at the centre from the same table (fresh, not held).
-void FixRansColumn::apply_forces(bool fresh, bool feed_sample, double scale) {
+void FixRansColumn::apply_forces(bool fresh, bool feed_sample) {
   double **x = atom->x, **v = atom->v, **f = atom->f, *radius = atom->radius;
   const int *mask = atom->mask;
   const bigint step = update->ntimestep;
   refresh_list();
   const bool due = sums_due(step);
-  // with impulse N > 1 every kick keeps its sums: the budget read before the next kick
-  // reports them (keep_sums_between_kicks)
-  const bool sums = due || impulse_every_ > 1;
+  // hold N > 1: every evaluation keeps its sums and each grain's force, which the steps
+  // until the next apply (apply_held)
+  const bool store = hold_every_ > 1;
+  const bool sums = due || store;
+  if (store) hold_force_.assign(3 * list_.size(), 0.0);
   double drag_sum = 0.0, arch_sum = 0.0, held_sum = 0.0;
   const double before_sum = due ? force_before() : 0.0;
   // forces N: the fluid at each grain (its velocity u there and the Archimedes force, the
@@ -634,17 +627,12 @@ void FixRansColumn::apply_forces(bool fresh, bool feed_sample, double scale) {
   const double zlo = zlo_, zhi = column_->grid().zhi();
   const double bx = -params_.rho * gravity_[0], by = -params_.rho * gravity_[1], bz = -params_.rho * gravity_[2];
   const rans_column::DragLaw drag(params_);
-  // impulse N > 1: the force of a kick of N dt (applied N times over, scale = N, or only
-  // evaluated in a setup between kicks, scale = 0) has its drag scaled by
-  // DragLaw::impulse_factor, which needs each grain's drag derivative and mass
-  const bool kick = impulse_every_ > 1;
-  const double kick_h = (impulse_every_ - 1) * update->dt, *rmass = atom->rmass;
   // In blocks of the list: first the fluid at each grain in the column, then the squared
   // slip speeds, the drag coefficients of the block at once (DragLaw::coefficients: two
   // grains per instruction, the square roots of successive grains overlapping), then the
   // forces
   constexpr int kBlock = 256;
-  int idx[kBlock];
+  int idx[kBlock], pos[kBlock];
   double ub[kBlock], archb[kBlock], dia[kBlock], slip2[kBlock], coef[kBlock], slope[kBlock], slip[kBlock];
   const int nlist = static_cast<int>(list_.size());
   for (int k0 = 0; k0 < nlist; k0 += kBlock) {
@@ -690,44 +678,30 @@ void FixRansColumn::apply_forces(bool fresh, bool feed_sample, double scale) {
       }
       const double sx = u - v[i][0], sy = -v[i][1], sz = -v[i][2];
       idx[m] = i;
+      pos[m] = k;
       ub[m] = u;
       archb[m] = arch;
       dia[m] = 2.0 * r;
       slip2[m] = sx * sx + sy * sy + sz * sz;
       ++m;
     }
-    if (feed_sample || kick)
+    if (feed_sample)
       drag.coefficients(m, dia, slip2, coef, slope, slip);
     else
       drag.coefficients(m, dia, slip2, coef);
     for (int j = 0; j < m; ++j) {
       const int i = idx[j];
       const double r = radius[i], z = x[i][2], u = ub[j], arch = archb[j];
-      double fx = 0.0, fy = 0.0, fz = 0.0, phi = 1.0;
+      double fx = 0.0, fy = 0.0, fz = 0.0;
       if (z > zlo) {  // a grain centred below zlo (there for its buoyancy) feels no drag
         const double c = coef[j];
         fx = c * (u - v[i][0]);                     // Eq. 3
         fy = c * -v[i][1];
         fz = c * -v[i][2];
-        if (kick) phi = rans_column::DragLaw::impulse_factor(kick_h * (coef[j] + slope[j]) / rmass[i]);
-      }
-      if (kick) {
-        // The exponential integrator of a kick (DragLaw::impulse_factor): phi x (the drag + the
-        // fix's forces that do not depend on the velocity, C: Archimedes, buoyancy), so that a
-        // constant force kicked with the drag does not shift the grain's mean slip either.  The
-        // drag's share, phi D + (phi - 1) C, is what the grain takes from the fluid by drag
-        // over the kick (it includes the drag's response to C), hence what the sample and the
-        // budget record; C itself is applied whole.
-        const double vol = buoyancy_ ? 4.0 / 3.0 * kPi * r * r * r : 0.0;
-        const double cx = arch + vol * bx, cy = vol * by, cz = vol * bz;
-        fx = phi * (fx + cx) - cx;
-        fy = phi * (fy + cy) - cy;
-        fz = phi * (fz + cz) - cz;
       }
       if (feed_sample && z + r > zlo) {
-        // as drag_linearised: beta = d f_x/du (Eqs. 3-4), of the drag the grain receives
-        const double beta =
-            z > zlo ? phi * rans_column::DragLaw::derivative(coef[j], slope[j], u - v[i][0], slip[j]) : 0.0;
+        // as drag_linearised: beta = d f_x/du (Eqs. 3-4)
+        const double beta = z > zlo ? rans_column::DragLaw::derivative(coef[j], slope[j], u - v[i][0], slip[j]) : 0.0;
         column_->add_grain(z, r, beta, fx);
       }
       if (sums) {
@@ -750,15 +724,22 @@ void FixRansColumn::apply_forces(bool fresh, bool feed_sample, double scale) {
                  step, atom->tag[i], z, u, v[i][0], v[i][1], v[i][2]);
         error->one(FLERR, buf);
       }
-      f[i][0] += scale * fx;  // scale: impulse N (a kick), 0 (evaluated only) or 1
-      f[i][1] += scale * fy;
-      f[i][2] += scale * fz;
+      f[i][0] += fx;
+      f[i][1] += fy;
+      f[i][2] += fz;
+      if (store) {
+        double *h = &hold_force_[3 * static_cast<size_t>(pos[j])];
+        h[0] = fx;
+        h[1] = fy;
+        h[2] = fz;
+      }
     }
   }
   if (feed_sample) close_sample();
-  kick_sums_[0] = drag_sum;
-  kick_sums_[1] = arch_sum;
-  kick_sums_[2] = held_sum;
+  hold_sums_[0] = drag_sum;
+  hold_sums_[1] = arch_sum;
+  hold_sums_[2] = held_sum;
+  hold_valid_ = store;
   if (due) {
     local_sums_[0] = drag_sum;
     local_sums_[1] = arch_sum;
@@ -791,17 +772,26 @@ double FixRansColumn::force_before() {
   return before_sum;
 }
 
-// A budget step between two kicks (impulse N > 1): the fluid's sums are those of the last
-// kick, the force per step the grains receive over the interval (its kick gave them N times
-// that); the force before is this step's.
-void FixRansColumn::keep_sums_between_kicks() {
-  refresh_list();
-  local_sums_[0] = kick_sums_[0];
-  local_sums_[1] = kick_sums_[1];
-  local_sums_[2] = force_before();
-  local_sums_[3] = kick_sums_[2];
-  sums_step_ = update->ntimestep;
-  summed_step_ = -1;
+// hold N > 1, a step between two evaluations: each grain of the list gets the force of the
+// last evaluation again; on the budget's steps the fluid's sums are that evaluation's (the
+// same forces) and the force before is this step's, summed before the held force is added.
+void FixRansColumn::apply_held() {
+  if (sums_due(update->ntimestep)) {
+    local_sums_[0] = hold_sums_[0];
+    local_sums_[1] = hold_sums_[1];
+    local_sums_[2] = force_before();
+    local_sums_[3] = hold_sums_[2];
+    sums_step_ = update->ntimestep;
+    summed_step_ = -1;
+  }
+  double **f = atom->f;
+  const double *h = hold_force_.data();
+  for (const int i : list_) {
+    f[i][0] += h[0];
+    f[i][1] += h[1];
+    f[i][2] += h[2];
+    h += 3;
+  }
 }
 
 // The momentum budget of the last step (global vector, extensive):

@@ -52,9 +52,9 @@ class FixRansColumn : public Fix {
   bool sums_due(bigint step) const;
   void solve_fluid();
   void refresh_table();
-  void apply_forces(bool fresh = false, bool feed_sample = false, double scale = 1.0);
+  void apply_forces(bool fresh = false, bool feed_sample = false);
   double force_before();
-  void keep_sums_between_kicks();
+  void apply_held();
   void write_profile();
   void write_budget();
   double area() const;
@@ -67,9 +67,9 @@ class FixRansColumn : public Fix {
   int update_every_, sample_every_, forces_every_;
   // follow DZ: a held grain's fluid is recomputed once the grain has moved DZ in z (0: off)
   double follow_;
-  // impulse N: the fluid force is applied on every N-th step only, N times over (a kick of
-  // N dt of force, as r-RESPA's slow forces), and nothing is done in between
-  int impulse_every_;
+  // hold N: the whole fluid force on each grain is evaluated every N steps (and whenever the
+  // list is rebuilt) and applied unchanged at the steps in between
+  int hold_every_;
   // per-grain fluid held between recomputations (forces N > 1): u at the grain, x Archimedes,
   // and the height it was computed at
   class FixPropertyAtom *held_;
@@ -95,9 +95,12 @@ class FixRansColumn : public Fix {
   bigint summed_step_;
   std::vector<double> table_;  // node rows x kColumns, refreshed after each solve
   bigint sums_step_ = -1;  // the step local_sums_ were last kept on (sums_due)
-  // with impulse N > 1: the drag, Archimedes and held sums of the last kick (the force per
-  // step of the interval since), for the budget read between two kicks
-  double kick_sums_[3] = {0.0, 0.0, 0.0};
+  // hold N > 1: the force applied to each grain of the list (x, y, z per list entry) since
+  // the last evaluation, whether it is valid for the current list, and its drag, Archimedes
+  // and held sums (the budget's, on the steps between evaluations)
+  std::vector<double> hold_force_;
+  bool hold_valid_ = false;
+  double hold_sums_[3] = {0.0, 0.0, 0.0};
   // build_list: local indices of the group's grains the per-step work visits, which atoms
   // are in it, and the atom count and neighbour-list build it was made for
   std::vector<int> list_;

@@ -107,8 +107,8 @@ void validate(const Params &p);
   X(forces, 1, "steps between recomputations of the per-grain fluid forces (held in between): every step") \
   X(follow, 0.0, "with forces N > 1, also recompute a grain's fluid once it has moved this far in z (d) " \
                  "since its last computation; 0: off")                                              \
-  X(impulse, 1, "steps between applications of the fluid force, each applying it times this many steps " \
-                  "(impulse multiple time stepping); 1: every step")                                  \
+  X(hold, 1, "steps the whole fluid force on a grain (drag included) is held between two evaluations; " \
+               "1: evaluated every step")                                                             \
   X(window, 1.0, "blocks in the running average of the cell data: the latest block only")
 
 namespace fix_defaults {
@@ -197,19 +197,6 @@ class DragLaw {
   static double derivative(double c, double slope, double dx, double slip) {
     const double cos2 = slip > 0.0 ? (dx / slip) * (dx / slip) : 0.0;
     return c + slope * cos2;
-  }
-  // Impulse multiple time stepping (fix keyword impulse N): a kick of h = N dt of drag
-  // evaluated at the velocity before it would relax the slip by h/t_d where the exact
-  // relaxation gives 1 - exp(-h/t_d), and that overshoot biases the mean drag by h/(2 t_d).
-  // The kick is therefore scaled by phi(x) = (1 - e^-x)/x, x = h beta/m with beta = c + slope
-  // the drag's derivative along the slip, the exponential integrator of the linearised drag:
-  // the grain's mean slip is then right to O(x^2) under steady other forces, and the kick
-  // never overshoots (x phi(x) < 1) however long h is.
-  static double impulse_factor(double x) {
-    // the series to x^4 below 0.1 (relative error < x^5/720 = 1.4e-8 there: far below the
-    // scheme's own O(x^2)), which the scenes' kicks are (Scene.impulse_every)
-    if (x < 0.1) return 1.0 - x * (1.0 / 2.0 - x * (1.0 / 6.0 - x * (1.0 / 24.0 - x * (1.0 / 120.0))));
-    return -std::expm1(-x) / x;
   }
   // c[k] = coefficient(d[k], sqrt(slip2[k])) for k < n, slip2 the squared slip speed: the
   // same operations in the same order, two grains per instruction where SSE2 is there

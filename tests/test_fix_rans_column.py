@@ -59,13 +59,13 @@ def test_settling_velocity_matches_closed_form(tmp_path, galileo):
 
 
 @pytest.mark.parametrize("galileo", [1.0, 10.0])
-def test_kicked_fluid_force_keeps_the_settling_velocity(tmp_path, galileo):
-    """``impulse 10``: the fluid force applied every 10th step, 10 times over, scaled by the
-    exponential integrator phi((N - 1) dt beta/m) (DragLaw::impulse_factor).  The time-mean
-    settling velocity stays the closed form's to O(x^2), x = N dt/t_d: at Galileo 1 (t_d =
-    0.11, x = 0.09) within 1.1e-3 where a plain kick (no phi) was 2.0% slow and phi(N dt
-    beta/m) 0.9% fast, at Galileo 10 (x = 0.014) within 1e-3 where the plain kick was 0.37% slow.
-    Both measured on this scene while the scheme was built."""
+def test_held_fluid_force_keeps_the_settling_velocity(tmp_path, galileo):
+    """``hold 50``: the whole fluid force evaluated every 50th step and held in between (a
+    zero-order hold, 0.47 t_d at Galileo 1).  At a steady slip the held force is the
+    every-step one, so the terminal velocity is the closed form's as at every step (5e-3,
+    the first test's tolerance: measured within 1e-5 at Galileo 1 and 6e-4 at Galileo 10,
+    where 8 t_d of fall leave 3e-4 of the approach), and the time-mean over each record
+    (every step averaged) shows no sawtooth bias either."""
     s = 2.65
     nu = math.sqrt(s - 1.0) / galileo
     w = analysis.terminal_velocity(s, nu)
@@ -73,13 +73,12 @@ def test_kicked_fluid_force_keeps_the_settling_velocity(tmp_path, galileo):
     t_run = max(2.0, 8.0 * w / g_eff)
     dt = 1e-3
     height = w * t_run + 6.0
-    _run(tmp_path, "settling.in", {"rho_f": units.GRAIN_DENSITY / s, "nu": nu, "dt": dt, "impulse": 10,
+    _run(tmp_path, "settling.in", {"rho_f": units.GRAIN_DENSITY / s, "nu": nu, "dt": dt, "hold": 50, "sample": 50,
                                    "steps": int(t_run / dt) // 1000 * 1000, "every": 1000, "rec_nevery": 1,
-                                   "rec_nrepeat": 1000, "z0": height - 3.0,
-                                   "height": height})
+                                   "rec_nrepeat": 1000, "z0": height - 3.0, "height": height})
     steps, rec = rawio.read_ave_time(tmp_path / "settling_velocity.txt")
     vz_end = rec[-len(rec) // 10:, 1].mean()
-    assert -vz_end == pytest.approx(w, rel=1.5e-3 if galileo == 1.0 else 1e-3)
+    assert -vz_end == pytest.approx(w, rel=1e-3)
 
 
 # ---------------------------------------------------------------------------
@@ -206,20 +205,21 @@ def test_frozen_bed_receives_exactly_what_the_fluid_loses(tmp_path, tiny_bed, ar
     assert np.all(allfx["c_basefx"] == 0.0)
 
 
-def test_kicked_fluid_force_is_what_the_fluid_loses(tmp_path, tiny_bed):
-    """``impulse 10`` on the frozen bed, pairs excluded: the x force summed over every atom
-    at every step (0 between kicks, 10 times the force on kicks), averaged over each budget
-    interval, is the force per step the fix reports (drag + Archimedes, vector 1 + 2) and the
-    column's loss A (rho_f u_*^2 - tau_f(zlo)); the kicked drag is the exponential
-    integrator's, below the every-step drag by ~(N - 1) dt beta/(2 m)."""
-    budget, allfx = _frozen(tmp_path, tiny_bed, TINY, steps=2000, pairs=0, impulse=10, allfx_every=1,
-                            allfx_repeat=100)
-    step, drag_g, arch_g, drag_c, arch_c, loss = budget[-1, 0], *budget[-1, 2:7]
-    assert step == 2000
-    assert allfx["c_allfx"][-1] == pytest.approx(drag_g + arch_g, rel=1e-9)
-    assert drag_g + arch_g == pytest.approx(drag_c + arch_c, rel=1e-6)
-    assert drag_c + arch_c == pytest.approx(loss, rel=1e-9)
-    assert loss == pytest.approx(TINY.fluid_density * TINY.shear_velocity**2 * TINY.area, rel=1e-5)
+def test_held_fluid_force_is_what_the_fluid_loses(tmp_path, tiny_bed):
+    """``hold 10`` on the frozen bed, pairs excluded: the x force summed over every atom,
+    averaged over every step of each budget interval, is the force the fix reports (drag +
+    Archimedes, vector 1 + 2, read on a step between evaluations as well as on one) and
+    the column's loss A (rho_f u_*^2 - tau_f(zlo))."""
+    budget, _ = _frozen(tmp_path, tiny_bed, TINY, steps=2000, pairs=0, hold=10, budget_every=95)
+    assert budget[-1, 0] == 1995 and budget[-2, 0] == 1900  # between two evaluations, and on one
+    for row in budget[-2:]:
+        assert row[2] + row[3] == pytest.approx(row[4] + row[5], rel=1e-6)
+        assert row[4] + row[5] == pytest.approx(row[6], rel=1e-9)
+    _, allfx = _frozen(tmp_path, tiny_bed, TINY, steps=2000, pairs=0, hold=10, allfx_every=1, allfx_repeat=100)
+    step_g = np.loadtxt(tmp_path / "static_bed_budget.txt", skiprows=1)[-1]
+    assert step_g[0] == 2000
+    assert allfx["c_allfx"][-1] == pytest.approx(step_g[2] + step_g[3], rel=1e-9)
+    assert step_g[6] == pytest.approx(TINY.fluid_density * TINY.shear_velocity**2 * TINY.area, rel=1e-5)
     assert np.all(allfx["c_basefx"] == 0.0)
 
 
@@ -277,10 +277,10 @@ def test_the_fix_shortcuts_change_no_number(tmp_path, tiny_bed, monkeypatch):
     out = {}
     # "follow": the keyword follow given with forces 1 holds nothing (follow only acts with
     # forces N > 1), so it too must be the same run, samples fed by the force pass
-    # "kick": impulse 10 both ways (the fed samples then carry the kick's scaled drag)
+    # "hold": the held fluid force both ways
     for name, plain, extra in (("fast", None, {}), ("follow", None, {"fluid_forces": 1, "fluid_follow": 1e-3}),
-                               ("kick", None, {"fluid_impulse": 10}), ("plain", "1", {}),
-                               ("kick_plain", "1", {"fluid_impulse": 10})):
+                               ("hold", None, {"fluid_hold": 10}), ("plain", "1", {}),
+                               ("hold_plain", "1", {"fluid_hold": 10})):
         if plain:
             monkeypatch.setenv("SEDTRANS_FIX_PLAIN", plain)
         else:
@@ -295,8 +295,8 @@ def test_the_fix_shortcuts_change_no_number(tmp_path, tiny_bed, monkeypatch):
     for f in ("fluid", "budget", "timeseries"):
         np.testing.assert_array_equal(out["fast"][f], out["plain"][f], err_msg=f)
         np.testing.assert_array_equal(out["follow"][f], out["plain"][f], err_msg=f)
-        np.testing.assert_array_equal(out["kick"][f], out["kick_plain"][f], err_msg=f)
-    assert not np.array_equal(out["kick"]["timeseries"], out["fast"]["timeseries"])  # kicks are another scheme
+        np.testing.assert_array_equal(out["hold"][f], out["hold_plain"][f], err_msg=f)
+    assert not np.array_equal(out["hold"]["timeseries"], out["fast"]["timeseries"])  # a hold is another scheme
 
 
 def _contact_sum_after_restart(tmp_path, scene):
@@ -383,9 +383,9 @@ def test_restarted_run_continues_with_the_same_fluid(tmp_path, tiny_bed):
     (("buoyancy off", "buoyancy maybe"), "keyword buoyancy takes on or off, got 'maybe'"),
     (("buoyancy off", "buoyancy off update 15 sample 10"), "update = 15 must be a multiple of sample = 10"),
     (("buoyancy off", "buoyancy off window 0.5"), "window = 0.5 is out of range: must be >= 1"),
-    (("buoyancy off", "buoyancy off impulse 3"), "sample = 10 must be a multiple of impulse = 3"),
-    (("buoyancy off", "buoyancy off impulse 0"), "impulse = 0 is out of range"),
-    (("buoyancy off", "buoyancy off impulse 5 forces 5"), "impulse = 5 cannot be combined with forces = 5"),
+    (("buoyancy off", "buoyancy off hold 3"), "sample = 10 must be a multiple of hold = 3"),
+    (("buoyancy off", "buoyancy off hold 0"), "hold = 0 is out of range"),
+    (("buoyancy off", "buoyancy off hold 5 forces 5"), "hold = 5 cannot be combined with forces = 5"),
     (("buoyancy off", "buoyancy off Rc 0"), "Rc = 0 is out of range: must be > 0"),
     (("buoyancy off", "buoyancy off kappa -0.4"), "kappa = -0.4 is out of range: must be > 0"),
     (("buoyancy off", "buoyancy off cdinf -1"), "cdinf = -1 is out of range: must be >= 0"),

@@ -124,38 +124,39 @@ def test_the_fluid_hold_gives_the_fix_its_forces_interval():
             dataclasses.replace(s, fluid_follow=bad).validate()
 
 
-def test_fluid_kicks_fall_on_the_samples_and_stay_short_against_the_drag():
-    """fluid_impulse N: the samples (and so the solves) fall on kicks, so the default sample
-    interval becomes the largest multiple of N dividing the solve interval; N dt must stay
-    within IMPULSE_FRACTION of the smallest grain's t_d; the other holds exclude it."""
-    from sedtrans.scene import IMPULSE_FRACTION
+def test_a_held_fluid_force_is_sampled_on_its_evaluations_and_stays_short_against_the_drag():
+    """fluid_hold N: the samples (and so the solves) fall on the evaluations of the force, so
+    the default sample interval becomes the largest multiple of N dividing the solve
+    interval; N dt must stay within FORCE_HOLD_FRACTION of the smallest grain's t_d; the
+    other holds exclude it."""
+    from sedtrans.scene import FORCE_HOLD_FRACTION
     s = Scene(density_ratio=2.0, shields=0.3)
-    assert s.impulse_every == 1 and s.sample_every == 10
-    assert dataclasses.replace(s, fluid_impulse=10).sample_every == 10
-    assert dataclasses.replace(s, fluid_impulse=9).sample_every == 9    # update 90
-    assert dataclasses.replace(s, fluid_impulse=18).sample_every == 18
-    dataclasses.replace(s, fluid_impulse=10).validate()
-    with pytest.raises(SceneError, match=r"^fluid_sample = 10 .*multiple of fluid_impulse = 4"):
-        dataclasses.replace(s, fluid_impulse=4, fluid_sample=10).validate()
+    assert s.hold_every == 1 and s.sample_every == 10
+    assert dataclasses.replace(s, fluid_hold=10).sample_every == 10
+    assert dataclasses.replace(s, fluid_hold=9).sample_every == 9    # update 90
+    assert dataclasses.replace(s, fluid_hold=18).sample_every == 18
+    dataclasses.replace(s, fluid_hold=10).validate()
+    with pytest.raises(SceneError, match=r"^fluid_sample = 10 .*multiple of fluid_hold = 4"):
+        dataclasses.replace(s, fluid_hold=4, fluid_sample=10).validate()
     # bed load: t_d = 0.49 sqrt(d/g) at dt = 0.0021: at most 23 steps
-    limit = int(IMPULSE_FRACTION * s.drag_relaxation_time / s.timestep)
+    limit = int(FORCE_HOLD_FRACTION * s.drag_relaxation_time / s.timestep)
     assert limit == 23
-    with pytest.raises(SceneError, match=r"^fluid_impulse = 30 .*at most 23 steps"):
-        dataclasses.replace(s, fluid_impulse=30, fluid_update=90).validate()
-    with pytest.raises(SceneError, match=r"^fluid_impulse = 10 .*choose one"):
-        dataclasses.replace(s, fluid_impulse=10, fluid_follow=1e-3).validate()
-    with pytest.raises(SceneError, match=r"^fluid_impulse = 0 "):
-        dataclasses.replace(s, fluid_impulse=0).validate()
+    with pytest.raises(SceneError, match=r"^fluid_hold = 30 .*a hold of 30 steps.*at most 23 steps"):
+        dataclasses.replace(s, fluid_hold=30, fluid_update=90).validate()
+    with pytest.raises(SceneError, match=r"^fluid_hold = 10 .*choose one"):
+        dataclasses.replace(s, fluid_hold=10, fluid_follow=1e-3).validate()
+    with pytest.raises(SceneError, match=r"^fluid_hold = 0 "):
+        dataclasses.replace(s, fluid_hold=0).validate()
 
 
 def test_a_new_parameter_at_its_default_keeps_the_scene_identity():
-    """fluid_impulse came after runs and sweeps existed: at its default (None) a scene keeps
+    """fluid_hold came after runs and sweeps existed: at its default (None) a scene keeps
     the key it had before (these keys are those of 35fd325), so its run directory and sweep
     rows are found again; given, it is another scene."""
     assert Scene(density_ratio=2.0, shields=0.3).key() == "b428d9e2fa751210"
     assert Scene(density_ratio=2000.0, shields=0.1, fluid_follow=1e-3, length=200.0).key() == "32e29d0a26fd50ea"
-    assert Scene(density_ratio=2.0, shields=0.3, fluid_impulse=10).key() != "b428d9e2fa751210"
-    assert Scene(density_ratio=2.0, shields=0.3, fluid_impulse=1).key() != "b428d9e2fa751210"
+    assert Scene(density_ratio=2.0, shields=0.3, fluid_hold=10).key() != "b428d9e2fa751210"
+    assert Scene(density_ratio=2.0, shields=0.3, fluid_hold=1).key() != "b428d9e2fa751210"
 
 
 def test_a_whole_number_and_its_float_are_one_scene():

@@ -174,7 +174,7 @@ REFERENCES = {
 #: The landed numerics (issue 9's "today"): what the reference and "all skips off" use.
 LANDED = {"steps_per_contact": 50.0, "frozen_depth": None, "column_depth": 5.0, "fluid_update": 100,
           "fluid_sample": 10, "grid_fraction": None, "fluid_window": None, "neighbor_skin": 0.3,
-          "fluid_forces_every": None, "fluid_follow": None, "fluid_impulse": None, "bed_unit": None}
+          "fluid_forces_every": None, "fluid_follow": None, "fluid_hold": None, "bed_unit": None}
 #: The reference runs long, averaging after the transient: (min_transient, max_time) in
 #: sqrt(d/g).  On the flat beds of layout 4 the paper-size bed-load flux is level from t ~ 50
 #: (the overshoot and relaxation measured before were the thickness step of layout 3).
@@ -192,7 +192,7 @@ KNOBS = {
     "neighbor_skin": [0.3, 0.6, 1.0],
     "fluid_forces_every": [1, 5, 10, 25],
     "fluid_follow": [None, 1e-4, 1e-3, 1e-2],
-    "fluid_impulse": [None, 5, 10],
+    "fluid_hold": [None, 5, 10],
     "bed_unit": [None, 100.0],
     "bed_depth": [6.0, 10.0, 14.0],
     "nprocs": [1, 2],

@@ -62,10 +62,10 @@ HOLD_FRACTION = 0.5
 #: the exchange is conserved on time average only to ~2e-3 Theta (measured at 1.0 t_d,
 #: s = 1.1, R_e = 0.5; at 0.2 t_d to 1e-6 Theta).  Warned about, with the largest interval within it.
 UPDATE_FRACTION = 0.5
-#: Kicks of the fluid force (fluid_impulse) no further apart than this fraction of t_d: the
-#: kick's exponential integrator leaves an error ~x^2/12 in the slip at x = N dt/t_d (1e-3
-#: at 0.1, measured on a settling grain), and the scheme is checked only that far.  Refused.
-IMPULSE_FRACTION = 0.1
+#: Evaluations of the held fluid force (fluid_hold) no further apart than this fraction of t_d:
+#: between two, a grain's slip relaxes as forward Euler with step N dt, a rate off by
+#: ~N dt/(2 t_d) (5% at this bound) in transients (a steady slip is exact).  Refused beyond.
+FORCE_HOLD_FRACTION = 0.1
 #: The column averages the grain data over fluid_window solve intervals: longer than this
 #: many t_d, it lags a transient (the exchange missed by 15% of Theta while the flux rose, at
 #: 13 t_d; a steady state closes).  Warned about.
@@ -82,7 +82,7 @@ UNSUPPORTED_GEOMETRY: dict = {}  # both geometries are supported (the map's peri
 
 
 #: Scene parameters newer than existing runs, left out of Scene.key() when None (their default).
-KEY_OMITS_AT_DEFAULT = ("fluid_impulse",)
+KEY_OMITS_AT_DEFAULT = ("fluid_hold",)
 
 
 class SceneError(ValueError):
@@ -231,19 +231,19 @@ class Scene:
         between equivalent runs (2.3%) hides any effect.  ``None`` (every step) stays the
         default: the hold saves 3-6% of a 2-rank run, and eight runs cannot exclude an
         effect of 1-3%.  ``fluid_forces_every``, when also given, caps the hold.
-    fluid_impulse : int or None
-        Impulse multiple time stepping of the fluid force (fix keyword ``impulse``): the
-        fix evaluates the fluid force on every N-th step only and applies it there N times
-        over (a kick of N dt of force; nothing is done on the steps between), the kick
-        scaled by the exponential integrator of the linearised drag, phi(x) = (1 - e^-x)/x
-        with x = (N - 1) dt beta/m (``DragLaw::impulse_factor``), so that the mean slip is
-        right to O(x^2): a grain settling in still fluid at N dt = 0.093 t_d keeps its
-        terminal velocity within 1e-3 (a plain kick: 2%; ``tests/test_fix_rans_column.py``).
-        N must divide the sample interval, and N dt <= IMPULSE_FRACTION t_d is asked.
-        ``None`` (default): 1, every step.  Not the default: a kick of N dt of the drag
-        is delivered at once to grains in enduring contact, whose contacts ring at
-        ~pi/t_c (N dt pi/t_c = 2.1 at N = 10, t_c/15), and no paper-size evidence yet
-        shows that this leaves the flux unchanged.
+    fluid_hold : int or None
+        Zero-order hold of the whole fluid force on each grain, drag included (fix keyword
+        ``hold``): the fix evaluates it every N steps (and on every neighbour-list build)
+        and adds it unchanged at the steps in between.  A steady slip is exact (a settling
+        grain keeps its terminal velocity to 1e-5 at N dt = 0.47 t_d); a transient relaxes
+        as forward Euler with step N dt.  N must divide the sample interval, and N dt <=
+        FORCE_HOLD_FRACTION t_d is asked.  ``None`` (default): 1, every step.  At N = 10 the
+        fix's own time falls from ~12% to ~5% of a bed-load run.  Not the default: near
+        the threshold (s = 2, Theta = 0.2, 100 d boxes, 13 seeds) the flux was +5.8% +-
+        3.6% above the every-step runs', the difference coming from two every-step runs
+        whose flux decayed, which the held runs never did; undecided.  (A kicked version,
+        the force applied N times over every N steps, rang the contacts and gave +8.7% +-
+        5% there: not kept.)
     neighbor_skin : float or None
         LIGGGHTS neighbour-list skin (d).  ``None``: 0.3 d in bed load (the lists are
         rebuilt every few hundred steps), 1.0 d from s = 10 on (saltating grains fly at up to
@@ -285,7 +285,7 @@ class Scene:
     fluid_window: float | None = None
     fluid_forces_every: int | None = None
     fluid_follow: float | None = None
-    fluid_impulse: int | None = None
+    fluid_hold: int | None = None
     neighbor_skin: float | None = None
     fluid_update: int | None = None
     fluid_sample: int | None = None
@@ -324,17 +324,17 @@ class Scene:
         solve interval up to the fix's default."""
         if self.fluid_sample is not None:
             return int(self.fluid_sample)
-        update, kick = self.update_every, self.impulse_every
-        # with impulse N the samples fall on kicks: the largest multiple of N dividing the
-        # solve interval, up to the default (or N itself)
-        top = max(int(FIX_DEFAULTS["sample"]), kick)
-        return next((n for n in range(top, 0, -1) if update % n == 0 and n % kick == 0), update)
+        update, hold = self.update_every, self.hold_every
+        # with a hold of N steps the samples fall on the evaluations: the largest multiple of
+        # N dividing the solve interval, up to the default (or N itself)
+        top = max(int(FIX_DEFAULTS["sample"]), hold)
+        return next((n for n in range(top, 0, -1) if update % n == 0 and n % hold == 0), update)
 
     @property
-    def impulse_every(self) -> int:
-        """Steps between kicks of the fluid force (fix keyword ``impulse``): ``fluid_impulse``,
-        else the fix's default (every step)."""
-        return int(self.fluid_impulse) if self.fluid_impulse is not None else int(FIX_DEFAULTS["impulse"])
+    def hold_every(self) -> int:
+        """Steps the whole fluid force is held between evaluations (fix keyword ``hold``):
+        ``fluid_hold``, else the fix's default (evaluated every step)."""
+        return int(self.fluid_hold) if self.fluid_hold is not None else int(FIX_DEFAULTS["hold"])
 
     @property
     def forces_every(self) -> int:
@@ -444,7 +444,7 @@ class Scene:
             if v is None and f.name in ("height", "bed_grains", "bed_unit", "fluid_update", "fluid_sample",
                                         "frozen_depth",
                                         "grid_fraction", "fluid_window", "fluid_forces_every", "fluid_follow",
-                                        "fluid_impulse", "neighbor_skin") \
+                                        "fluid_hold", "neighbor_skin") \
                     or f.name == "geometry":
                 continue
             need(f.name, _finite(v), "must be a finite number")
@@ -496,11 +496,11 @@ class Scene:
                  "must be None or a whole number >= 1")
         if self.fluid_follow is not None:
             need("fluid_follow", 0.0 < self.fluid_follow <= 0.1, "must be None or in (0, 0.1] (d)")
-        if self.fluid_impulse is not None:
-            need("fluid_impulse", self.fluid_impulse >= 1 and float(self.fluid_impulse).is_integer(),
+        if self.fluid_hold is not None:
+            need("fluid_hold", self.fluid_hold >= 1 and float(self.fluid_hold).is_integer(),
                  "must be None or a whole number >= 1")
-            if self.fluid_impulse > 1:
-                need("fluid_impulse", self.fluid_forces_every in (None, 1) and self.fluid_follow is None,
+            if self.fluid_hold > 1:
+                need("fluid_hold", self.fluid_forces_every in (None, 1) and self.fluid_follow is None,
                      "must be None or 1 with fluid_forces_every or fluid_follow (two ways of applying the fluid "
                      "less often: choose one)")
         if self.frozen_depth is not None:
@@ -510,8 +510,8 @@ class Scene:
              "must be a whole number >= 1")
         need("fluid_sample", self.sample_every >= 1 and float(self.sample_every).is_integer()
              and self.update_every % self.sample_every == 0, "must be a whole number dividing fluid_update")
-        need("fluid_sample", self.sample_every % self.impulse_every == 0,
-             f"must be a multiple of fluid_impulse = {self.impulse_every} (the samples fall on kicks)")
+        need("fluid_sample", self.sample_every % self.hold_every == 0,
+             f"must be a multiple of fluid_hold = {self.hold_every} (the samples are taken by the evaluations)")
         need("seed", self.seed >= 1 and float(self.seed).is_integer(), "must be a whole number >= 1")
         # the drag is explicit in the grain velocity: its step (dt, or the hold) within HOLD_FRACTION t_d
         t_drag = self.drag_relaxation_time
@@ -521,11 +521,11 @@ class Scene:
                  f"the time step {self.timestep:.3g} sqrt(d/g) is more than {HOLD_FRACTION:g} x the drag relaxation "
                  f"time t_d = {t_drag:.3g} sqrt(d/g) of the smallest grain (an explicit drag step is unstable "
                  f"beyond t_d)")
-        if self.impulse_every * self.timestep > IMPULSE_FRACTION * t_drag:
-            need("fluid_impulse", False,
-                 f"kicks every {self.impulse_every} steps = {self.impulse_every * self.timestep:.3g} sqrt(d/g) are more "
-                 f"than {IMPULSE_FRACTION:g} x the drag relaxation time t_d = {t_drag:.3g} sqrt(d/g) of the smallest "
-                 f"grain (at most {max(1, int(IMPULSE_FRACTION * t_drag / self.timestep))} steps)")
+        if self.hold_every * self.timestep > FORCE_HOLD_FRACTION * t_drag:
+            need("fluid_hold", False,
+                 f"a hold of {self.hold_every} steps = {self.hold_every * self.timestep:.3g} sqrt(d/g) is more "
+                 f"than {FORCE_HOLD_FRACTION:g} x the drag relaxation time t_d = {t_drag:.3g} sqrt(d/g) of the smallest "
+                 f"grain (at most {max(1, int(FORCE_HOLD_FRACTION * t_drag / self.timestep))} steps)")
         if self.update_every * self.timestep > UPDATE_FRACTION * t_drag:
             warnings.warn(f"fluid_update = {self.update_every} solves the fluid every "
                           f"{self.update_every * self.timestep:.3g} sqrt(d/g), more than {UPDATE_FRACTION:g} x the drag "

@@ -110,7 +110,7 @@ class Case:
     fix_keywords: str = ""
     probe_time: float = 10.0
     run_time: float | None = None
-    #: run with Scene.validate's hold and kick rules lifted (HOLD_FRACTION, IMPULSE_FRACTION):
+    #: run with Scene.validate's two hold rules lifted (HOLD_FRACTION, FORCE_HOLD_FRACTION):
     #: what the rules refuse
     unguarded: bool = False
 
@@ -171,14 +171,14 @@ def _cases() -> list[Case]:
     for dz in (1e-4, 1e-3, 1e-2):
         add(f"follow{dz:g}", "forces", values={"fluid_follow": dz})
     add("air_follow1e-4", "forces", values={"density_ratio": 2000.0, "shields": 0.1, "fluid_follow": 1e-4})
-    # kicks of the fluid force (fix keyword impulse): at the largest N the sample interval
-    # allows, in bed load, in air and at Theta = 3; and 100 steps (0.43 t_d in bed load, beyond
-    # Scene.validate's 0.1 t_d), where the exponential integrator must still not overshoot
-    add("impulse10", "impulse", values={"fluid_impulse": 10})
-    add("air_impulse10", "impulse", values={"density_ratio": 2000.0, "shields": 0.1, "fluid_impulse": 10})
-    add("shields3_impulse10", "impulse", values={"shields": 3.0, "fluid_impulse": 10})
-    add("impulse100_unguarded", "impulse", values={"fluid_impulse": 100, "fluid_sample": 100,
-                                                   "fluid_update": 900}, unguarded=True)
+    # the whole fluid force held (fix keyword hold): at the largest N the sample interval
+    # allows, in bed load, in air and at Theta = 3; and 100 steps (0.43 t_d in bed load,
+    # beyond Scene.validate's 0.1 t_d, within forward Euler's 2 t_d)
+    add("hold10", "forcehold", values={"fluid_hold": 10})
+    add("air_hold10", "forcehold", values={"density_ratio": 2000.0, "shields": 0.1, "fluid_hold": 10})
+    add("shields3_hold10", "forcehold", values={"shields": 3.0, "fluid_hold": 10})
+    add("hold100_unguarded", "forcehold", values={"fluid_hold": 100, "fluid_sample": 100,
+                                                  "fluid_update": 900}, unguarded=True)
     # time step up to the DEM limit (Scene.validate: at least 10 steps per contact)
     for n in (10.0, 20.0):
         add(f"steps_per_contact{n:g}", "timestep", values={"steps_per_contact": n})
@@ -246,7 +246,7 @@ def drag_relaxation_time(scene: Scene) -> float:
 # the probe: the transport deck continued, with records at every solve
 
 _RUN_LINE = "run             ${steps}"
-_FORCES_LINE = "forces ${fluid_forces} follow ${fluid_follow} impulse ${fluid_impulse} moving mobile &"
+_FORCES_LINE = "forces ${fluid_forces} follow ${fluid_follow} hold ${fluid_hold} moving mobile &"
 
 
 def _probe_deck(values: dict, dump_every: int, nodes: list[int] | None, fix_keywords: str) -> str:
@@ -272,7 +272,7 @@ def _probe_deck(values: dict, dump_every: int, nodes: list[int] | None, fix_keyw
             raise RuntimeError(f"inputs/transport.in: the probe needs exactly one line with {anchor!r}")
     text = text.replace(_RUN_LINE, "\n".join(extra) + "\n" + _RUN_LINE)
     if fix_keywords:
-        text = text.replace(_FORCES_LINE, f"forces ${{fluid_forces}} follow ${{fluid_follow}} impulse ${{fluid_impulse}} {fix_keywords} &")
+        text = text.replace(_FORCES_LINE, f"forces ${{fluid_forces}} follow ${{fluid_follow}} hold ${{fluid_hold}} {fix_keywords} &")
     return text
 
 
@@ -653,15 +653,15 @@ def run_campaign(out: Path, cases=None, cores: int = 2, cache: Path | None = Non
                        for c in cases if not c.unguarded}
             for fut in as_completed(futures):
                 done(futures[fut], fut.result())
-        # the hold and kick rules are module constants of sedtrans.scene: lifted for these
-        # alone, one at a time
+        # the hold rules are module constants of sedtrans.scene: lifted for these alone, one
+        # at a time
         for c in (c for c in cases if c.unguarded):
-            saved = scene_module.HOLD_FRACTION, scene_module.IMPULSE_FRACTION
-            scene_module.HOLD_FRACTION = scene_module.IMPULSE_FRACTION = math.inf
+            saved = scene_module.HOLD_FRACTION, scene_module.FORCE_HOLD_FRACTION
+            scene_module.HOLD_FRACTION = scene_module.FORCE_HOLD_FRACTION = math.inf
             try:
                 done(c, run_case(c, out, cache, retry_failed, warned[c.name]))
             finally:
-                scene_module.HOLD_FRACTION, scene_module.IMPULSE_FRACTION = saved
+                scene_module.HOLD_FRACTION, scene_module.FORCE_HOLD_FRACTION = saved
     return [rows[c.name] for c in cases]
 
 
