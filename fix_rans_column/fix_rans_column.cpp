@@ -607,8 +607,8 @@ void FixRansColumn::apply_forces(bool fresh, bool feed_sample) {
   const bigint step = update->ntimestep;
   refresh_list();
   const bool due = sums_due(step);
-  // hold N > 1: every evaluation keeps its sums and each grain's force, which the steps
-  // until the next apply (apply_held)
+  // hold N > 1: every evaluation keeps its sums and each grain's force, which the steps up
+  // to the next evaluation apply again (apply_held)
   const bool store = hold_every_ > 1;
   const bool sums = due || store;
   if (store) hold_force_.assign(3 * list_.size(), 0.0);
