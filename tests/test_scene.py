@@ -145,8 +145,9 @@ def test_a_held_fluid_force_is_sampled_on_its_evaluations_and_stays_short_agains
         dataclasses.replace(s, fluid_hold=30, fluid_update=90).validate()
     with pytest.raises(SceneError, match=r"^fluid_hold = 10 .*choose one"):
         dataclasses.replace(s, fluid_hold=10, fluid_follow=1e-3).validate()
-    with pytest.raises(SceneError, match=r"^fluid_hold = 0 "):
-        dataclasses.replace(s, fluid_hold=0).validate()
+    for bad in (0, -3, 2.5):
+        with pytest.raises(SceneError, match=rf"^fluid_hold = {bad} "):
+            dataclasses.replace(s, fluid_hold=bad).validate()
 
 
 def test_a_new_parameter_at_its_default_keeps_the_scene_identity():

@@ -325,7 +325,7 @@ class Scene:
         solve interval up to the fix's default."""
         if self.fluid_sample is not None:
             return int(self.fluid_sample)
-        update, hold = self.update_every, self.hold_every
+        update, hold = self.update_every, max(1, self.hold_every)  # (validate names a bad hold)
         # with a hold of N steps the samples fall on the evaluations: the largest multiple of
         # N dividing the solve interval, up to the default (or N itself)
         top = max(int(FIX_DEFAULTS["sample"]), hold)
