@@ -239,7 +239,7 @@ class Scene:
         as forward Euler with step N dt.  N must divide the sample interval, and N dt <=
         FORCE_HOLD_FRACTION t_d is asked.  ``None`` (default): 1, every step.  At N = 10 the
         fix's own time falls from ~12% to 5-6% of a bed-load run.  Not the default: it
-        most likely raises the flux by a few per cent.  Every difference measured is
+        most likely raises the flux by a few per cent.  Every mean difference measured is
         positive: paper-size bed load (s = 2, Theta = 0.3, four beds) +0.75% +- 0.87%;
         near the threshold (Theta = 0.2, 100 d boxes, 16 seeds each, t = 50-400) +5.1%
         +- 3.6%; one 200 d box at Theta = 0.3 (``make bench-quick``) +9%.  (A kicked
