@@ -238,13 +238,13 @@ class Scene:
         grain keeps its terminal velocity to 1e-5 at N dt = 0.47 t_d); a transient relaxes
         as forward Euler with step N dt.  N must divide the sample interval, and N dt <=
         FORCE_HOLD_FRACTION t_d is asked.  ``None`` (default): 1, every step.  At N = 10 the
-        fix's own time falls from ~12% to 5-6% of a bed-load run.  Not the default: it
-        most likely raises the flux by a few per cent.  Every mean difference measured is
-        positive: paper-size bed load (s = 2, Theta = 0.3, four beds) +0.75% +- 0.87%;
-        near the threshold (Theta = 0.2, 100 d boxes, 16 seeds each, t = 50-400) +5.1%
-        +- 3.6%; one 200 d box at Theta = 0.3 (``make bench-quick``) +9%.  (A kicked
-        version, the force applied N times over every N steps, gave +8.7% +- 5.5% near
-        the threshold on 8 seeds: not kept.)
+        fix's own time falls from ~12% to 5-6% of a bed-load run.  Not the default: every
+        mean difference measured is positive, none beyond two standard errors: at s = 2,
+        Theta = 0.3 +1.0% +- 0.8% (four paper-size beds, +0.75% +- 0.87%, and four 200 d
+        boxes, +2.4% +- 2.2%); near the threshold (Theta = 0.2, 100 d boxes, 16 seeds
+        each, t = 50-400) +5.1% +- 3.6%.  A bias of ~1%, and of a few per cent near the
+        threshold, is not excluded.  (A kicked version, the force applied N times over
+        every N steps, gave +8.7% +- 5.5% near the threshold on 8 seeds: not kept.)
     neighbor_skin : float or None
         LIGGGHTS neighbour-list skin (d).  ``None``: 0.3 d in bed load (the lists are
         rebuilt every few hundred steps), 1.0 d from s = 10 on (saltating grains fly at up to
