@@ -573,14 +573,20 @@ void FixRansColumn::build_list() {
   }
   // the held forces belong to the atoms of the previous list: gone once atoms may have been
   // renumbered (a rebuild with SEDTRANS_FIX_PLAIN=1 alone keeps the same atoms, in order)
-  if (nlocal != list_nlocal_ || neighbor->lastcall != list_lastcall_) hold_valid_ = false;
+  if (atoms_changed()) hold_valid_ = false;
   list_nlocal_ = nlocal;
   list_lastcall_ = neighbor->lastcall;
 }
 
+// Whether the local atoms may have been renumbered or exchanged since the list was made: a
+// neighbour-list build since, or another local atom count.
+bool FixRansColumn::atoms_changed() const {
+  return atom->nlocal != list_nlocal_ || neighbor->lastcall != list_lastcall_;
+}
+
 // The list, rebuilt if the atoms may have changed since it was made (build_list).
 void FixRansColumn::refresh_list() {
-  if (plain_ || atom->nlocal != list_nlocal_ || neighbor->lastcall != list_lastcall_) build_list();
+  if (plain_ || atoms_changed()) build_list();
 }
 
 // Whether the budget's sums are kept this step: wherever the global vector can be read

@@ -49,6 +49,7 @@ class FixRansColumn : public Fix {
   void close_sample();
   void build_list();
   void refresh_list();
+  bool atoms_changed() const;
   bool sums_due(bigint step) const;
   void solve_fluid();
   void refresh_table();

@@ -272,7 +272,7 @@ def _probe_deck(values: dict, dump_every: int, nodes: list[int] | None, fix_keyw
             raise RuntimeError(f"inputs/transport.in: the probe needs exactly one line with {anchor!r}")
     text = text.replace(_RUN_LINE, "\n".join(extra) + "\n" + _RUN_LINE)
     if fix_keywords:
-        text = text.replace(_FORCES_LINE, f"forces ${{fluid_forces}} follow ${{fluid_follow}} hold ${{fluid_hold}} {fix_keywords} &")
+        text = text.replace(_FORCES_LINE, _FORCES_LINE.replace("moving mobile &", f"{fix_keywords} &"))
     return text
 
 
