@@ -289,6 +289,9 @@ void FixRansColumn::parse(int narg, char **arg) {
     } else if (strcmp(k, "buoyancy") == 0) {
       buoyancy_ = onoff(iarg, k);
       iarg += 2;
+    } else if (strcmp(k, "holdlinear") == 0) {
+      hold_linear_ = onoff(iarg, k);
+      iarg += 2;
     } else if (strcmp(k, "moving") == 0) {
       if (iarg + 1 >= narg) bad("keyword moving needs a group ID");
       const int g = group->find(arg[iarg + 1]);
@@ -617,7 +620,7 @@ void FixRansColumn::apply_forces(bool fresh, bool feed_sample) {
   // to the next evaluation apply again (apply_held)
   const bool store = hold_every_ > 1;
   const bool sums = due || store;
-  if (store) hold_force_.assign(3 * list_.size(), 0.0);
+  if (store) hold_force_.assign(kHoldStride * list_.size(), 0.0);  // a grain not evaluated: no force
   double drag_sum = 0.0, arch_sum = 0.0, held_sum = 0.0;
   const double before_sum = due ? force_before() : 0.0;
   // forces N: the fluid at each grain (its velocity u there and the Archimedes force, the
@@ -691,7 +694,7 @@ void FixRansColumn::apply_forces(bool fresh, bool feed_sample) {
       slip2[m] = sx * sx + sy * sy + sz * sz;
       ++m;
     }
-    if (feed_sample)
+    if (feed_sample || (store && hold_linear_))
       drag.coefficients(m, dia, slip2, coef, slope, slip);
     else
       drag.coefficients(m, dia, slip2, coef);
@@ -734,10 +737,23 @@ void FixRansColumn::apply_forces(bool fresh, bool feed_sample) {
       f[i][1] += fy;
       f[i][2] += fz;
       if (store) {
-        double *h = &hold_force_[3 * static_cast<size_t>(pos[j])];
+        double *h = &hold_force_[kHoldStride * static_cast<size_t>(pos[j])];
         h[0] = fx;
         h[1] = fy;
         h[2] = fz;
+        if (hold_linear_ && z > zlo) {
+          // the drag c(|w|) w, w = (u - v_x, -v_y, -v_z), has the derivative in v
+          // -(c I + slope w w^T / |w|^2) (Eqs. 3-4; slope = |w| dc/d|w|): kept as c and
+          // g = sqrt(slope) w / |w| for apply_held
+          h[3] = v[i][0];
+          h[4] = v[i][1];
+          h[5] = v[i][2];
+          h[6] = coef[j];
+          const double w = slip[j], gs = w > 0.0 ? std::sqrt(slope[j]) / w : 0.0;
+          h[7] = gs * (u - v[i][0]);
+          h[8] = gs * -v[i][1];
+          h[9] = gs * -v[i][2];
+        }
       }
     }
   }
@@ -779,10 +795,13 @@ double FixRansColumn::force_before() {
 }
 
 // hold N > 1, a step between two evaluations: each grain of the list gets the force of the
-// last evaluation again; on the budget's steps the fluid's sums are that evaluation's (the
-// same forces) and the force before is this step's, summed before the held force is added.
+// last evaluation again (holdlinear: with the drag's first-order change for the grain's
+// velocity change since, F = F_0 - c dv - g (g . dv)); on the budget's steps the fluid's
+// sums are that evaluation's (plus the drag's change) and the force before is this step's,
+// summed before the fluid force is added.
 void FixRansColumn::apply_held() {
-  if (sums_due(update->ntimestep)) {
+  const bool due = sums_due(update->ntimestep);
+  if (due) {
     local_sums_[0] = hold_sums_[0];
     local_sums_[1] = hold_sums_[1];
     local_sums_[2] = force_before();
@@ -792,11 +811,34 @@ void FixRansColumn::apply_held() {
   }
   double **f = atom->f;
   const double *h = hold_force_.data();
+  if (!hold_linear_) {
+    for (const int i : list_) {
+      f[i][0] += h[0];
+      f[i][1] += h[1];
+      f[i][2] += h[2];
+      h += kHoldStride;
+    }
+    return;
+  }
+  double **v = atom->v;
+  const int *mask = atom->mask;
+  double change = 0.0, held_change = 0.0;  // x drag change over the list, and over the grains held at rest
   for (const int i : list_) {
-    f[i][0] += h[0];
-    f[i][1] += h[1];
-    f[i][2] += h[2];
-    h += 3;
+    const double dvx = v[i][0] - h[3], dvy = v[i][1] - h[4], dvz = v[i][2] - h[5];
+    const double gdv = h[7] * dvx + h[8] * dvy + h[9] * dvz;
+    const double cx = -h[6] * dvx - h[7] * gdv;
+    f[i][0] += h[0] + cx;
+    f[i][1] += h[1] - h[6] * dvy - h[8] * gdv;
+    f[i][2] += h[2] - h[6] * dvz - h[9] * gdv;
+    if (due) {
+      change += cx;
+      if (!(mask[i] & moving_bit_)) held_change += cx;
+    }
+    h += kHoldStride;
+  }
+  if (due) {
+    local_sums_[0] += change;
+    local_sums_[3] += held_change;
   }
 }
 

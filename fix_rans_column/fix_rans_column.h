@@ -71,6 +71,10 @@ class FixRansColumn : public Fix {
   // hold N: the whole fluid force on each grain is evaluated every N steps (and whenever the
   // list is rebuilt) and applied unchanged at the steps in between
   int hold_every_;
+  // holdlinear on: between two evaluations each grain's drag is the evaluation's plus its
+  // derivative in the grain velocity times the velocity change since (first order in the
+  // change), instead of the evaluation's unchanged
+  bool hold_linear_ = rans_column::fix_defaults::holdlinear != 0.0;
   // per-grain fluid held between recomputations (forces N > 1): u at the grain, x Archimedes,
   // and the height it was computed at
   class FixPropertyAtom *held_;
@@ -96,9 +100,12 @@ class FixRansColumn : public Fix {
   bigint summed_step_;
   std::vector<double> table_;  // node rows x kColumns, refreshed after each solve
   bigint sums_step_ = -1;  // the step local_sums_ were last kept on (sums_due)
-  // hold N > 1: the force applied to each grain of the list (x, y, z per list entry) since
-  // the last evaluation, whether it is valid for the current list, and its drag, Archimedes
-  // and held sums (the budget's, on the steps between evaluations)
+  // hold N > 1: per list entry (kHoldStride values) the force applied to the grain at the
+  // last evaluation (x, y, z), its velocity then (x, y, z), the drag coefficient c and
+  // g = sqrt(slope) (slip direction) (holdlinear: the drag's derivative in the grain
+  // velocity is -(c I + g g^T)); whether they are valid for the current list, and the
+  // evaluation's drag, Archimedes and held sums (the budget's, between evaluations)
+  static const int kHoldStride = 10;
   std::vector<double> hold_force_;
   bool hold_valid_ = false;
   double hold_sums_[3] = {0.0, 0.0, 0.0};

@@ -81,6 +81,46 @@ def test_held_fluid_force_keeps_the_settling_velocity(tmp_path, galileo):
     assert -vz_end == pytest.approx(w, rel=1e-3)
 
 
+def _settling_history(tmp_path, galileo, hold, linear, every=20):
+    """vz of a grain settling from rest over 3 t_d, recorded every ``every`` steps (the
+    evaluations of holds 10 and 20 included), and the terminal velocity."""
+    s = 2.65
+    nu = math.sqrt(s - 1.0) / galileo
+    w = analysis.terminal_velocity(s, nu)
+    t_run, dt = 3.0 * w / (1.0 - 1.0 / s), 1e-3
+    height = w * t_run + 6.0
+    run_dir = tmp_path / f"hold{hold}_{linear}"
+    run_dir.mkdir()
+    _run(run_dir, "settling.in", {"rho_f": units.GRAIN_DENSITY / s, "nu": nu, "dt": dt, "hold": hold,
+                                  "holdlinear": linear, "sample": 20, "steps": int(t_run / dt) // every * every,
+                                  "every": every, "z0": height - 3.0, "height": height})
+    _, rec = rawio.read_ave_time(run_dir / "settling_velocity.txt")
+    return rec[:, 1], w
+
+
+@pytest.mark.parametrize("galileo", [1.0, 10.0])
+def test_linear_hold_is_second_order_in_the_hold(tmp_path, galileo):
+    """A grain accelerating from rest (a transient of the slip), at holds of 10 and 20
+    steps (0.09 and 0.19 t_d at Galileo 1, 0.014 and 0.028 at Galileo 10), against the
+    every-step run.  Held unchanged (``holdlinear off``) the drag is forward Euler with
+    step N dt: the largest velocity error is first order in N (doubling N doubles it;
+    measured x2.2, x2.1).  With the held drag linearised in the grain velocity (``on``,
+    the default) the first-order term is gone: the error is second order (x4.9, x3.8
+    measured; at N = 10 it is 6e-5 w and 9e-6 w, against 1.6e-2 w and 2.3e-3 w held
+    unchanged)."""
+    ref, w = _settling_history(tmp_path, galileo, 1, "off")
+    err = {}
+    for linear in ("off", "on"):
+        for hold in (10, 20):
+            v, _ = _settling_history(tmp_path, galileo, hold, linear)
+            assert v.shape == ref.shape
+            err[linear, hold] = np.max(np.abs(v - ref)) / w
+    assert 1.7 < err["off", 20] / err["off", 10] < 2.7          # first order
+    assert 3.0 < err["on", 20] / err["on", 10] < 6.5            # second order
+    assert err["on", 10] < err["off", 10] / 100.0
+    assert err["off", 10] > 1e-3                                # the transient is there to be missed
+
+
 # ---------------------------------------------------------------------------
 # clear fluid: the fix and the Python solver are the same code
 
@@ -221,6 +261,32 @@ def test_held_fluid_force_is_what_the_fluid_loses(tmp_path, tiny_bed):
     assert allfx["c_allfx"][-1] == pytest.approx(step_g[2] + step_g[3], rel=1e-9)
     assert step_g[6] == pytest.approx(TINY.fluid_density * TINY.shear_velocity**2 * TINY.area, rel=1e-5)
     assert np.all(allfx["c_basefx"] == 0.0)
+
+
+@pytest.mark.parametrize("linear", ["on", "off"])
+def test_held_fluid_force_on_moving_grains_is_what_the_fix_reports(tmp_path, tiny_bed, linear):
+    """``hold 10`` on grains that move: the bed's grains, pairs excluded and gravity off, are
+    set moving by the fluid alone (nve/sphere), so that their velocity, and with
+    ``holdlinear on`` their drag, changes between two evaluations.  The x force summed
+    over every atom by LIGGGHTS (compute reduce) is, at each step recorded, the fluid force
+    the fix reports (vector 1 + 2, its own sums): on a step between two evaluations (1995)
+    and on one (2000), to round-off.  The column's side (vectors 3 + 4 against 5) is its
+    own profile's to the solver tolerance."""
+    budget, allfx = _frozen(tmp_path, tiny_bed, TINY, steps=2000, pairs=0, hold=10, holdlinear=linear,
+                            integrate=1, gravity=0.0, budget_every=5, allfx_every=5)
+    steps = budget[:, 0]
+    assert steps[-1] == 2000 and len(allfx["c_allfx"]) == len(steps)
+    reported = budget[:, 2] + budget[:, 3]
+    np.testing.assert_allclose(allfx["c_allfx"], reported, rtol=1e-10, atol=0.0)
+    for row in budget[-2:]:
+        assert row[4] + row[5] == pytest.approx(row[6], rel=1e-9)
+    # the grains did move: from an evaluation (1990) to the step halfway to the next (1995)
+    # the force is the same held unchanged, and follows the grains' velocities linearised
+    held, later = reported[steps == 1990][0], reported[steps == 1995][0]
+    if linear == "off":
+        assert later == held
+    else:
+        assert abs(later - held) > 1e-9 * abs(held)
 
 
 def test_fluid_held_on_grains_that_do_not_move_is_the_fluid_of_every_step(tmp_path, tiny_bed):

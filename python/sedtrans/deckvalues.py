@@ -63,6 +63,6 @@ def transport_values(scene: Scene, bed, iv: records.Intervals, restart_in: Path,
             "dz_fraction": FIX_DEFAULTS["dz_fraction"] if scene.grid_fraction is None else scene.grid_fraction,
             "fluid_window": FIX_DEFAULTS["window"] if scene.fluid_window is None else scene.fluid_window,
             "fluid_forces": scene.forces_every, "fluid_follow": scene.fluid_follow or 0.0,
-            "fluid_hold": scene.hold_every,
+            "fluid_hold": scene.hold_every, "fluid_hold_linear": "on" if scene.hold_order == 1 else "off",
             "ts_every": iv.timeseries, "profile_every": iv.profile, "snap_every": iv.snapshot,
             "thermo_every": iv.timeseries, **contact_values(scene), **records.deck_values()}

@@ -82,7 +82,7 @@ UNSUPPORTED_GEOMETRY: dict = {}  # both geometries are supported (the map's peri
 
 
 #: Scene parameters newer than existing runs, left out of Scene.key() when None (their default).
-KEY_OMITS_AT_DEFAULT = ("fluid_hold",)
+KEY_OMITS_AT_DEFAULT = ("fluid_hold", "fluid_hold_order")
 
 
 class SceneError(ValueError):
@@ -287,6 +287,7 @@ class Scene:
     fluid_forces_every: int | None = None
     fluid_follow: float | None = None
     fluid_hold: int | None = None
+    fluid_hold_order: int | None = None
     neighbor_skin: float | None = None
     fluid_update: int | None = None
     fluid_sample: int | None = None
@@ -336,6 +337,13 @@ class Scene:
         """Steps the whole fluid force is held between evaluations (fix keyword ``hold``):
         ``fluid_hold``, else the fix's default (evaluated every step)."""
         return int(self.fluid_hold) if self.fluid_hold is not None else int(FIX_DEFAULTS["hold"])
+
+    @property
+    def hold_order(self) -> int:
+        """How a held drag follows the grain between two evaluations (fix keyword
+        ``holdlinear``): ``fluid_hold_order``, else the fix's default (1, to first order in
+        the grain's velocity change)."""
+        return int(self.fluid_hold_order) if self.fluid_hold_order is not None else int(FIX_DEFAULTS["holdlinear"])
 
     @property
     def forces_every(self) -> int:
@@ -445,7 +453,7 @@ class Scene:
             if v is None and f.name in ("height", "bed_grains", "bed_unit", "fluid_update", "fluid_sample",
                                         "frozen_depth",
                                         "grid_fraction", "fluid_window", "fluid_forces_every", "fluid_follow",
-                                        "fluid_hold", "neighbor_skin") \
+                                        "fluid_hold", "fluid_hold_order", "neighbor_skin") \
                     or f.name == "geometry":
                 continue
             need(f.name, _finite(v), "must be a finite number")
@@ -504,6 +512,9 @@ class Scene:
                 need("fluid_hold", self.fluid_forces_every in (None, 1) and self.fluid_follow is None,
                      "must be None or 1 with fluid_forces_every or fluid_follow (two ways of applying the fluid "
                      "less often: choose one)")
+        if self.fluid_hold_order is not None:
+            need("fluid_hold_order", self.fluid_hold_order in (0, 1), "must be None, 0 or 1")
+            need("fluid_hold_order", self.hold_every > 1, "has no effect without fluid_hold > 1: leave it None")
         if self.frozen_depth is not None:
             need("frozen_depth", 1.0 <= self.frozen_depth < self.mobile_bed_depth,
                  f"must be None or in [1, bed depth {self.mobile_bed_depth:.3g}) (d below the surface)")
@@ -590,6 +601,11 @@ class Scene:
         for name in KEY_OMITS_AT_DEFAULT:
             if d[name] is None:
                 del d[name]
+        # a hold's order is part of its numerics: a held run's identity names it, so that a
+        # run held by the zero-order scheme of before (no order in its key) is never resumed
+        # by the first-order one
+        if self.hold_every > 1:
+            d["fluid_hold_order"] = self.hold_order
         blob = json.dumps(d, sort_keys=True).encode()
         return hashlib.sha256(blob).hexdigest()[:16]
 
