@@ -63,8 +63,10 @@ HOLD_FRACTION = 0.5
 #: s = 1.1, R_e = 0.5; at 0.2 t_d to 1e-6 Theta).  Warned about, with the largest interval within it.
 UPDATE_FRACTION = 0.5
 #: Evaluations of the held fluid force (fluid_hold) no further apart than this fraction of t_d:
-#: between two, a grain's slip relaxes as forward Euler with step N dt, a rate off by
-#: ~N dt/(2 t_d) (5% at this bound) in transients (a steady slip is exact).  Refused beyond.
+#: between two, a transient of a grain's slip is off to second order in N dt/t_d (drag
+#: linearised in the grain velocity, fluid_hold_order 1) or relaxes as forward Euler with
+#: step N dt, a rate off by ~N dt/(2 t_d) (5% at this bound; order 0).  A steady slip is
+#: exact.  Refused beyond.
 FORCE_HOLD_FRACTION = 0.1
 #: The column averages the grain data over fluid_window solve intervals: longer than this
 #: many t_d, it lags a transient (the exchange missed by 15% of Theta while the flux rose, at
@@ -232,19 +234,25 @@ class Scene:
         default: the hold saves 3-6% of a 2-rank run, and eight runs cannot exclude an
         effect of 1-3%.  ``fluid_forces_every``, when also given, caps the hold.
     fluid_hold : int or None
-        Zero-order hold of the whole fluid force on each grain, drag included (fix keyword
-        ``hold``): the fix evaluates it every N steps (and on every neighbour-list build)
-        and adds it unchanged at the steps in between.  A steady slip is exact (a settling
-        grain keeps its terminal velocity to 1e-5 at N dt = 0.47 t_d); a transient relaxes
-        as forward Euler with step N dt.  N must divide the sample interval, and N dt <=
-        FORCE_HOLD_FRACTION t_d is asked.  ``None`` (default): 1, every step.  At N = 10 the
-        fix's own time falls from ~12% to 5-6% of a bed-load run.  Not the default: every
-        mean difference measured is positive, none beyond two standard errors: at s = 2,
-        Theta = 0.3 +1.0% +- 0.8% (four paper-size beds, +0.75% +- 0.87%, and four 200 d
-        boxes, +2.4% +- 2.2%); near the threshold (Theta = 0.2, 100 d boxes, 16 seeds
-        each, t = 50-400) +5.1% +- 3.6%.  A bias of ~1%, and of a few per cent near the
-        threshold, is not excluded.  (A kicked version, the force applied N times over
-        every N steps, gave +8.7% +- 5.5% near the threshold on 8 seeds: not kept.)
+        Hold of the whole fluid force on each grain, drag included (fix keyword ``hold``):
+        the fix evaluates it every N steps (and on every neighbour-list build) and reuses it
+        at the steps in between, the drag following the grain's velocity to first order
+        (``fluid_hold_order``).  A steady slip is exact (a settling grain keeps its
+        terminal velocity to 1e-5 at N dt = 0.47 t_d).  N must divide the sample interval,
+        and N dt <= FORCE_HOLD_FRACTION t_d is asked.  ``None`` (default): 1, every step.
+        At N = 10 the fix's own time falls from ~12% to ~6% of a bed-load run.  Not the
+        default: the flux of equivalent runs scatters too much to exclude an effect of ~1%
+        (README, "Holding the whole fluid force").
+    fluid_hold_order : int or None
+        With ``fluid_hold`` > 1, how the held drag follows the grain between two
+        evaluations (fix keyword ``holdlinear``): 1 (``None``, the default), linearised in
+        the grain's velocity at the evaluation, so that a collision changes the drag at
+        once, to first order (the error of a transient is second order in N dt/t_d: 6e-5
+        of the terminal velocity for a grain accelerating from rest at N dt = 0.09 t_d);
+        0, held unchanged (a zero-order hold: a transient relaxes as forward Euler with
+        step N dt, 1.6e-2 in the same test), the scheme of before.  A held scene's
+        identity (``key``) names its order, so that a run held by the zero-order scheme of
+        before is never continued by the first-order one.
     neighbor_skin : float or None
         LIGGGHTS neighbour-list skin (d).  ``None``: 0.3 d in bed load (the lists are
         rebuilt every few hundred steps), 1.0 d from s = 10 on (saltating grains fly at up to

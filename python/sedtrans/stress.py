@@ -118,8 +118,10 @@ class Case:
         return Scene(**{**BASE, **self.values})
 
     def key(self) -> str:
+        # the resolved scene (Scene.key: every parameter, the defaults included), so that a
+        # stored case is run again when a default it ran with changes
         blob = json.dumps({"values": self.values, "fix": self.fix_keywords, "probe": self.probe_time, "run_time": self.run_time,
-                           "unguarded": self.unguarded,
+                           "unguarded": self.unguarded, "scene": self.scene().key(),
                            "base": BASE, "version": _VERSION}, sort_keys=True, default=str)
         return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
@@ -174,10 +176,16 @@ def _cases() -> list[Case]:
     # the whole fluid force held (fix keyword hold): at the largest N the sample interval
     # allows, in bed load, in air and at Theta = 3; and 100 steps (0.43 t_d in bed load,
     # beyond Scene.validate's 0.1 t_d, within forward Euler's 2 t_d)
-    add("hold10", "forcehold", values={"fluid_hold": 10})
-    add("air_hold10", "forcehold", values={"density_ratio": 2000.0, "shields": 0.1, "fluid_hold": 10})
-    add("shields3_hold10", "forcehold", values={"shields": 3.0, "fluid_hold": 10})
-    add("hold100_unguarded", "forcehold", values={"fluid_hold": 100, "fluid_sample": 100,
+    # the held drag linearised in the grain velocity (fluid_hold_order 1, the hold's default),
+    # and the zero-order hold of before in air, where it was flagged
+    add("hold10", "forcehold", values={"fluid_hold": 10, "fluid_hold_order": 1})
+    add("air_hold10", "forcehold", values={"density_ratio": 2000.0, "shields": 0.1, "fluid_hold": 10,
+                                           "fluid_hold_order": 1})
+    add("air_hold1", "forcehold", values={"density_ratio": 2000.0, "shields": 0.1})  # its twin, no hold
+    add("air_hold10_order0", "forcehold", values={"density_ratio": 2000.0, "shields": 0.1, "fluid_hold": 10,
+                                                  "fluid_hold_order": 0})
+    add("shields3_hold10", "forcehold", values={"shields": 3.0, "fluid_hold": 10, "fluid_hold_order": 1})
+    add("hold100_unguarded", "forcehold", values={"fluid_hold": 100, "fluid_hold_order": 1, "fluid_sample": 100,
                                                   "fluid_update": 900}, unguarded=True)
     # time step up to the DEM limit (Scene.validate: at least 10 steps per contact)
     for n in (10.0, 20.0):
