@@ -411,6 +411,7 @@ void FixRansColumn::setup(int /*vflag*/) {
   own_time_ = 0.0;
   run_start_ = MPI_Wtime();
   hold_error_[0] = hold_error_[1] = hold_error_[2] = 0.0;
+  for (double &b : hold_bias_) b = 0.0;
 }
 
 void FixRansColumn::post_force(int /*vflag*/) {
@@ -448,7 +449,7 @@ void FixRansColumn::post_run() {
   double mean = 0.0;
   MPI_Allreduce(&own_time_, &mean, 1, MPI_DOUBLE, MPI_SUM, world);
   mean /= comm->nprocs;
-  char line[256];
+  char line[512];
   auto report = [&]() {  // rank 0, to the screen and the log
     if (comm->me != 0) return;
     if (screen) fputs(line, screen);
@@ -468,6 +469,14 @@ void FixRansColumn::post_run() {
     snprintf(line, sizeof(line), "fix rans/column held fluid: max |u - u_exact| = %.6g, max |arch - exact| = %.6g "
              "over %.0f held grain-steps\n", mx[0], mx[1], n);
     report();
+    if (hold_every_ > 1) {
+      double b[6];
+      MPI_Allreduce(hold_bias_, b, 6, MPI_DOUBLE, MPI_SUM, world);
+      snprintf(line, sizeof(line), "fix rans/column held force (holdlinear %s), steps between evaluations: "
+               "sum(applied - exact) = %.9g of sum(exact) = %.9g, sum|applied - exact| = %.9g; moving grains "
+               "(|v| > 0.1): %.9g of %.9g, %.9g\n", hold_linear_ ? "on" : "off", b[0], b[1], b[2], b[3], b[4], b[5]);
+      report();
+    }
   }
 }
 
@@ -811,6 +820,7 @@ void FixRansColumn::apply_held() {
   }
   double **f = atom->f;
   const double *h = hold_force_.data();
+  if (check_hold_) check_held();
   if (!hold_linear_) {
     for (const int i : list_) {
       f[i][0] += h[0];
@@ -839,6 +849,45 @@ void FixRansColumn::apply_held() {
   if (due) {
     local_sums_[0] += change;
     local_sums_[3] += held_change;
+  }
+}
+
+// SEDTRANS_CHECK_HOLD=1 with hold N > 1, a step between two evaluations: the x fluid force
+// each grain of the list is about to receive (the held one, linearised or not) against the
+// exact every-step force at the same state (the fluid at the grain and its drag, Eqs. 3-5,
+// 14), summed (hold_bias_, reported by post_run): the scheme's force bias along its own
+// trajectory, free of the scatter of comparing two runs.
+void FixRansColumn::check_held() {
+  double **x = atom->x, **v = atom->v, *radius = atom->radius;
+  const double zlo = zlo_;
+  const rans_column::DragLaw drag(params_);
+  const double *h = hold_force_.data();
+  for (const int i : list_) {
+    const double r = radius[i], z = x[i][2];
+    double applied = h[0];
+    if (hold_linear_) {
+      const double dvx = v[i][0] - h[3], dvy = v[i][1] - h[4], dvz = v[i][2] - h[5];
+      applied += -h[6] * dvx - h[7] * (h[7] * dvx + h[8] * dvy + h[9] * dvz);
+    }
+    double exact = 0.0;
+    if (z + r > zlo) {
+      double u = 0.0, arch = 0.0;
+      column_->fluid_on_grain(z, r, u, arch);
+      exact = arch;
+      if (z > zlo) {
+        const double sx = u - v[i][0];
+        exact += drag.coefficient(2.0 * r, std::sqrt(sx * sx + v[i][1] * v[i][1] + v[i][2] * v[i][2])) * sx;
+      }
+    }
+    if (buoyancy_) exact += 4.0 / 3.0 * kPi * r * r * r * -params_.rho * gravity_[0];
+    const double e = applied - exact;
+    const bool moving = v[i][0] * v[i][0] + v[i][1] * v[i][1] + v[i][2] * v[i][2] > 0.01;
+    for (int m = 0; m < (moving ? 2 : 1); ++m) {
+      hold_bias_[3 * m] += e;
+      hold_bias_[3 * m + 1] += exact;
+      hold_bias_[3 * m + 2] += std::fabs(e);
+    }
+    h += kHoldStride;
   }
 }
 

@@ -56,6 +56,7 @@ class FixRansColumn : public Fix {
   void apply_forces(bool fresh = false, bool feed_sample = false);
   double force_before();
   void apply_held();
+  void check_held();
   void write_profile();
   void write_budget();
   double area() const;
@@ -122,6 +123,10 @@ class FixRansColumn : public Fix {
   // SEDTRANS_CHECK_HOLD=1: largest |held - exact| of u and of the Archimedes force, count
   bool check_hold_ = false;
   double hold_error_[3];
+  // ... and with hold N > 1, on the steps between evaluations, sums over the grains of the x
+  // fluid force applied minus the exact (every-step) one at the same state, of the exact
+  // one, of |applied - exact|, and the same three over the moving grains (|v| > 0.1)
+  double hold_bias_[6] = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
 };
 
 }  // namespace LAMMPS_NS
