@@ -61,3 +61,37 @@ def test_bench_runs_are_cached_by_the_code_as_well_as_the_scene(tmp_path, monkey
     import sedtrans.bed
     monkeypatch.setattr(sedtrans.bed, "LAYOUT_VERSION", sedtrans.bed.LAYOUT_VERSION + 1)
     assert bench.case_key(scene, control) != key_a
+
+
+def test_paired_continuations_resolve_what_independent_runs_cannot(tiny_result, cache):
+    """bench paired: from the last state of a finished run, the reference (its own scene),
+    the null (round-off: fluid_follow 1e-9) and each variant, continued for the same steps.
+    A variant with the reference's numerics under another name gives exactly 0 (the same
+    deck, bit for bit); the null differs by round-off grown by chaos, far less than a real
+    scheme change (the whole force held 10 steps, unchanged)."""
+    from sedtrans.bench import paired
+    r = paired([tiny_result.parent], {"same": {"fluid_hold": 1}, "held": {"fluid_hold": 10, "fluid_hold_order": 0}},
+               steps=800, cache=cache)
+    v = r["variants"]
+    assert set(v) == {"null", "same", "held"} and all(x["n"] == 1 for x in v.values())
+    assert v["same"]["mean"] == 0.0
+    assert v["null"]["overrides"] == bench.PAIRED_NULL
+    assert abs(v["null"]["mean"]) < 0.05 and abs(v["held"]["mean"]) > 0.0
+    state = r["states"][0]
+    assert state["step"] > 0 and state["flux"]["reference"] > 0.0
+
+
+def test_paired_refuses_bad_input_by_name(tiny_result, cache):
+    from sedtrans.bench import paired
+    with pytest.raises(ValueError, match="steps = 1 must be >= 2"):
+        paired([tiny_result.parent], {}, steps=1, cache=cache)
+    with pytest.raises(ValueError, match="'reference' names the run's own scene"):
+        paired([tiny_result.parent], {"reference": {}}, steps=10, cache=cache)
+    with pytest.raises(ValueError, match="variant typo: .*no_such_knob"):
+        paired([tiny_result.parent], {"typo": {"no_such_knob": 3}}, steps=800, cache=cache)
+    with pytest.raises(ValueError, match="fluid_hold = 0 is out of range"):
+        paired([tiny_result.parent], {"zero": {"fluid_hold": 0}}, steps=800, cache=cache)
+    with pytest.raises(ValueError, match="steps = 100 holds fewer than 3 records"):
+        paired([tiny_result.parent], {}, steps=100, cache=cache)
+    with pytest.raises(SystemExit):
+        bench.main(["paired", str(tiny_result.parent), "--variant", "hold10"])  # no JSON

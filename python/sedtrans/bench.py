@@ -15,6 +15,10 @@ error it costs.  Not part of ``make test``.
 ``python -m sedtrans.bench engines old=PATH new=PATH``
     The deck of ``cost`` on two or more engines, alternating, in one invocation: loop time
     and the fix's own time of each, for timing a change against the previous build.
+``python -m sedtrans.bench paired RUN_DIR... --variant NAME=JSON``
+    Each variant (scene overrides) against its reference, continued for the same steps from
+    the last state of each finished run, with a round-off null beside them: a scheme's
+    effect on the flux to ~0.1%, where independent runs scatter by a few per cent.
 ``python -m sedtrans.bench scaling``
     Throughput (grain-steps per second) with and without the fix, wall time against the
     number of grains and the box length, on 1 and 2 ranks; ``bench/out/scaling.png``.
@@ -44,7 +48,7 @@ from unittest import mock
 
 import numpy as np
 
-from . import analysis, decks, engine
+from . import analysis, decks, engine, rawio
 from .bed import bed_recipe, prepare_bed
 from .deckvalues import transport_values
 from .paths import inputs_dir, liggghts_binary, repo_root
@@ -52,7 +56,7 @@ from .results import read_result
 from .run import intervals, run_scene
 from .scene import RunControl, Scene
 
-__all__ = ["loop_times", "cost", "engines", "REFERENCES", "knob_cases", "case_key", "code_fingerprint", "run_knobs",
+__all__ = ["loop_times", "cost", "engines", "paired", "PAIRED_NULL", "REFERENCES", "knob_cases", "case_key", "code_fingerprint", "run_knobs",
            "scaling", "pareto_front"]
 
 BENCH_DIR = repo_root() / "bench"
@@ -157,6 +161,69 @@ def engines(binaries: dict, scene: Scene | None = None, steps: int = 2000, nproc
             for name, ts in runs.items()}
     return {"scene": scene.to_dict(), "grains": bed.info["n_mobile"], "steps": steps, "nprocs": nprocs,
             "repeats": repeats, "binaries": {k: str(v) for k, v in binaries.items()}, "best": best, "runs": runs}
+
+
+# ---------------------------------------------------------------------------
+# paired short continuations: a scheme's effect on the flux below the runs' scatter
+
+#: The null of a paired comparison: the reference's numerics perturbed by round-off only
+#: (the fluid at each grain recomputed once it has moved 1e-9 d: the machinery of
+#: fluid_follow, no approximation), i.e. the scatter chaos gives identical numerics.
+PAIRED_NULL = {"fluid_follow": 1e-9}
+
+
+def paired(run_dirs, variants: dict, steps: int, nprocs: int = 1, cache: Path | None = None) -> dict:
+    """Each variant ({name: scene overrides}) against its reference, all continued from the
+    same states: the last state of each finished run in ``run_dirs``, ``steps`` steps with
+    the run's own scene (the reference), with :data:`PAIRED_NULL` and with every variant.
+    Per state and variant the relative difference of the mean flux sum V u (Eq. 29) over the
+    window (the records after the first) from the reference's; per variant their mean over
+    the states and its standard error.  Independent runs of a 200 d box scatter by ~3% over
+    190 sqrt(d/g), where paired windows of 10 sqrt(d/g) resolve ~0.1% (README, "Holding the
+    whole fluid force"); what they measure is the scheme's effect over the window (a slow
+    drift of the bed would not show)."""
+    from .run import _source_state  # the checks of --start-from: a finished run, its restart intact
+    if steps < 2:
+        raise ValueError(f"paired: steps = {steps} must be >= 2")
+    if not run_dirs:
+        raise ValueError("paired: give at least one run directory")
+    names = {"null": PAIRED_NULL, **variants}
+    if "reference" in names:
+        raise ValueError("paired: 'reference' names the run's own scene, not a variant")
+    states, per = [], {name: [] for name in names}
+    with tempfile.TemporaryDirectory() as tmp:
+        for k, run_dir in enumerate(run_dirs):
+            ident = json.loads((Path(run_dir) / "scene.json").read_text())
+            reference = Scene.from_dict(ident["scene"])
+            scenes = {}
+            for name, overrides in {"reference": {}, **names}.items():  # every variant checked first
+                try:
+                    scenes[name] = dataclasses.replace(reference, **overrides)
+                except TypeError as exc:
+                    raise ValueError(f"paired: variant {name}: {exc}") from None
+                scenes[name].validate()
+            every = intervals(reference, RunControl()).timeseries
+            if steps < 3 * every:
+                raise ValueError(f"paired: steps = {steps} holds fewer than 3 records of the time series "
+                                 f"(one every {every} steps)")
+            restart, _, step = _source_state(reference, Path(run_dir))
+            bed = prepare_bed(reference, nprocs=nprocs, cache=cache)
+            flux = {}
+            for name, scene in scenes.items():
+                where = Path(tmp) / f"{k}_{name}"
+                _time_deck(scene, bed, steps, nprocs, where, restart=restart)
+                _, cols = rawio.read_ave_time_columns(where / "seg_timeseries.txt", ["c_sums[1]"])
+                flux[name] = float(np.mean(cols["c_sums[1]"][1:]))
+            states.append({"run": str(run_dir), "step": step, "flux": flux})
+            for name in names:
+                per[name].append(flux[name] / flux["reference"] - 1.0)
+    out = {"steps": steps, "nprocs": nprocs, "states": states, "variants": {}}
+    for name, x in per.items():
+        x = np.asarray(x)
+        err = float(np.std(x, ddof=1) / math.sqrt(len(x))) if len(x) > 1 else math.nan
+        out["variants"][name] = {"overrides": names[name], "mean": float(np.mean(x)), "err": err, "n": len(x),
+                                 "per_state": x.tolist()}
+    return out
 
 
 # ---------------------------------------------------------------------------
@@ -513,6 +580,12 @@ def main(argv=None) -> int:
     e.add_argument("--repeats", type=int, default=3)
     e.add_argument("--density-ratio", type=float, default=2.0)
     e.add_argument("--shields", type=float, default=0.3)
+    pp = sub.add_parser("paired", help="variants against the reference, continued from the same states")
+    pp.add_argument("runs", nargs="+", metavar="RUN_DIR", help="finished runs: their last states, their scenes")
+    pp.add_argument("--variant", action="append", default=[], metavar="NAME=JSON",
+                    help='scene overrides, e.g. hold10=\'{"fluid_hold": 10}\'')
+    pp.add_argument("--steps", type=int, default=4800, help="steps of each continuation")
+    pp.add_argument("--np", type=int, default=1)
     s = sub.add_parser("scaling", help="wall time against grains and ranks")
     s.add_argument("--steps", type=int, default=1000)
     sub.add_parser("peer", help="Yade's HydroForceEngine beside ours")
@@ -559,6 +632,20 @@ def main(argv=None) -> int:
                            knobs=json.loads(args.knobs) if args.knobs else None, tag=args.tag,
                            window=tuple(float(x) for x in args.window.split(",")) if args.window else None)
         _print_knobs(report)
+    elif args.what == "paired":
+        variants = {}
+        for item in args.variant:
+            name, sep, text = item.partition("=")
+            try:
+                variants[name] = json.loads(text) if sep else None
+            except json.JSONDecodeError:
+                variants[name] = None
+            if not name or not isinstance(variants[name], dict):
+                p.error(f"paired: --variant {item!r} is not NAME=JSON of scene overrides")
+        r = paired(args.runs, variants, args.steps, nprocs=args.np)
+        for name, v in r["variants"].items():
+            print(f"{name:12s} {100 * v['mean']:+.3f}% +- {100 * v['err']:.3f}% over {v['n']} states ({v['overrides']})")
+        _save("paired", r)
     elif args.what == "scaling":
         scaling(steps=args.steps)
     elif args.what == "peer":
