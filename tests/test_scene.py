@@ -148,6 +148,14 @@ def test_a_held_fluid_force_is_sampled_on_its_evaluations_and_stays_short_agains
     for bad in (0, -3, 2.5):
         with pytest.raises(SceneError, match=rf"^fluid_hold = {bad} "):
             dataclasses.replace(s, fluid_hold=bad).validate()
+    # the rule is the hold's: without one (hold 1) only the time step's own rule applies
+    # (HOLD_FRACTION), so a fast-relaxing grain at the default dt is not refused by it (the
+    # stress map's Re0.1 case, refused from bc3f2fb (session 21) to this fix: dt = 0.30 t_d)
+    fast = Scene(density_ratio=2.0, shields=0.3, reynolds=0.1)
+    assert fast.timestep > FORCE_HOLD_FRACTION * fast.drag_relaxation_time
+    fast.validate()
+    with pytest.raises(SceneError, match=r"^fluid_hold = 2 .*a hold of 2 steps"):
+        dataclasses.replace(fast, fluid_hold=2).validate()
 
 
 def test_a_new_parameter_at_its_default_keeps_the_scene_identity():

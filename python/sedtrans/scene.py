@@ -541,7 +541,7 @@ class Scene:
                  f"the time step {self.timestep:.3g} sqrt(d/g) is more than {HOLD_FRACTION:g} x the drag relaxation "
                  f"time t_d = {t_drag:.3g} sqrt(d/g) of the smallest grain (an explicit drag step is unstable "
                  f"beyond t_d)")
-        if self.hold_every * self.timestep > FORCE_HOLD_FRACTION * t_drag:
+        if self.hold_every > 1 and self.hold_every * self.timestep > FORCE_HOLD_FRACTION * t_drag:
             need("fluid_hold", False,
                  f"a hold of {self.hold_every} steps = {self.hold_every * self.timestep:.3g} sqrt(d/g) is more "
                  f"than {FORCE_HOLD_FRACTION:g} x the drag relaxation time t_d = {t_drag:.3g} sqrt(d/g) of the smallest "
