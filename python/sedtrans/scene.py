@@ -241,8 +241,10 @@ class Scene:
         terminal velocity to 1e-5 at N dt = 0.47 t_d).  N must divide the sample interval,
         and N dt <= FORCE_HOLD_FRACTION t_d is asked.  ``None`` (default): 1, every step.
         At N = 10 the fix's own time falls from ~12% to ~6% of a bed-load run.  Not the
-        default: the flux of equivalent runs scatters too much to exclude an effect of ~1%
-        (README, "Holding the whole fluid force").
+        default: over paired 10 sqrt(d/g) windows from the same states it moves the flux
+        by -0.18% +- 0.10% at Theta = 0.3 (48 states; +0.12% +- 0.21% at Theta = 0.2), a
+        bias of one sign not excluded, and saltation was not measured with it (README,
+        "Holding the whole fluid force").
     fluid_hold_order : int or None
         With ``fluid_hold`` > 1, how the held drag follows the grain between two
         evaluations (fix keyword ``holdlinear``): 1 (``None``, the default), linearised in
