@@ -243,8 +243,8 @@ class Scene:
         At N = 10 the fix's own time falls from ~12% to ~6% of a bed-load run.  Not the
         default: over paired 10 sqrt(d/g) windows from the same states it moves the flux
         by -0.18% +- 0.10% at Theta = 0.3 (48 states; +0.12% +- 0.21% at Theta = 0.2), a
-        bias of one sign not excluded, and saltation was not measured with it (README,
-        "Holding the whole fluid force").
+        bias of one sign not excluded, and no paper-size run was made with it (README,
+        "Holding the whole fluid force"; in air its force error is ~0.01%).
     fluid_hold_order : int or None
         With ``fluid_hold`` > 1, how the held drag follows the grain between two
         evaluations (fix keyword ``holdlinear``): 1 (``None``, the default), linearised in
