@@ -104,8 +104,8 @@ def test_linear_hold_is_second_order_in_the_hold(tmp_path, galileo):
     steps (0.09 and 0.19 t_d at Galileo 1, 0.014 and 0.028 at Galileo 10), against the
     every-step run.  Held unchanged (``holdlinear off``) the drag is forward Euler with
     step N dt: the largest velocity error is first order in N (doubling N doubles it;
-    measured x2.2, x2.1).  With the held drag linearised in the grain velocity (``on``,
-    the default) the first-order term is gone: the error is second order (x4.9, x3.8
+    measured x2.2, x2.1; the default).  With the held drag linearised in the grain velocity
+    (``on``) the first-order term is gone: the error is second order (x4.9, x3.8
     measured; at N = 10 it is 6e-5 w and 9e-6 w, against 1.6e-2 w and 2.3e-3 w held
     unchanged)."""
     ref, w = _settling_history(tmp_path, galileo, 1, "off")

@@ -169,17 +169,16 @@ def test_a_new_parameter_at_its_default_keeps_the_scene_identity():
 
 
 def test_a_held_scene_names_its_hold_order():
-    """fluid_hold_order came after held runs existed, and it changed what fluid_hold means
-    (the drag now follows the grain between evaluations): a held scene's key names the
-    order, so that neither order finds the zero-order runs of 3a31cf2 (whose keys these
-    are) as its own; at hold 1 the order is no part of the scene (left None, the key of
-    before)."""
+    """fluid_hold_order came after held runs existed: the zero-order hold (the default, the
+    only scheme of 3a31cf2) keeps the keys it had then (these), given or not, so its runs
+    are found again; a run held to first order is another scene; at hold 1 the order is no
+    part of the scene (the key of before)."""
     held = Scene(density_ratio=2.0, shields=0.3, fluid_hold=10)
-    assert held.hold_order == 1
-    first, zero = held.key(), dataclasses.replace(held, fluid_hold_order=0).key()
-    assert first == dataclasses.replace(held, fluid_hold_order=1).key()
-    assert len({first, zero, "955d564f403ff13c"}) == 3
-    assert Scene(density_ratio=2.0, shields=0.3, fluid_hold=5, length=200.0).key() != "889552d4f052ff69"
+    assert held.hold_order == 0
+    zero, first = held.key(), dataclasses.replace(held, fluid_hold_order=1).key()
+    assert zero == dataclasses.replace(held, fluid_hold_order=0).key() == "955d564f403ff13c"
+    assert first != zero
+    assert Scene(density_ratio=2.0, shields=0.3, fluid_hold=5, length=200.0).key() == "889552d4f052ff69"
     assert Scene(density_ratio=2.0, shields=0.3).key() == "b428d9e2fa751210"
     with pytest.raises(SceneError, match=r"^fluid_hold_order = 0 .*without fluid_hold > 1"):
         Scene(density_ratio=2.0, shields=0.3, fluid_hold_order=0).validate()
@@ -192,8 +191,8 @@ def test_a_held_scene_names_its_hold_order():
     from sedtrans.deckvalues import transport_values
     bed = SimpleNamespace(surface=10.0, info={"base_top": 1.0})
     iv = records.Intervals(dt=1e-3, timeseries=160, profile=1600, snapshot=3200, segment=32000)
-    for scene, hold, linear in ((held, 10, "on"), (dataclasses.replace(held, fluid_hold_order=0), 10, "off"),
-                                (Scene(density_ratio=2.0, shields=0.3), 1, "on")):
+    for scene, hold, linear in ((held, 10, "off"), (dataclasses.replace(held, fluid_hold_order=1), 10, "on"),
+                                (Scene(density_ratio=2.0, shields=0.3), 1, "off")):
         vals = transport_values(scene, bed, iv, "bed.restart", 100)
         assert (vals["fluid_hold"], vals["fluid_hold_linear"]) == (hold, linear)
 

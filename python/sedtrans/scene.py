@@ -236,25 +236,30 @@ class Scene:
     fluid_hold : int or None
         Hold of the whole fluid force on each grain, drag included (fix keyword ``hold``):
         the fix evaluates it every N steps (and on every neighbour-list build) and reuses it
-        at the steps in between, the drag following the grain's velocity to first order
-        (``fluid_hold_order``).  A steady slip is exact (a settling grain keeps its
-        terminal velocity to 1e-5 at N dt = 0.47 t_d).  N must divide the sample interval,
-        and N dt <= FORCE_HOLD_FRACTION t_d is asked.  ``None`` (default): 1, every step.
-        At N = 10 the fix's own time falls from ~12% to ~6% of a bed-load run.  Not the
-        default: over paired 10 sqrt(d/g) windows from the same states it moves the flux
-        by -0.18% +- 0.10% at Theta = 0.3 (48 states; +0.12% +- 0.21% at Theta = 0.2), a
-        bias of one sign not excluded, and no paper-size run was made with it (README,
-        "Holding the whole fluid force"; in air its force error is ~0.01%).
+        at the steps in between (``fluid_hold_order``: unchanged, or with the drag following
+        the grain's velocity to first order).  A steady slip is exact (a settling grain
+        keeps its terminal velocity to 1e-5 at N dt = 0.47 t_d).  N must divide the sample
+        interval, and N dt <= FORCE_HOLD_FRACTION t_d is asked.  ``None`` (default): 1,
+        every step.  At N = 10 the fix's own time falls from ~12% to ~6% of a bed-load run.
+        Over paired 10 sqrt(d/g) windows from the same states (``bench paired``) it moves
+        the flux by +0.08% +- 0.19% at the paper's size (6 states) and +0.10% +- 0.12% in
+        200 d boxes (48 states), both at s = 2, Theta = 0.3.  Not the default: it does not
+        bring the fix and the recording to the issue's 3% either, and the defaults' demo,
+        bench and reproduction numbers would have to be redone (README, "Holding the whole
+        fluid force").
     fluid_hold_order : int or None
-        With ``fluid_hold`` > 1, how the held drag follows the grain between two
-        evaluations (fix keyword ``holdlinear``): 1 (``None``, the default), linearised in
-        the grain's velocity at the evaluation, so that a collision changes the drag at
-        once, to first order (the error of a transient is second order in N dt/t_d: 6e-5
-        of the terminal velocity for a grain accelerating from rest at N dt = 0.09 t_d);
-        0, held unchanged (a zero-order hold: a transient relaxes as forward Euler with
-        step N dt, 1.6e-2 in the same test), the scheme of before.  A held scene's
-        identity (``key``) names its order, so that a run held by the zero-order scheme of
-        before is never continued by the first-order one.
+        With ``fluid_hold`` > 1, how the held force follows the grain between two
+        evaluations (fix keyword ``holdlinear``).
+        0 (``None``, the default): held unchanged, a zero-order hold. A transient relaxes
+        as forward Euler with step N dt: for a grain accelerating from rest at N dt = 0.09
+        t_d the error is 1.6e-2 of the terminal velocity.
+        1: the drag linearised in the grain's velocity at the evaluation, so that a
+        collision changes the drag at once, to first order. The same error is 6e-5, second
+        order in N dt/t_d. The mean force on the moving grains is 8 times closer too, yet
+        the flux comes out 0.18% low: -0.18% +- 0.05% over paired 10 sqrt(d/g) windows at
+        the paper's size, -0.18% +- 0.10% in 200 d boxes. Order 1 is there for transients.
+        A run held to first order names its order in its identity (``key``). The zero-order
+        hold keeps the identity it had before this parameter existed.
     neighbor_skin : float or None
         LIGGGHTS neighbour-list skin (d).  ``None``: 0.3 d in bed load (the lists are
         rebuilt every few hundred steps), 1.0 d from s = 10 on (saltating grains fly at up to
@@ -351,8 +356,7 @@ class Scene:
     @property
     def hold_order(self) -> int:
         """How a held drag follows the grain between two evaluations (fix keyword
-        ``holdlinear``): ``fluid_hold_order``, else the fix's default (1, to first order in
-        the grain's velocity change)."""
+        ``holdlinear``): ``fluid_hold_order``, else the fix's default (0, held unchanged)."""
         return int(self.fluid_hold_order) if self.fluid_hold_order is not None else int(FIX_DEFAULTS["holdlinear"])
 
     @property
@@ -611,10 +615,12 @@ class Scene:
         for name in KEY_OMITS_AT_DEFAULT:
             if d[name] is None:
                 del d[name]
-        # a hold's order is part of its numerics: a held run's identity names it, so that a
-        # run held by the zero-order scheme of before (no order in its key) is never resumed
-        # by the first-order one
-        if self.hold_every > 1:
+        # a hold's order is part of its numerics: a run held to first order names it, so that
+        # it is never resumed as a zero-order one; the zero-order hold (the default, the only
+        # scheme before fluid_hold_order) keeps the identity it had, whether the order is
+        # given or not
+        d.pop("fluid_hold_order", None)
+        if self.hold_every > 1 and self.hold_order != 0:
             d["fluid_hold_order"] = self.hold_order
         blob = json.dumps(d, sort_keys=True).encode()
         return hashlib.sha256(blob).hexdigest()[:16]

@@ -176,16 +176,16 @@ def _cases() -> list[Case]:
     # the whole fluid force held (fix keyword hold): at the largest N the sample interval
     # allows, in bed load, in air and at Theta = 3; and 100 steps (0.43 t_d in bed load,
     # beyond Scene.validate's 0.1 t_d, within forward Euler's 2 t_d)
-    # the held drag linearised in the grain velocity (fluid_hold_order 1, the hold's default),
-    # and the zero-order hold of before in air, where it was flagged
-    add("hold10", "forcehold", values={"fluid_hold": 10, "fluid_hold_order": 1})
-    add("air_hold10", "forcehold", values={"density_ratio": 2000.0, "shields": 0.1, "fluid_hold": 10,
-                                           "fluid_hold_order": 1})
+    # (held unchanged, the default; with the drag linearised in the grain velocity,
+    # fluid_hold_order 1, in bed load and in air, where a bed at rest was flagged)
+    add("hold10", "forcehold", values={"fluid_hold": 10})
+    add("hold10_linear", "forcehold", values={"fluid_hold": 10, "fluid_hold_order": 1})
+    add("air_hold10", "forcehold", values={"density_ratio": 2000.0, "shields": 0.1, "fluid_hold": 10})
     add("air_hold1", "forcehold", values={"density_ratio": 2000.0, "shields": 0.1})  # its twin, no hold
-    add("air_hold10_order0", "forcehold", values={"density_ratio": 2000.0, "shields": 0.1, "fluid_hold": 10,
-                                                  "fluid_hold_order": 0})
-    add("shields3_hold10", "forcehold", values={"shields": 3.0, "fluid_hold": 10, "fluid_hold_order": 1})
-    add("hold100_unguarded", "forcehold", values={"fluid_hold": 100, "fluid_hold_order": 1, "fluid_sample": 100,
+    add("air_hold10_linear", "forcehold", values={"density_ratio": 2000.0, "shields": 0.1, "fluid_hold": 10,
+                                                  "fluid_hold_order": 1})
+    add("shields3_hold10", "forcehold", values={"shields": 3.0, "fluid_hold": 10})
+    add("hold100_unguarded", "forcehold", values={"fluid_hold": 100, "fluid_sample": 100,
                                                   "fluid_update": 900}, unguarded=True)
     # time step up to the DEM limit (Scene.validate: at least 10 steps per contact)
     for n in (10.0, 20.0):
