@@ -111,7 +111,7 @@ void validate(const Params &p);
                "1: evaluated every step")                                                             \
   X(holdlinear, 0, "with hold N > 1, the held drag follows the grain's velocity to first order (the drag " \
                    "linearised in the grain velocity at each evaluation, Eqs. 3-4); 0: held unchanged (it biased the flux " \
-                   "less: -0.18% against +0.08% in paper-size windows); no effect at hold 1") \
+                   "less: -0.19% against +0.07% in paper-size windows); no effect at hold 1") \
   X(window, 1.0, "blocks in the running average of the cell data: the latest block only")
 
 namespace fix_defaults {

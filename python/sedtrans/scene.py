@@ -242,7 +242,7 @@ class Scene:
         interval, and N dt <= FORCE_HOLD_FRACTION t_d is asked.  ``None`` (default): 1,
         every step.  At N = 10 the fix's own time falls from ~12% to ~6% of a bed-load run.
         Over paired 10 sqrt(d/g) windows from the same states (``bench paired``) it moves
-        the flux by +0.08% +- 0.19% at the paper's size (6 states) and +0.10% +- 0.12% in
+        the flux by +0.07% +- 0.10% at the paper's size (12 states) and +0.10% +- 0.12% in
         200 d boxes (48 states), both at s = 2, Theta = 0.3.  Not the default: it does not
         bring the fix and the recording to the issue's 3% either, and the defaults' demo,
         bench and reproduction numbers would have to be redone (README, "Holding the whole
@@ -256,7 +256,7 @@ class Scene:
         1: the drag linearised in the grain's velocity at the evaluation, so that a
         collision changes the drag at once, to first order. The same error is 6e-5, second
         order in N dt/t_d. The mean force on the moving grains is 8 times closer too, yet
-        the flux comes out 0.18% low: -0.18% +- 0.05% over paired 10 sqrt(d/g) windows at
+        the flux comes out 0.2% low: -0.19% +- 0.07% over paired 10 sqrt(d/g) windows at
         the paper's size, -0.18% +- 0.10% in 200 d boxes. Order 1 is there for transients.
         A run held to first order names its order in its identity (``key``). The zero-order
         hold keeps the identity it had before this parameter existed.
