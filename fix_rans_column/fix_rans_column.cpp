@@ -38,6 +38,19 @@ const double kPi = 3.14159265358979323846;
 // Held height of a grain whose fluid was never computed (or that left the column): so far
 // from any grain that the first use recomputes it.  The property's default, as text too.
 const double kNeverHeld = -1e300;
+
+// holdlinear: the force on a grain of velocity v from its held entry h
+// (FixRansColumn::hold_force_), F = F_0 - c dv - g (g . dv) with dv the velocity change
+// since the evaluation; returns the x drag change -c dv_x - g_x (g . dv)
+inline double held_linear_force(const double *h, const double *v, double F[3]) {
+  const double dvx = v[0] - h[3], dvy = v[1] - h[4], dvz = v[2] - h[5];
+  const double gdv = h[7] * dvx + h[8] * dvy + h[9] * dvz;
+  const double cx = -h[6] * dvx - h[7] * gdv;
+  F[0] = h[0] + cx;
+  F[1] = h[1] - h[6] * dvy - h[8] * gdv;
+  F[2] = h[2] - h[6] * dvz - h[9] * gdv;
+  return cx;
+}
 const char *const kNeverHeldText = "-1e300";
 namespace defaults = rans_column::fix_defaults;  // the fix's defaults and their reasons
 
@@ -629,7 +642,8 @@ void FixRansColumn::apply_forces(bool fresh, bool feed_sample) {
   // to the next evaluation apply again (apply_held)
   const bool store = hold_every_ > 1;
   const bool sums = due || store;
-  if (store) hold_force_.assign(kHoldStride * list_.size(), 0.0);  // a grain not evaluated: no force
+  const int stride = hold_stride();
+  if (store) hold_force_.assign(stride * list_.size(), 0.0);  // a grain not evaluated: no force
   double drag_sum = 0.0, arch_sum = 0.0, held_sum = 0.0;
   const double before_sum = due ? force_before() : 0.0;
   // forces N: the fluid at each grain (its velocity u there and the Archimedes force, the
@@ -746,7 +760,7 @@ void FixRansColumn::apply_forces(bool fresh, bool feed_sample) {
       f[i][1] += fy;
       f[i][2] += fz;
       if (store) {
-        double *h = &hold_force_[kHoldStride * static_cast<size_t>(pos[j])];
+        double *h = &hold_force_[stride * static_cast<size_t>(pos[j])];
         h[0] = fx;
         h[1] = fy;
         h[2] = fz;
@@ -820,13 +834,14 @@ void FixRansColumn::apply_held() {
   }
   double **f = atom->f;
   const double *h = hold_force_.data();
+  const int stride = hold_stride();
   if (check_hold_) check_held();
   if (!hold_linear_) {
     for (const int i : list_) {
       f[i][0] += h[0];
       f[i][1] += h[1];
       f[i][2] += h[2];
-      h += kHoldStride;
+      h += stride;
     }
     return;
   }
@@ -834,17 +849,16 @@ void FixRansColumn::apply_held() {
   const int *mask = atom->mask;
   double change = 0.0, held_change = 0.0;  // x drag change over the list, and over the grains held at rest
   for (const int i : list_) {
-    const double dvx = v[i][0] - h[3], dvy = v[i][1] - h[4], dvz = v[i][2] - h[5];
-    const double gdv = h[7] * dvx + h[8] * dvy + h[9] * dvz;
-    const double cx = -h[6] * dvx - h[7] * gdv;
-    f[i][0] += h[0] + cx;
-    f[i][1] += h[1] - h[6] * dvy - h[8] * gdv;
-    f[i][2] += h[2] - h[6] * dvz - h[9] * gdv;
+    double F[3];
+    const double cx = held_linear_force(h, v[i], F);
+    f[i][0] += F[0];
+    f[i][1] += F[1];
+    f[i][2] += F[2];
     if (due) {
       change += cx;
       if (!(mask[i] & moving_bit_)) held_change += cx;
     }
-    h += kHoldStride;
+    h += stride;
   }
   if (due) {
     local_sums_[0] += change;
@@ -862,13 +876,12 @@ void FixRansColumn::check_held() {
   const double zlo = zlo_;
   const rans_column::DragLaw drag(params_);
   const double *h = hold_force_.data();
+  const int stride = hold_stride();
   for (const int i : list_) {
     const double r = radius[i], z = x[i][2];
-    double applied = h[0];
-    if (hold_linear_) {
-      const double dvx = v[i][0] - h[3], dvy = v[i][1] - h[4], dvz = v[i][2] - h[5];
-      applied += -h[6] * dvx - h[7] * (h[7] * dvx + h[8] * dvy + h[9] * dvz);
-    }
+    double F[3] = {h[0], 0.0, 0.0};
+    if (hold_linear_) held_linear_force(h, v[i], F);
+    const double applied = F[0];
     double exact = 0.0;
     if (z + r > zlo) {
       double u = 0.0, arch = 0.0;
@@ -887,7 +900,7 @@ void FixRansColumn::check_held() {
       hold_bias_[3 * m + 1] += exact;
       hold_bias_[3 * m + 2] += std::fabs(e);
     }
-    h += kHoldStride;
+    h += stride;
   }
 }
 

@@ -70,7 +70,7 @@ class FixRansColumn : public Fix {
   // follow DZ: a held grain's fluid is recomputed once the grain has moved DZ in z (0: off)
   double follow_;
   // hold N: the whole fluid force on each grain is evaluated every N steps (and whenever the
-  // list is rebuilt) and applied unchanged at the steps in between
+  // list is rebuilt) and applied again at the steps in between (holdlinear: see below)
   int hold_every_;
   // holdlinear on: between two evaluations each grain's drag is the evaluation's plus its
   // derivative in the grain velocity times the velocity change since (first order in the
@@ -101,12 +101,12 @@ class FixRansColumn : public Fix {
   bigint summed_step_;
   std::vector<double> table_;  // node rows x kColumns, refreshed after each solve
   bigint sums_step_ = -1;  // the step local_sums_ were last kept on (sums_due)
-  // hold N > 1: per list entry (kHoldStride values) the force applied to the grain at the
-  // last evaluation (x, y, z), its velocity then (x, y, z), the drag coefficient c and
-  // g = sqrt(slope) (slip direction) (holdlinear: the drag's derivative in the grain
+  // hold N > 1: per list entry (hold_stride() values) the force applied to the grain at the
+  // last evaluation (x, y, z), and with holdlinear its velocity then (x, y, z), the drag
+  // coefficient c and g = sqrt(slope) (slip direction) (the drag's derivative in the grain
   // velocity is -(c I + g g^T)); whether they are valid for the current list, and the
   // evaluation's drag, Archimedes and held sums (the budget's, between evaluations)
-  static const int kHoldStride = 10;
+  int hold_stride() const { return hold_linear_ ? 10 : 3; }
   std::vector<double> hold_force_;
   bool hold_valid_ = false;
   double hold_sums_[3] = {0.0, 0.0, 0.0};

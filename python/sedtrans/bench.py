@@ -48,7 +48,7 @@ from unittest import mock
 
 import numpy as np
 
-from . import analysis, decks, engine, rawio
+from . import analysis, decks, engine, integrity, rawio
 from .bed import bed_recipe, prepare_bed
 from .deckvalues import transport_values
 from .paths import inputs_dir, liggghts_binary, repo_root
@@ -193,7 +193,7 @@ def paired(run_dirs, variants: dict, steps: int, nprocs: int = 1, cache: Path | 
     states, per = [], {name: [] for name in names}
     with tempfile.TemporaryDirectory() as tmp:
         for k, run_dir in enumerate(run_dirs):
-            ident = json.loads((Path(run_dir) / "scene.json").read_text())
+            ident = integrity.read_json(Path(run_dir) / "scene.json", "sedtrans run identity", ("scene",))
             reference = Scene.from_dict(ident["scene"])
             scenes = {}
             for name, overrides in {"reference": {}, **names}.items():  # every variant checked first
