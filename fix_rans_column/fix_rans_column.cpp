@@ -622,6 +622,16 @@ bool FixRansColumn::sums_due(bigint step) const {
          step == update->laststep || step == output->next_thermo || update->setupflag;
 }
 
+// Stops the run on a non-finite fluid force on local grain i (u: the fluid velocity at it).
+void FixRansColumn::non_finite(int i, double u) {
+  char buf[512];
+  snprintf(buf, sizeof(buf),
+           "fix rans/column: step " BIGINT_FORMAT ": non-finite fluid force on grain %d at z = %g "
+           "(u = %g, velocity %g %g %g)",
+           update->ntimestep, atom->tag[i], atom->x[i][2], u, atom->v[i][0], atom->v[i][1], atom->v[i][2]);
+  error->one(FLERR, buf);
+}
+
 // Eqs. 2-4 and 14 on every grain of the group in the column (the list above): drag with
 // the full slip velocity at the centre, the fluid velocity being horizontal; buoyancy; the
 // horizontal Archimedes force as the integral of dtau_f/dz over the sphere (the part inside
@@ -659,17 +669,20 @@ void FixRansColumn::apply_forces(bool fresh, bool feed_sample) {
   const double zlo = zlo_, zhi = column_->grid().zhi();
   const double bx = -params_.rho * gravity_[0], by = -params_.rho * gravity_[1], bz = -params_.rho * gravity_[2];
   const rans_column::DragLaw drag(params_);
-  // In blocks of the list: first the fluid at each grain in the column, then the squared
-  // slip speeds, the drag coefficients of the block at once (DragLaw::coefficients: two
-  // grains per instruction, the square roots of successive grains overlapping), then the
-  // forces
+  // In blocks of the list, each step a loop of its own so that successive grains overlap:
+  // the grains of the block in the column, then the fluid at those that need it in one
+  // pass (Column::fluid_on_grains: its cell lookups are chains of dependent loads), the
+  // squared slip speeds, the drag coefficients of the block at once (DragLaw::coefficients:
+  // two grains per instruction, the square roots of successive grains overlapping), then
+  // the forces.  The same arithmetic as grain by grain, bit for bit.
   constexpr int kBlock = 256;
-  int idx[kBlock], pos[kBlock];
+  int idx[kBlock], pos[kBlock], need[kBlock];
   double ub[kBlock], archb[kBlock], dia[kBlock], slip2[kBlock], coef[kBlock], slope[kBlock], slip[kBlock];
+  double zb[kBlock], rb[kBlock], zq[kBlock], rq[kBlock], uq[kBlock], aq[kBlock];
   const int nlist = static_cast<int>(list_.size());
   for (int k0 = 0; k0 < nlist; k0 += kBlock) {
     const int kend = std::min(nlist, k0 + kBlock);
-    int m = 0;
+    int m = 0, nq = 0;
     for (int k = k0; k < kend; ++k) {
       const int i = list_[k];
       const double r = radius[i], z = x[i][2];
@@ -687,40 +700,79 @@ void FixRansColumn::apply_forces(bool fresh, bool feed_sample) {
                  step, atom->tag[i], z, zhi);
         error->one(FLERR, buf);
       }
-      double u = 0.0, arch = 0.0;
+      idx[m] = i;
+      pos[m] = k;
+      zb[m] = z;
+      rb[m] = r;
+      dia[m] = 2.0 * r;
       if (recompute_all || std::fabs(z - held[i][2]) > follow) {
-        if (z + r > zlo) {
-          column_->fluid_on_grain(z, r, u, arch);  // Eqs. 5, 14 (arch: the sphere's integral; 0 with archimedes off)
-        }
-        if (held) {
-          held[i][0] = u;
-          held[i][1] = arch;
-          held[i][2] = z;
-        }
+        need[nq++] = m;
       } else {
-        u = held[i][0];
-        arch = held[i][1];
+        ub[m] = held[i][0];
+        archb[m] = held[i][1];
         if (check_hold_ && z + r > zlo) {  // diagnostic: the held fluid against the exact one
           double ue = 0.0, ae = 0.0;
           column_->fluid_on_grain(z, r, ue, ae);
-          hold_error_[0] = std::fmax(hold_error_[0], std::fabs(u - ue));
-          hold_error_[1] = std::fmax(hold_error_[1], std::fabs(arch - ae));
+          hold_error_[0] = std::fmax(hold_error_[0], std::fabs(ub[m] - ue));
+          hold_error_[1] = std::fmax(hold_error_[1], std::fabs(archb[m] - ae));
           hold_error_[2] += 1.0;
         }
       }
-      const double sx = u - v[i][0], sy = -v[i][1], sz = -v[i][2];
-      idx[m] = i;
-      pos[m] = k;
-      ub[m] = u;
-      archb[m] = arch;
-      dia[m] = 2.0 * r;
-      slip2[m] = sx * sx + sy * sy + sz * sz;
       ++m;
+    }
+    // the fluid at the grains that need it (Eqs. 5, 14; arch: the sphere's integral, 0 with
+    // archimedes off), in one pass
+    if (nq == m) {
+      column_->fluid_on_grains(m, zb, rb, ub, archb);
+    } else if (nq > 0) {
+      for (int q = 0; q < nq; ++q) {
+        zq[q] = zb[need[q]];
+        rq[q] = rb[need[q]];
+      }
+      column_->fluid_on_grains(nq, zq, rq, uq, aq);
+      for (int q = 0; q < nq; ++q) {
+        ub[need[q]] = uq[q];
+        archb[need[q]] = aq[q];
+      }
+    }
+    if (held)
+      for (int q = 0; q < nq; ++q) {
+        double *h = held[idx[need[q]]];
+        h[0] = ub[need[q]];
+        h[1] = archb[need[q]];
+        h[2] = zb[need[q]];
+      }
+    for (int j = 0; j < m; ++j) {
+      const double *vi = v[idx[j]];
+      const double sx = ub[j] - vi[0], sy = -vi[1], sz = -vi[2];
+      slip2[j] = sx * sx + sy * sy + sz * sz;
     }
     if (feed_sample || (store && hold_linear_))
       drag.coefficients(m, dia, slip2, coef, slope, slip);
     else
       drag.coefficients(m, dia, slip2, coef);
+    if (!feed_sample && !sums && !buoyancy_) {
+      // the usual step: drag and Archimedes force alone (the loop below, without its
+      // sample, sums, hold and buoyancy)
+      for (int j = 0; j < m; ++j) {
+        const int i = idx[j];
+        const double z = zb[j];
+        double *vi = v[i], *fi = f[i];
+        double fx = 0.0, fy = 0.0, fz = 0.0;
+        if (z > zlo) {
+          const double c = coef[j];
+          fx = c * (ub[j] - vi[0]);  // Eq. 3
+          fy = c * -vi[1];
+          fz = c * -vi[2];
+        }
+        fx += archb[j];
+        if (!std::isfinite(fx) || !std::isfinite(fy) || !std::isfinite(fz)) non_finite(i, ub[j]);
+        fi[0] += fx;
+        fi[1] += fy;
+        fi[2] += fz;
+      }
+      continue;
+    }
     for (int j = 0; j < m; ++j) {
       const int i = idx[j];
       const double r = radius[i], z = x[i][2], u = ub[j], arch = archb[j];
@@ -748,14 +800,7 @@ void FixRansColumn::apply_forces(bool fresh, bool feed_sample) {
         fy += vol * by;
         fz += vol * bz;
       }
-      if (!std::isfinite(fx) || !std::isfinite(fy) || !std::isfinite(fz)) {
-        char buf[512];
-        snprintf(buf, sizeof(buf),
-                 "fix rans/column: step " BIGINT_FORMAT ": non-finite fluid force on grain %d at z = %g "
-                 "(u = %g, velocity %g %g %g)",
-                 step, atom->tag[i], z, u, v[i][0], v[i][1], v[i][2]);
-        error->one(FLERR, buf);
-      }
+      if (!std::isfinite(fx) || !std::isfinite(fy) || !std::isfinite(fz)) non_finite(i, u);
       f[i][0] += fx;
       f[i][1] += fy;
       f[i][2] += fz;

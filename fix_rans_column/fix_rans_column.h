@@ -53,6 +53,7 @@ class FixRansColumn : public Fix {
   bool sums_due(bigint step) const;
   void solve_fluid();
   void refresh_table();
+  void non_finite(int i, double u);
   void apply_forces(bool fresh = false, bool feed_sample = false);
   double force_before();
   void apply_held();

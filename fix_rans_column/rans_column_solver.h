@@ -168,6 +168,10 @@ class Grid {
     return k + ((k < static_cast<int>(z_.size()) - 2) & (zz >= z_[k + 1]));
   }
   const std::vector<double> &nodes_z() const { return z_; }
+  // locate_near's table, for loops that keep it in locals (Column::fluid_on_grains)
+  const int *lookup_table() const { return lookup_.data(); }
+  int lookup_size() const { return nlook_; }
+  double inv_dmin() const { return inv_dmin_; }
 
  private:
   void build_lookup();
@@ -310,6 +314,11 @@ class Column {
   // and its horizontal Archimedes force (archimedes_force), by the same formulas.  Inline,
   // for the fix's loop over the grains (three branch-free cell lookups, no division).
   inline void fluid_on_grain(double zc, double radius, double &u, double &archimedes) const;
+  // fluid_on_grain for n grains (zc[j], radius[j] -> u[j], archimedes[j]), bit for bit the
+  // same numbers: a loop with nothing else in it, its tables in locals, so that the
+  // dependent loads of the cell lookups of successive grains overlap.
+  inline void fluid_on_grains(int n, const double *zc, const double *radius, double *__restrict u,
+                              double *__restrict archimedes) const;
 
   // Momentum the fluid gives the grains per unit area at the current profile
   // and cell data (Eqs. 15-18): drag = int F_x dz, archimedes = int phi
@@ -419,6 +428,53 @@ __attribute__((always_inline)) inline void Column::fluid_on_grain(double zc, dou
   u = zc > zlo ? cubic_u(g_.locate_near(zc), zc) : 0.0;  // at rest below the column (velocity)
   arch = p_.archimedes && zc + r > zlo ? sphere_integral(zc, r, std::max(zc - r, zlo), std::min(zc + r, zhi))
                                        : 0.0;  // archimedes_force, inline
+}
+
+inline void Column::fluid_on_grains(int n, const double *zc, const double *radius, double *__restrict u,
+                                    double *__restrict arch) const {
+  if (ucubic_.empty()) {  // before the first solve
+    for (int j = 0; j < n; ++j) fluid_on_grain(zc[j], radius[j], u[j], arch[j]);
+    return;
+  }
+  // Grid::locate_near, cubic_u and sphere_integral with their tables in locals (the stores
+  // to u and arch cannot alias them)
+  const std::vector<double> &nodes = g_.nodes_z();
+  const double *zn = nodes.data(), *cu = ucubic_.data(), *cp = cellpoly_.data();
+  const int *look = g_.lookup_table();
+  const double zlo = zn[0], zhi = nodes.back(), inv = g_.inv_dmin(), third = 1.0 / 3.0;
+  const int nlast = g_.lookup_size() - 1, klast = static_cast<int>(nodes.size()) - 2;
+  const bool with_arch = p_.archimedes;
+  auto near = [&](double zz) {
+    int j = static_cast<int>((zz - zlo) * inv);
+    j = j < nlast ? j : nlast;
+    const int k = look[j];
+    return k + ((k < klast) & (zz >= zn[k + 1]));
+  };
+  for (int j = 0; j < n; ++j) {
+    const double z = zc[j], r = radius[j];
+    if (!(z < zhi)) {  // at the column's top (the fix stops a run with a grain above it)
+      fluid_on_grain(z, r, u[j], arch[j]);
+      continue;
+    }
+    if (z > zlo) {
+      const int k = near(z);
+      const double *c = cu + 4 * static_cast<size_t>(k), s = z - zn[k];
+      u[j] = c[0] + s * (c[1] + s * (c[2] + s * c[3]));
+    } else {
+      u[j] = 0.0;
+    }
+    if (with_arch && z + r > zlo) {
+      const double a = std::max(z - r, zlo), b = std::min(z + r, zhi);
+      const double ya = a - zlo, yb = b - zlo, yc = z - zlo;
+      const double *ea = cp + 4 * static_cast<size_t>(near(a)), *eb = cp + 4 * static_cast<size_t>(near(b));
+      const double j0 = (eb[1] + eb[0] * yb) - (ea[1] + ea[0] * ya);
+      const double j1 = (eb[2] + eb[0] * 0.5 * yb * yb) - (ea[2] + ea[0] * 0.5 * ya * ya);
+      const double j2 = (eb[3] + eb[0] * third * yb * yb * yb) - (ea[3] + ea[0] * third * ya * ya * ya);
+      arch[j] = kPi * ((r * r - yc * yc) * j0 + 2.0 * yc * j1 - j2);
+    } else {
+      arch[j] = 0.0;
+    }
+  }
 }
 
 }  // namespace rans_column
