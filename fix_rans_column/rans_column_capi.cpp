@@ -182,6 +182,11 @@ void rc_fluid_on_grain(const rc_column *c, int n, const double *zc, const double
   for (int i = 0; i < n; ++i) c->column.fluid_on_grain(zc[i], radius[i], u[i], arch[i]);
 }
 
+void rc_fluid_on_grains(const rc_column *c, int n, const double *zc, const double *radius, double *u,
+                        double *arch) {
+  c->column.fluid_on_grains(n, zc, radius, u, arch);
+}
+
 void rc_momentum_budget(const rc_column *c, double *out) {
   const Column::Budget b = c->column.momentum_budget();
   out[0] = b.drag;

@@ -68,6 +68,10 @@ void rc_archimedes_force(const rc_column *c, int n, const double *zc, const doub
 // centre and its Archimedes force.
 void rc_fluid_on_grain(const rc_column *c, int n, const double *zc, const double *radius, double *u,
                        double *arch);
+// The same through the fix's batched loop (Column::fluid_on_grains): the same numbers, bit
+// for bit (u and arch must not overlap zc or radius).
+void rc_fluid_on_grains(const rc_column *c, int n, const double *zc, const double *radius, double *u,
+                        double *arch);
 /* Momentum the fluid gives the grains per unit area: out[0] drag, out[1] Archimedes,
    out[2] rho u_*^2 - tau_f(zlo) (see Column::momentum_budget). */
 void rc_momentum_budget(const rc_column *c, double *out);

@@ -321,6 +321,27 @@ def test_every_cell_gets_the_exact_slice_volume(dz):
     np.testing.assert_allclose(phi * np.diff(col.z), expected, rtol=1e-10, atol=1e-12)
 
 
+def test_the_fix_batched_loop_gives_the_per_grain_path_bit_for_bit():
+    """Column::fluid_on_grains (the fix's loop over a block, its tables in locals) against
+    Column::fluid_on_grain grain by grain: the same bits everywhere the fix asks, below the
+    column, poking into it, on and beside nodes, in the stretched zone and at its top
+    (z = zhi exactly, the path of velocity()), with and without a grain at the top in the
+    batch; and before the first solve."""
+    params, col, z, r, _, _ = _curved_column(-6.4, 39.8)
+    nodes = col.z[(col.z > col.z[0]) & (col.z < col.z[-1])]
+    z = np.concatenate([z, nodes, nodes + 1e-15, np.nextafter(nodes, -np.inf), [col.z[0], col.z[-1] - 0.3]])
+    r = np.concatenate([r, np.full(3 * len(nodes) + 2, 0.5)])
+    for zz, rr in ((z, r), (np.append(z, col.z[-1]), np.append(r, 0.4))):
+        u, arch = col.fluid_on_grain(zz, rr)
+        ub, archb = col.fluid_on_grain(zz, rr, batched=True)
+        assert np.array_equal(u, ub) and np.array_equal(arch, archb)
+        assert np.count_nonzero(arch) > len(zz) // 2 and np.count_nonzero(u) > len(zz) // 2
+    fresh = Column(params, ColumnGrid(-6.0, 40.0, 0.02, 10.0, 1.05, 1.0))  # before its first solve
+    u, arch = fresh.fluid_on_grain(z, r)
+    ub, archb = fresh.fluid_on_grain(z, r, batched=True)
+    assert np.array_equal(u, ub) and np.array_equal(arch, archb)
+
+
 def test_the_fix_per_grain_path_gives_the_velocity_and_archimedes_force_of_the_column():
     """Column::fluid_on_grain (what the fix applies, branch-free lookups that may pick the
     cell beside a node) against velocity() and archimedes_force() (the located cell):

@@ -82,6 +82,7 @@ def _open_library():
         "rc_dtau_dz": (ctypes.c_double, [H, ctypes.c_double]),
         "rc_archimedes_force": (None, [H, ctypes.c_int, _DOUBLE_P, _DOUBLE_P, _DOUBLE_P]),
         "rc_fluid_on_grain": (None, [H, ctypes.c_int, _DOUBLE_P, _DOUBLE_P, _DOUBLE_P, _DOUBLE_P]),
+        "rc_fluid_on_grains": (None, [H, ctypes.c_int, _DOUBLE_P, _DOUBLE_P, _DOUBLE_P, _DOUBLE_P]),
         "rc_momentum_budget": (None, [H, _DOUBLE_P]),
         "rc_bed_mode": (ctypes.c_int, [H]),
         "rc_lambda_b": (ctypes.c_double, [H]),
@@ -344,13 +345,15 @@ class Column:
         self._lib.rc_archimedes_force(self._h, len(z), _ptr(z), _ptr(r), _ptr(out))
         return out
 
-    def fluid_on_grain(self, zc, radius) -> tuple[np.ndarray, np.ndarray]:
+    def fluid_on_grain(self, zc, radius, batched: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """(u, Archimedes force) at each grain by the fix's own per-grain path (one inline
         function, branch-free cell lookups); equal to :meth:`velocity` and
-        :meth:`archimedes_force` to round-off."""
+        :meth:`archimedes_force` to round-off.  ``batched``: through the loop the fix runs
+        over a block of grains (``Column::fluid_on_grains``), which must give the same bits."""
         z, r = (np.ascontiguousarray(a, dtype=float) for a in np.broadcast_arrays(zc, radius))
         u, arch = np.empty(len(z)), np.empty(len(z))
-        self._lib.rc_fluid_on_grain(self._h, len(z), _ptr(z), _ptr(r), _ptr(u), _ptr(arch))
+        call = self._lib.rc_fluid_on_grains if batched else self._lib.rc_fluid_on_grain
+        call(self._h, len(z), _ptr(z), _ptr(r), _ptr(u), _ptr(arch))
         return u, arch
 
     def momentum_budget(self) -> dict:
