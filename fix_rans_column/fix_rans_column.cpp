@@ -757,7 +757,8 @@ void FixRansColumn::apply_forces(bool fresh, bool feed_sample) {
       for (int j = 0; j < m; ++j) {
         const int i = idx[j];
         const double z = zb[j];
-        double *vi = v[i], *fi = f[i];
+        const double *vi = v[i];
+        double *fi = f[i];
         double fx = 0.0, fy = 0.0, fz = 0.0;
         if (z > zlo) {
           const double c = coef[j];
