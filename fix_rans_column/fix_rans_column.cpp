@@ -422,6 +422,7 @@ void FixRansColumn::setup(int /*vflag*/) {
   apply_forces(true);
   if (budget_every_ > 0 && update->ntimestep % budget_every_ == 0) write_budget();
   own_time_ = 0.0;
+  for (double &t : part_time_) t = 0.0;
   run_start_ = MPI_Wtime();
   hold_error_[0] = hold_error_[1] = hold_error_[2] = 0.0;
   for (double &b : hold_bias_) b = 0.0;
@@ -439,18 +440,26 @@ void FixRansColumn::post_force(int /*vflag*/) {
   // the same drag at the same grains (unless the fluid at the grains is held: then the
   // sample needs the exact velocity at each, as here before a solve)
   const bool fed = !solve && step % sample_every_ == 0 && !plain_ && !held_;
-  if (step % sample_every_ == 0 && !fed) sample();
-  if (solve) {
-    column_->end_block(1.0 / window_);
-    solve_fluid();
-  }
-  if (output_every_ > 0 && step % output_every_ == 0) write_profile();
+  // the parts of the own time other than the forces, timed only on the steps they run
+  // (part_time_: samples in their own pass, solves, the fix's files)
+  auto timed = [this](int part, auto &&work) {
+    const double a = MPI_Wtime();
+    work();
+    part_time_[part] += MPI_Wtime() - a;
+  };
+  if (step % sample_every_ == 0 && !fed) timed(0, [this] { sample(); });
+  if (solve)
+    timed(1, [this] {
+      column_->end_block(1.0 / window_);
+      solve_fluid();
+    });
+  if (output_every_ > 0 && step % output_every_ == 0) timed(2, [this] { write_profile(); });
   // a fresh solve changes the profile: the held forces are recomputed with it
   if (evaluate)
     apply_forces(solve, fed);
   else
     apply_held();
-  if (budget_every_ > 0 && step % budget_every_ == 0) write_budget();
+  if (budget_every_ > 0 && step % budget_every_ == 0) timed(2, [this] { write_budget(); });
   own_time_ += MPI_Wtime() - t0;
 }
 
@@ -470,6 +479,13 @@ void FixRansColumn::post_run() {
   };
   snprintf(line, sizeof(line), "fix rans/column own time: %.6g s of %.6g s (%.3f%%), mean over %d rank(s)\n",
            mean, elapsed, elapsed > 0.0 ? 100.0 * mean / elapsed : 0.0, comm->nprocs);
+  report();
+  double parts[3];
+  MPI_Allreduce(part_time_, parts, 3, MPI_DOUBLE, MPI_SUM, world);
+  for (double &t : parts) t /= comm->nprocs;
+  snprintf(line, sizeof(line), "fix rans/column own time by part: forces %.6g s (with the samples the force pass "
+           "takes), samples %.6g s, solves %.6g s, files %.6g s\n",
+           mean - parts[0] - parts[1] - parts[2], parts[0], parts[1], parts[2]);
   report();
   if (plain_) {
     snprintf(line, sizeof(line), "fix rans/column: SEDTRANS_FIX_PLAIN=1, ran without its exact shortcuts\n");

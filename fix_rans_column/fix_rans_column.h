@@ -121,6 +121,8 @@ class FixRansColumn : public Fix {
   // wall time spent in post_force since the end of setup, and when setup ended (MPI_Wtime):
   // post_run reports the fix's own share of the run (bench cost reads it from the log)
   double own_time_ = 0.0, run_start_ = 0.0;
+  // parts of own_time_ (post_run): samples in their own pass, solves, the fix's files
+  double part_time_[3] = {0.0, 0.0, 0.0};
   // SEDTRANS_CHECK_HOLD=1: largest |held - exact| of u and of the Archimedes force, count
   bool check_hold_ = false;
   double hold_error_[3];

@@ -64,11 +64,16 @@ BENCH_DIR = repo_root() / "bench"
 
 #: the fix's report of its own time (fix_rans_column.cpp, post_run)
 _OWN_TIME = re.compile(r"fix rans/column own time: ([0-9.eE+-]+) s of ([0-9.eE+-]+) s")
+#: and of its parts (the forces, samples in their own pass, solves, the fix's files)
+_OWN_PARTS = re.compile(r"fix rans/column own time by part: forces ([0-9.eE+-]+) s .*?samples ([0-9.eE+-]+) s, "
+                        r"solves ([0-9.eE+-]+) s, files ([0-9.eE+-]+) s")
 
 
 def loop_times(log: Path) -> dict:
     """'Loop time' and the breakdown of a LIGGGHTS log: seconds spent in Pair, Neigh, Comm,
-    Outpt and Other (LIGGGHTS counts the fixes, hence fix rans/column, in Other)."""
+    Outpt and Other (LIGGGHTS counts the fixes, hence fix rans/column, in Other); the fix's
+    own time, its share of the run, and its parts (``fix_parts``: forces, samples, solves,
+    files, in s)."""
     text = Path(log).read_text()
     m = re.search(r"Loop time of ([0-9.eE+-]+) on (\d+) procs for (\d+) steps with (\d+) atoms", text)
     if not m:
@@ -85,6 +90,9 @@ def loop_times(log: Path) -> dict:
     if mm:  # the fix's own wall time, measured inside this run, and its share of it
         out["fix_own"] = float(mm.group(1))
         out["fix_own_share"] = float(mm.group(1)) / float(mm.group(2))
+    mm = _OWN_PARTS.search(text)
+    if mm:  # where the fix's own time went (s)
+        out["fix_parts"] = dict(zip(("forces", "samples", "solves", "files"), map(float, mm.groups())))
     return out
 
 
@@ -600,6 +608,10 @@ def main(argv=None) -> int:
         print(f"  the fix's own time inside its run: {r['fix_own_share'] * 100:.1f}% of the run, i.e. "
               f"{r['fix_own'] * 100:+.1f}% on the same run without it (the rest of the difference is the "
               "physics: a moving surface)")
+        parts = r["breakdown"]["no_records"].get("fix_parts")
+        if parts:
+            print("  its parts (s): " + ", ".join(f"{k} {v:.3f}" for k, v in parts.items())
+                  + " (the forces with the samples their pass takes)")
         if "every_step" in ps:
             print(f"  the fix without its hold:  {ps['every_step'] * 1e3:.3f} ms/step, own time "
                   f"{r['every_step_own_share'] * 100:.1f}% of the run")
