@@ -16,6 +16,7 @@
 #include <cstring>
 #include <exception>
 #include <string>
+#include <type_traits>
 
 #include "atom.h"
 #include "comm.h"
@@ -767,80 +768,74 @@ void FixRansColumn::apply_forces(bool fresh, bool feed_sample) {
       drag.coefficients(m, dia, slip2, coef, slope, slip);
     else
       drag.coefficients(m, dia, slip2, coef);
-    if (!feed_sample && !sums && !buoyancy_) {
-      // the usual step: drag and Archimedes force alone (the loop below, without its
-      // sample, sums, hold and buoyancy)
+    // The forces.  On the usual step (no sample, no sums, no hold, no buoyancy) the same
+    // loop runs with those parts compiled out.
+    auto forces = [&](auto usual) {
+      constexpr bool kAll = !decltype(usual)::value;
       for (int j = 0; j < m; ++j) {
         const int i = idx[j];
-        const double z = zb[j];
+        [[maybe_unused]] const double r = rb[j];
+        const double z = zb[j], u = ub[j], arch = archb[j];
         const double *vi = v[i];
-        double *fi = f[i];
         double fx = 0.0, fy = 0.0, fz = 0.0;
-        if (z > zlo) {
+        if (z > zlo) {  // a grain centred below zlo (there for its buoyancy) feels no drag
           const double c = coef[j];
-          fx = c * (ub[j] - vi[0]);  // Eq. 3
+          fx = c * (u - vi[0]);  // Eq. 3
           fy = c * -vi[1];
           fz = c * -vi[2];
         }
-        fx += archb[j];
-        if (!std::isfinite(fx) || !std::isfinite(fy) || !std::isfinite(fz)) non_finite(i, ub[j]);
-        fi[0] += fx;
-        fi[1] += fy;
-        fi[2] += fz;
-      }
-      continue;
-    }
-    for (int j = 0; j < m; ++j) {
-      const int i = idx[j];
-      const double r = radius[i], z = x[i][2], u = ub[j], arch = archb[j];
-      double fx = 0.0, fy = 0.0, fz = 0.0;
-      if (z > zlo) {  // a grain centred below zlo (there for its buoyancy) feels no drag
-        const double c = coef[j];
-        fx = c * (u - v[i][0]);                     // Eq. 3
-        fy = c * -v[i][1];
-        fz = c * -v[i][2];
-      }
-      if (feed_sample && z + r > zlo) {
-        // as drag_linearised: beta = d f_x/du (Eqs. 3-4)
-        const double beta = z > zlo ? rans_column::DragLaw::derivative(coef[j], slope[j], u - v[i][0], slip[j]) : 0.0;
-        column_->add_grain(z, r, beta, fx);
-      }
-      if (sums) {
-        drag_sum += fx;
-        arch_sum += arch;
-      }
-      fx += arch;
-      if (sums && !(mask[i] & moving_bit_)) held_sum += fx;  // a grain held at rest passes it to what holds it
-      if (buoyancy_) {                                        // Eq. 14, -rho_f V g
-        const double vol = 4.0 / 3.0 * kPi * r * r * r;
-        fx += vol * bx;
-        fy += vol * by;
-        fz += vol * bz;
-      }
-      if (!std::isfinite(fx) || !std::isfinite(fy) || !std::isfinite(fz)) non_finite(i, u);
-      f[i][0] += fx;
-      f[i][1] += fy;
-      f[i][2] += fz;
-      if (store) {
-        double *h = &hold_force_[stride * static_cast<size_t>(pos[j])];
-        h[0] = fx;
-        h[1] = fy;
-        h[2] = fz;
-        if (hold_linear_ && z > zlo) {
-          // the drag c(|w|) w, w = (u - v_x, -v_y, -v_z), has the derivative in v
-          // -(c I + slope w w^T / |w|^2) (Eqs. 3-4; slope = |w| dc/d|w|): kept as c and
-          // g = sqrt(slope) w / |w| for apply_held
-          h[3] = v[i][0];
-          h[4] = v[i][1];
-          h[5] = v[i][2];
-          h[6] = coef[j];
-          const double w = slip[j], gs = w > 0.0 ? std::sqrt(slope[j]) / w : 0.0;
-          h[7] = gs * (u - v[i][0]);
-          h[8] = gs * -v[i][1];
-          h[9] = gs * -v[i][2];
+        if constexpr (kAll) {
+          if (feed_sample && z + r > zlo) {
+            // as drag_linearised: beta = d f_x/du (Eqs. 3-4)
+            const double beta = z > zlo ? rans_column::DragLaw::derivative(coef[j], slope[j], u - vi[0], slip[j]) : 0.0;
+            column_->add_grain(z, r, beta, fx);
+          }
+          if (sums) {
+            drag_sum += fx;
+            arch_sum += arch;
+          }
+        }
+        fx += arch;
+        if constexpr (kAll) {
+          if (sums && !(mask[i] & moving_bit_)) held_sum += fx;  // a grain held at rest passes it to what holds it
+          if (buoyancy_) {                                        // Eq. 14, -rho_f V g
+            const double vol = 4.0 / 3.0 * kPi * r * r * r;
+            fx += vol * bx;
+            fy += vol * by;
+            fz += vol * bz;
+          }
+        }
+        if (!std::isfinite(fx) || !std::isfinite(fy) || !std::isfinite(fz)) non_finite(i, u);
+        f[i][0] += fx;
+        f[i][1] += fy;
+        f[i][2] += fz;
+        if constexpr (kAll) {
+          if (store) {
+            double *h = &hold_force_[stride * static_cast<size_t>(pos[j])];
+            h[0] = fx;
+            h[1] = fy;
+            h[2] = fz;
+            if (hold_linear_ && z > zlo) {
+              // the drag c(|w|) w, w = (u - v_x, -v_y, -v_z), has the derivative in v
+              // -(c I + slope w w^T / |w|^2) (Eqs. 3-4; slope = |w| dc/d|w|): kept as c and
+              // g = sqrt(slope) w / |w| for apply_held
+              h[3] = vi[0];
+              h[4] = vi[1];
+              h[5] = vi[2];
+              h[6] = coef[j];
+              const double w = slip[j], gs = w > 0.0 ? std::sqrt(slope[j]) / w : 0.0;
+              h[7] = gs * (u - vi[0]);
+              h[8] = gs * -vi[1];
+              h[9] = gs * -vi[2];
+            }
+          }
         }
       }
-    }
+    };
+    if (!feed_sample && !sums && !buoyancy_)
+      forces(std::true_type{});
+    else
+      forces(std::false_type{});
   }
   if (feed_sample) close_sample();
   hold_sums_[0] = drag_sum;

@@ -507,7 +507,7 @@ double Column::archimedes_force(double zc, double r) const {
   if (!p_.archimedes || gcell_.empty()) return 0.0;
   const double a = std::max(zc - r, g_.zlo()), b = std::min(zc + r, g_.zhi());
   if (b <= a) return 0.0;
-  return sphere_integral(zc, r, a, b);
+  return lookups().sphere_integral(zc, r, a, b);
 }
 
 Column::Budget Column::momentum_budget() const {
@@ -571,7 +571,7 @@ double Column::velocity(double zz) const {
   if (zz >= g_.zhi()) return u_.back();
   const int k = g_.locate(zz);
   if (ucubic_.empty()) return hermite(g_, u_, dudz_, k, zz);  // before the first solve
-  return cubic_u(k, zz);
+  return lookups().cubic_u(k, zz);
 }
 
 double Column::dtau_dz(double zz) const {

@@ -156,19 +156,8 @@ class Grid {
     while (k > 0 && zz < z_[k]) --k;
     return k;
   }
-  // The same without loops or branches, for the per-grain lookups (zlo <= zz <= zhi):
-  // every cell is at least dmin_ tall, so the cell at the lookup point or the next one
-  // holds zz.  Where (zz - zlo)/dmin_ rounds across a lookup point it may return the cell
-  // beside zz's, by a round-off distance; the per-cell polynomials the callers evaluate are
-  // continuous across nodes, so their value is the same to round-off.
-  int locate_near(double zz) const {
-    int j = static_cast<int>((zz - z_.front()) * inv_dmin_);
-    j = j < nlook_ - 1 ? j : nlook_ - 1;
-    const int k = lookup_[j];
-    return k + ((k < static_cast<int>(z_.size()) - 2) & (zz >= z_[k + 1]));
-  }
   const std::vector<double> &nodes_z() const { return z_; }
-  // locate_near's table, for loops that keep it in locals (Column::fluid_on_grains)
+  // the lookup table (cell at zlo + j dmin), for the per-grain lookups (Column::Lookups)
   const int *lookup_table() const { return lookup_.data(); }
   int lookup_size() const { return nlook_; }
   double inv_dmin() const { return inv_dmin_; }
@@ -363,11 +352,29 @@ class Column {
   void prepare_forces();
   void flush_volumes();
   double cell_force_density(int k) const;
-  // archimedes_force's integral over [a, b] (zlo <= a <= b <= zhi) of a sphere centred
-  // at zc, once the solve has prepared the per-cell polynomials
-  inline double sphere_integral(double zc, double r, double a, double b) const;
-  // u at zz in cell k from its Hermite cubic (prepare_forces)
-  inline double cubic_u(int k, double zz) const;
+  // What the per-grain formulas read once the solve has prepared the per-cell polynomials
+  // (prepare_forces), as a value: a loop over grains keeps it in registers, since stores to
+  // the grains' arrays cannot alias it (fluid_on_grains).
+  struct Lookups {
+    const double *zn, *cu, *cp;  // node heights, u's cubics, the moment polynomials
+    const int *look;             // Grid's lookup table
+    double zlo, zhi, inv_dmin;
+    int nlast, klast;            // last lookup entry, last cell
+    bool archimedes;
+    // The cell holding zz (zlo <= zz <= zhi) without loops or branches: every cell is at
+    // least dmin tall, so the cell at the lookup point or the next one holds zz.  Where
+    // (zz - zlo)/dmin rounds across a lookup point it may return the cell beside zz's, by a
+    // round-off distance; the per-cell polynomials evaluated are continuous across nodes,
+    // so their value is the same to round-off.
+    inline int near(double zz) const;
+    // u at zz in cell k from its Hermite cubic
+    inline double cubic_u(int k, double zz) const;
+    // archimedes_force's integral over [a, b] (zlo <= a <= b <= zhi) of a sphere centred at zc
+    inline double sphere_integral(double zc, double r, double a, double b) const;
+    // fluid_on_grain for a grain centred below zhi
+    inline void fluid(double zc, double r, double &u, double &arch) const;
+  };
+  Lookups lookups() const;
 
   Params p_;
   Grid g_;
@@ -398,36 +405,53 @@ class Column {
   int iterations_ = 0, solves_ = 0;
 };
 
+inline Column::Lookups Column::lookups() const {
+  const std::vector<double> &nodes = g_.nodes_z();
+  return {nodes.data(), ucubic_.data(), cellpoly_.data(), g_.lookup_table(), nodes.front(), nodes.back(),
+          g_.inv_dmin(), g_.lookup_size() - 1, static_cast<int>(nodes.size()) - 2, p_.archimedes};
+}
+
+__attribute__((always_inline)) inline int Column::Lookups::near(double zz) const {
+  int j = static_cast<int>((zz - zlo) * inv_dmin);
+  j = j < nlast ? j : nlast;
+  const int k = look[j];
+  return k + ((k < klast) & (zz >= zn[k + 1]));
+}
+
+__attribute__((always_inline)) inline double Column::Lookups::cubic_u(int k, double zz) const {
+  const double *c = cu + 4 * static_cast<size_t>(k), s = zz - zn[k];
+  return c[0] + s * (c[1] + s * (c[2] + s * c[3]));
+}
+
 // The sphere's cross-section pi (r^2 - (y - yc)^2) (y = z - zlo) integrated against the
 // piecewise-constant dtau/dz from the cells' moment polynomials G_n(y) = int_0^y g y'^n dy'
 // (prepare_forces): pi [(r^2 - yc^2) dG_0 + 2 yc dG_1 - dG_2] over [a, b], O(1) per grain
 // however many cells the sphere crosses.  The moments about zlo cancel by ~(yc/r)^2 in
 // relative terms, an absolute error ~1e-16 G y^2 (1e-10 of rho u_*^2 at 1000 d).
-__attribute__((always_inline)) inline double Column::sphere_integral(double zc, double r, double a, double b) const {
-  const double zlo = g_.zlo(), ya = a - zlo, yb = b - zlo, yc = zc - zlo, third = 1.0 / 3.0;
-  const double *ea = &cellpoly_[4 * static_cast<size_t>(g_.locate_near(a))];
-  const double *eb = &cellpoly_[4 * static_cast<size_t>(g_.locate_near(b))];
+__attribute__((always_inline)) inline double Column::Lookups::sphere_integral(double zc, double r, double a,
+                                                                              double b) const {
+  const double ya = a - zlo, yb = b - zlo, yc = zc - zlo, third = 1.0 / 3.0;
+  const double *ea = cp + 4 * static_cast<size_t>(near(a)), *eb = cp + 4 * static_cast<size_t>(near(b));
   const double j0 = (eb[1] + eb[0] * yb) - (ea[1] + ea[0] * ya);
   const double j1 = (eb[2] + eb[0] * 0.5 * yb * yb) - (ea[2] + ea[0] * 0.5 * ya * ya);
   const double j2 = (eb[3] + eb[0] * third * yb * yb * yb) - (ea[3] + ea[0] * third * ya * ya * ya);
   return kPi * ((r * r - yc * yc) * j0 + 2.0 * yc * j1 - j2);
 }
 
-__attribute__((always_inline)) inline double Column::cubic_u(int k, double zz) const {
-  const double *c = &ucubic_[4 * static_cast<size_t>(k)], s = zz - g_.z(k);
-  return c[0] + s * (c[1] + s * (c[2] + s * c[3]));
+__attribute__((always_inline)) inline void Column::Lookups::fluid(double zc, double r, double &u,
+                                                                  double &arch) const {
+  u = zc > zlo ? cubic_u(near(zc), zc) : 0.0;  // at rest below the column (velocity)
+  arch = archimedes && zc + r > zlo ? sphere_integral(zc, r, std::max(zc - r, zlo), std::min(zc + r, zhi))
+                                    : 0.0;  // archimedes_force, inline
 }
 
 __attribute__((always_inline)) inline void Column::fluid_on_grain(double zc, double r, double &u, double &arch) const {
-  const double zlo = g_.zlo(), zhi = g_.zhi();
-  if (ucubic_.empty() || !(zc < zhi)) {  // before the first solve, or above the column
+  if (ucubic_.empty() || !(zc < g_.zhi())) {  // before the first solve, or above the column
     u = velocity(zc);
     arch = archimedes_force(zc, r);
     return;
   }
-  u = zc > zlo ? cubic_u(g_.locate_near(zc), zc) : 0.0;  // at rest below the column (velocity)
-  arch = p_.archimedes && zc + r > zlo ? sphere_integral(zc, r, std::max(zc - r, zlo), std::min(zc + r, zhi))
-                                       : 0.0;  // archimedes_force, inline
+  lookups().fluid(zc, r, u, arch);
 }
 
 inline void Column::fluid_on_grains(int n, const double *zc, const double *radius, double *__restrict u,
@@ -436,44 +460,12 @@ inline void Column::fluid_on_grains(int n, const double *zc, const double *radiu
     for (int j = 0; j < n; ++j) fluid_on_grain(zc[j], radius[j], u[j], arch[j]);
     return;
   }
-  // Grid::locate_near, cubic_u and sphere_integral with their tables in locals (the stores
-  // to u and arch cannot alias them)
-  const std::vector<double> &nodes = g_.nodes_z();
-  const double *zn = nodes.data(), *cu = ucubic_.data(), *cp = cellpoly_.data();
-  const int *look = g_.lookup_table();
-  const double zlo = zn[0], zhi = nodes.back(), inv = g_.inv_dmin(), third = 1.0 / 3.0;
-  const int nlast = g_.lookup_size() - 1, klast = static_cast<int>(nodes.size()) - 2;
-  const bool with_arch = p_.archimedes;
-  auto near = [&](double zz) {
-    int j = static_cast<int>((zz - zlo) * inv);
-    j = j < nlast ? j : nlast;
-    const int k = look[j];
-    return k + ((k < klast) & (zz >= zn[k + 1]));
-  };
+  const Lookups t = lookups();
   for (int j = 0; j < n; ++j) {
-    const double z = zc[j], r = radius[j];
-    if (!(z < zhi)) {  // at the column's top (the fix stops a run with a grain above it)
-      fluid_on_grain(z, r, u[j], arch[j]);
-      continue;
-    }
-    if (z > zlo) {
-      const int k = near(z);
-      const double *c = cu + 4 * static_cast<size_t>(k), s = z - zn[k];
-      u[j] = c[0] + s * (c[1] + s * (c[2] + s * c[3]));
-    } else {
-      u[j] = 0.0;
-    }
-    if (with_arch && z + r > zlo) {
-      const double a = std::max(z - r, zlo), b = std::min(z + r, zhi);
-      const double ya = a - zlo, yb = b - zlo, yc = z - zlo;
-      const double *ea = cp + 4 * static_cast<size_t>(near(a)), *eb = cp + 4 * static_cast<size_t>(near(b));
-      const double j0 = (eb[1] + eb[0] * yb) - (ea[1] + ea[0] * ya);
-      const double j1 = (eb[2] + eb[0] * 0.5 * yb * yb) - (ea[2] + ea[0] * 0.5 * ya * ya);
-      const double j2 = (eb[3] + eb[0] * third * yb * yb * yb) - (ea[3] + ea[0] * third * ya * ya * ya);
-      arch[j] = kPi * ((r * r - yc * yc) * j0 + 2.0 * yc * j1 - j2);
-    } else {
-      arch[j] = 0.0;
-    }
+    if (zc[j] < t.zhi)
+      t.fluid(zc[j], radius[j], u[j], arch[j]);
+    else  // at the column's top (the fix stops a run with a grain above it)
+      fluid_on_grain(zc[j], radius[j], u[j], arch[j]);
   }
 }
 
