@@ -41,7 +41,7 @@ const double kPi = 3.14159265358979323846;
 const double kNeverHeld = -1e300;
 
 // holdlinear: the force on a grain of velocity v from its held entry h
-// (FixRansColumn::hold_force_), F = F_0 - c dv - g (g . dv) with dv the velocity change
+// (FixRansColumn::hold_store_), F = F_0 - c dv - g (g . dv) with dv the velocity change
 // since the evaluation; returns the x drag change -c dv_x - g_x (g . dv)
 inline double held_linear_force(const double *h, const double *v, double F[3]) {
   const double dvx = v[0] - h[3], dvy = v[1] - h[4], dvz = v[2] - h[5];
@@ -144,26 +144,36 @@ FixRansColumn::~FixRansColumn() {
   delete[] output_name_;
   delete[] budget_name_;
   delete[] held_id_;
+  delete[] hold_id_;
   if (out_) fclose(out_);
   if (budget_out_) fclose(budget_out_);
 }
 
-// Storage of the held forces: a LIGGGHTS per-atom property, which follows the grains
-// between ranks and through atom sorting.
+// Storage of what is held between evaluations, in LIGGGHTS per-atom properties, which
+// follow the grains between ranks and through atom sorting (neither is written to restart
+// files: a run's setup evaluates everything afresh).
+FixPropertyAtom *FixRansColumn::add_property(const char *what, int values, const char *last, char *&id_out) {
+  const std::string id = std::string("rans_column_") + what + "_" + this->id;
+  id_out = new char[id.size() + 1];
+  strcpy(id_out, id.c_str());
+  std::vector<const char *> fixarg = {id_out, "all", "property/atom", id_out, "vector", "no", "no", "no"};
+  for (int k = 0; k < values - 1; ++k) fixarg.push_back("0.");
+  fixarg.push_back(last);
+  return modify->add_fix_property_atom(static_cast<int>(fixarg.size()), const_cast<char **>(fixarg.data()), style);
+}
+
 void FixRansColumn::post_create() {
-  if (forces_every_ <= 1) return;
-  const std::string id = std::string("rans_column_held_") + this->id;
-  held_id_ = new char[id.size() + 1];
-  strcpy(held_id_, id.c_str());
-  // per grain: the fluid velocity at its centre, its Archimedes force, and the height of its
-  // centre, as last computed (-inf: never, so the first use recomputes)
-  const char *fixarg[11] = {held_id_, "all", "property/atom", held_id_, "vector", "no", "no", "no",
-                            "0.", "0.", kNeverHeldText};
-  held_ = modify->add_fix_property_atom(11, const_cast<char **>(fixarg), style);
+  // forces N: per grain the fluid velocity at its centre, its Archimedes force, and the
+  // height of its centre, as last computed (-inf: never, so the first use recomputes)
+  if (forces_every_ > 1) held_ = add_property("held", 3, kNeverHeldText, held_id_);
+  // hold N: per grain the whole fluid force of the last evaluation (and with holdlinear what
+  // its linearisation needs: hold_stride() values), 0 for a grain not in the column then
+  if (hold_every_ > 1) hold_store_ = add_property("hold", hold_stride(), "0.", hold_id_);
 }
 
 void FixRansColumn::pre_delete(bool unfixflag) {
   if (unfixflag && held_id_) modify->delete_fix(held_id_);
+  if (unfixflag && hold_id_) modify->delete_fix(hold_id_);
 }
 
 int FixRansColumn::setmask() {
@@ -432,8 +442,8 @@ void FixRansColumn::setup(int /*vflag*/) {
 void FixRansColumn::post_force(int /*vflag*/) {
   const double t0 = MPI_Wtime();
   const bigint step = update->ntimestep;
-  // hold N: the force evaluated on the multiples of N (sample and update are) and whenever
-  // the list was rebuilt (the held forces belong to the list's grains), held in between
+  // hold N: the force evaluated on the multiples of N (sample and update are) and in setup,
+  // held in between (per grain: a neighbour-list build in between keeps it)
   refresh_list();
   const bool evaluate = step % hold_every_ == 0 || !hold_valid_;
   const bool solve = step % update_every_ == 0;
@@ -601,6 +611,8 @@ void FixRansColumn::build_list() {
   double **x = atom->x, *radius = atom->radius;
   const int *mask = atom->mask;
   double **held = held_ ? held_->array_atom : NULL;
+  double **hold = hold_store_ ? hold_store_->array_atom : NULL;
+  const int stride = hold_stride();
   list_.clear();
   listed_.assign(nlocal, 0);
   for (int i = 0; i < nlocal; ++i) {
@@ -608,14 +620,16 @@ void FixRansColumn::build_list() {
     if (x[i][2] + radius[i] > floor) {
       list_.push_back(i);
       listed_[i] = 1;
-    } else if (held) {
+      continue;
+    }
+    if (held) {
       held[i][0] = held[i][1] = 0.0;  // recomputed when it enters the column
       held[i][2] = kNeverHeld;
     }
+    // out of the column until the next build: no held force (it gets none until the next
+    // evaluation, as a grain out of the column at the last one)
+    if (hold) std::fill(hold[i], hold[i] + stride, 0.0);
   }
-  // the held forces belong to the atoms of the previous list: gone once atoms may have been
-  // renumbered (a rebuild with SEDTRANS_FIX_PLAIN=1 alone keeps the same atoms, in order)
-  if (atoms_changed()) hold_valid_ = false;
   list_nlocal_ = nlocal;
   list_lastcall_ = neighbor->lastcall;
 }
@@ -670,7 +684,7 @@ void FixRansColumn::apply_forces(bool fresh, bool feed_sample) {
   const bool store = hold_every_ > 1;
   const bool sums = due || store;
   const int stride = hold_stride();
-  if (store) hold_force_.assign(stride * list_.size(), 0.0);  // a grain not evaluated: no force
+  double **hold = store ? hold_store_->array_atom : NULL;
   double drag_sum = 0.0, arch_sum = 0.0, held_sum = 0.0;
   const double before_sum = due ? force_before() : 0.0;
   // forces N: the fluid at each grain (its velocity u there and the Archimedes force, the
@@ -693,7 +707,7 @@ void FixRansColumn::apply_forces(bool fresh, bool feed_sample) {
   // two grains per instruction, the square roots of successive grains overlapping), then
   // the forces.  The same arithmetic as grain by grain, bit for bit.
   constexpr int kBlock = 256;
-  int idx[kBlock], pos[kBlock], need[kBlock];
+  int idx[kBlock], need[kBlock];
   double ub[kBlock], archb[kBlock], dia[kBlock], slip2[kBlock], coef[kBlock], slope[kBlock], slip[kBlock];
   double zb[kBlock], rb[kBlock], zq[kBlock], rq[kBlock], uq[kBlock], aq[kBlock];
   const int nlist = static_cast<int>(list_.size());
@@ -708,6 +722,7 @@ void FixRansColumn::apply_forces(bool fresh, bool feed_sample) {
           held[i][0] = held[i][1] = 0.0;
           held[i][2] = kNeverHeld;  // recomputed when it enters the column
         }
+        if (store) std::fill(hold[i], hold[i] + stride, 0.0);  // not evaluated: no force
         continue;
       }
       if (z > zhi) {
@@ -718,7 +733,6 @@ void FixRansColumn::apply_forces(bool fresh, bool feed_sample) {
         error->one(FLERR, buf);
       }
       idx[m] = i;
-      pos[m] = k;
       zb[m] = z;
       rb[m] = r;
       dia[m] = 2.0 * r;
@@ -811,7 +825,7 @@ void FixRansColumn::apply_forces(bool fresh, bool feed_sample) {
         f[i][2] += fz;
         if constexpr (kAll) {
           if (store) {
-            double *h = &hold_force_[stride * static_cast<size_t>(pos[j])];
+            double *h = hold[i];
             h[0] = fx;
             h[1] = fy;
             h[2] = fz;
@@ -827,6 +841,8 @@ void FixRansColumn::apply_forces(bool fresh, bool feed_sample) {
               h[7] = gs * (u - vi[0]);
               h[8] = gs * -vi[1];
               h[9] = gs * -vi[2];
+            } else if (hold_linear_) {
+              std::fill(h + 3, h + stride, 0.0);  // no drag, no change
             }
           }
         }
@@ -889,16 +905,14 @@ void FixRansColumn::apply_held() {
     sums_step_ = update->ntimestep;
     summed_step_ = -1;
   }
-  double **f = atom->f;
-  const double *h = hold_force_.data();
-  const int stride = hold_stride();
+  double **f = atom->f, **hold = hold_store_->array_atom;
   if (check_hold_) check_held();
   if (!hold_linear_) {
     for (const int i : list_) {
+      const double *h = hold[i];
       f[i][0] += h[0];
       f[i][1] += h[1];
       f[i][2] += h[2];
-      h += stride;
     }
     return;
   }
@@ -907,7 +921,7 @@ void FixRansColumn::apply_held() {
   double change = 0.0, held_change = 0.0;  // x drag change over the list, and over the grains held at rest
   for (const int i : list_) {
     double F[3];
-    const double cx = held_linear_force(h, v[i], F);
+    const double cx = held_linear_force(hold[i], v[i], F);
     f[i][0] += F[0];
     f[i][1] += F[1];
     f[i][2] += F[2];
@@ -915,7 +929,6 @@ void FixRansColumn::apply_held() {
       change += cx;
       if (!(mask[i] & moving_bit_)) held_change += cx;
     }
-    h += stride;
   }
   if (due) {
     local_sums_[0] += change;
@@ -932,9 +945,9 @@ void FixRansColumn::check_held() {
   double **x = atom->x, **v = atom->v, *radius = atom->radius;
   const double zlo = zlo_;
   const rans_column::DragLaw drag(params_);
-  const double *h = hold_force_.data();
-  const int stride = hold_stride();
+  double **hold = hold_store_->array_atom;
   for (const int i : list_) {
+    const double *h = hold[i];
     const double r = radius[i], z = x[i][2];
     double F[3] = {h[0], 0.0, 0.0};
     if (hold_linear_) held_linear_force(h, v[i], F);
@@ -957,7 +970,6 @@ void FixRansColumn::check_held() {
       hold_bias_[3 * m + 1] += exact;
       hold_bias_[3 * m + 2] += std::fabs(e);
     }
-    h += stride;
   }
 }
 

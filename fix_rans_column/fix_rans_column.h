@@ -41,6 +41,7 @@ class FixRansColumn : public Fix {
   static const int kBudget = 7;
 
  private:
+  class FixPropertyAtom *add_property(const char *what, int values, const char *last, char *&id_out);
   void parse(int narg, char **arg);
   double keyword_number(int narg, char **arg, int iarg, const char *name);
   void build_column(const rans_column::Grid &grid);
@@ -70,8 +71,8 @@ class FixRansColumn : public Fix {
   int update_every_, sample_every_, forces_every_;
   // follow DZ: a held grain's fluid is recomputed once the grain has moved DZ in z (0: off)
   double follow_;
-  // hold N: the whole fluid force on each grain is evaluated every N steps (and whenever the
-  // list is rebuilt) and applied again at the steps in between (holdlinear: see below)
+  // hold N: the whole fluid force on each grain is evaluated every N steps (and in setup)
+  // and applied again at the steps in between (holdlinear: see below)
   int hold_every_;
   // holdlinear on: between two evaluations each grain's drag is the evaluation's plus its
   // derivative in the grain velocity times the velocity change since (first order in the
@@ -102,13 +103,16 @@ class FixRansColumn : public Fix {
   bigint summed_step_;
   std::vector<double> table_;  // node rows x kColumns, refreshed after each solve
   bigint sums_step_ = -1;  // the step local_sums_ were last kept on (sums_due)
-  // hold N > 1: per list entry (hold_stride() values) the force applied to the grain at the
-  // last evaluation (x, y, z), and with holdlinear its velocity then (x, y, z), the drag
-  // coefficient c and g = sqrt(slope) (slip direction) (the drag's derivative in the grain
-  // velocity is -(c I + g g^T)); whether they are valid for the current list, and the
-  // evaluation's drag, Archimedes and held sums (the budget's, between evaluations)
+  // hold N > 1: per grain (hold_stride() values, a per-atom property with ID
+  // rans_column_hold_ID, so that they survive neighbour-list builds and follow the grains
+  // between ranks) the force applied to the grain at the last evaluation (x, y, z), and
+  // with holdlinear its velocity then (x, y, z), the drag coefficient c and g = sqrt(slope)
+  // (slip direction) (the drag's derivative in the grain velocity is -(c I + g g^T)); whether
+  // they are valid (from setup on), and the evaluation's drag, Archimedes and held sums (the
+  // budget's, between evaluations; only their sum over the ranks is read)
   int hold_stride() const { return hold_linear_ ? 10 : 3; }
-  std::vector<double> hold_force_;
+  class FixPropertyAtom *hold_store_ = NULL;
+  char *hold_id_ = NULL;
   bool hold_valid_ = false;
   double hold_sums_[3] = {0.0, 0.0, 0.0};
   // build_list: local indices of the group's grains the per-step work visits, which atoms

@@ -289,6 +289,35 @@ def test_held_fluid_force_on_moving_grains_is_what_the_fix_reports(tmp_path, tin
         assert abs(later - held) > 1e-9 * abs(held)
 
 
+def test_held_fluid_force_is_kept_through_neighbour_list_builds(tmp_path, tiny_bed):
+    """``hold 10`` keeps each grain's force from one evaluation to the next, whatever
+    happens in between: on 2 ranks, grains set moving by the fluid alone (pairs excluded,
+    gravity off) cross the skin, so the neighbour lists are rebuilt, the fix's grain list
+    with them, and grains change rank.  The x force summed over every atom by LIGGGHTS
+    (compute reduce, every step) stays that of the last evaluation (a multiple of 10) at
+    every step up to the next one, to round-off (the sum's order changes), and is what the
+    fix reports (vector 1 + 2).  An evaluation forced by a rebuild would change it at once:
+    the grains' velocities, and so their drag, change by ~1e-3 over a hold."""
+    vals = {"restart_in": str(tiny_bed.restart), "zlo": tiny_bed.surface - TINY.column_depth,
+            "zhi": TINY.box_height, "profile_every": 1000, "steps": 3000, "pairs": 0, "hold": 10,
+            "integrate": 1, "gravity": 0.0, "budget_every": 1, "allfx_every": 1}
+    _run(tmp_path, "static_bed.in", vals, nprocs=2)
+    builds = int(re.search(r"Neighbor list builds = (\d+)", (tmp_path / "log.static_bed").read_text()).group(1))
+    assert builds >= 5
+    budget = np.loadtxt(tmp_path / "static_bed_budget.txt", skiprows=1)
+    _, allfx = rawio.read_ave_time_columns(tmp_path / "static_bed_allfx.txt", ["c_allfx", "c_basefx"])
+    steps, total = budget[:, 0].astype(int), allfx["c_allfx"]
+    assert len(total) == len(steps) and steps[-1] == 3000
+    np.testing.assert_allclose(total, budget[:, 2] + budget[:, 3], rtol=1e-10, atol=0.0)
+    evaluated = dict(zip(steps[steps % 10 == 0], total[steps % 10 == 0]))
+    held = steps % 10 != 0
+    last = np.array([evaluated[k - k % 10] for k in steps[held]])
+    np.testing.assert_allclose(total[held], last, rtol=1e-12, atol=0.0)
+    # the grains were accelerating: the force of successive evaluations differs
+    changes = np.abs(np.diff(list(evaluated.values()))) / np.abs(list(evaluated.values()))[1:]
+    assert np.median(changes) > 1e-6
+
+
 def _held_force_check(log_text):
     """The numbers of the fix's SEDTRANS_CHECK_HOLD report on the held force: sum(applied -
     exact), sum(exact), sum|applied - exact|, then the same over the moving grains."""

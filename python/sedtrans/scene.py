@@ -235,8 +235,8 @@ class Scene:
         effect of 1-3%.  ``fluid_forces_every``, when also given, caps the hold.
     fluid_hold : int or None
         Hold of the whole fluid force on each grain, drag included (fix keyword ``hold``):
-        the fix evaluates it every N steps (and on every neighbour-list build) and reuses it
-        at the steps in between (``fluid_hold_order``: unchanged, or with the drag following
+        the fix evaluates it every N steps and reuses it at the steps in between (per grain,
+        through neighbour-list builds) (``fluid_hold_order``: unchanged, or with the drag following
         the grain's velocity to first order).  A steady slip is exact (a settling grain
         keeps its terminal velocity to 1e-5 at N dt = 0.47 t_d).  N must divide the sample
         interval, and N dt <= FORCE_HOLD_FRACTION t_d is asked.  ``None`` (default): 1,
