@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["RawFileError", "load_dump", "iter_dump", "read_ave_time", "read_ave_time_columns",
+__all__ = ["RawFileError", "load_dump", "iter_dump", "iter_binary_dump", "read_ave_time", "read_ave_time_columns",
            "read_ave_spatial", "ThermoReader", "read_fluid_profiles"]
 
 
@@ -51,6 +51,54 @@ def load_dump(path: Path) -> dict:
     for snap in iter_dump(path):
         return snap
     raise RawFileError(f"{path} holds no complete snapshot")
+
+
+def iter_binary_dump(path: Path, names):
+    """Snapshots of a LIGGGHTS binary ``dump custom`` (a file name ending in ``.bin``) as
+    dicts of arrays (plus ``step``), its columns named ``names`` (the dump's fields, which
+    the file does not hold).  Per snapshot (LIGGGHTS 3.8, ``DumpCustom::header_binary``
+    and ``write_binary``, native byte order): the step and the atom count (int64), the
+    triclinic flag (int32), the six boundary flags (int32), the box bounds (6 float64, 9
+    if triclinic), the values per atom and the number of chunks (int32), then per chunk
+    its value count (int32) and the values (float64), atom after atom."""
+    raw = Path(path).read_bytes()
+    names = list(names)
+    head = np.dtype([("step", "<i8"), ("natoms", "<i8"), ("triclinic", "<i4"), ("boundary", "<i4", 6)])
+    at = 0
+    while at < len(raw):
+        if at + head.itemsize > len(raw):
+            return  # truncated header
+        h = np.frombuffer(raw, head, 1, at)[0]
+        at += head.itemsize
+        nbox = 9 if h["triclinic"] else 6
+        if h["triclinic"] not in (0, 1) or h["natoms"] < 0:
+            raise RawFileError(f"{path}: byte {at - head.itemsize} does not start a snapshot of a binary dump")
+        if at + 8 * nbox + 8 > len(raw):
+            return
+        at += 8 * nbox
+        size_one, nchunk = np.frombuffer(raw, "<i4", 2, at)
+        at += 8
+        if size_one != len(names):
+            raise RawFileError(f"{path}: snapshot of step {int(h['step'])} has {int(size_one)} values per atom, "
+                               f"not the {len(names)} of its fields {names}")
+        chunks = []
+        for _ in range(int(nchunk)):
+            if at + 4 > len(raw):
+                return
+            n = int(np.frombuffer(raw, "<i4", 1, at)[0])
+            at += 4
+            if at + 8 * n > len(raw):
+                return  # truncated snapshot
+            chunks.append(np.frombuffer(raw, "<f8", n, at))
+            at += 8 * n
+        data = np.concatenate(chunks) if chunks else np.empty(0)
+        if data.size != int(h["natoms"]) * len(names):
+            raise RawFileError(f"{path}: snapshot of step {int(h['step'])} holds {data.size} values, "
+                               f"not {int(h['natoms'])} atoms x {len(names)}")
+        data = data.reshape(-1, len(names))
+        out = {name: data[:, j].copy() for j, name in enumerate(names)}
+        out["step"] = int(h["step"])
+        yield out
 
 
 def read_ave_time(path: Path):

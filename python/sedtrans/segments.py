@@ -35,7 +35,11 @@ from . import integrity, rawio, records
 __all__ = ["StoreError", "RunStore", "process_segment", "RAW_FILES"]
 
 #: The raw files a transport segment writes (prefix ``seg_``), converted and deleted.
-RAW_FILES = ("seg_timeseries.txt", "seg_budget.txt", "seg_fluid.txt", "seg_grains.txt", "seg_snapshots.dump")
+#: (The snapshots are a binary dump since 2026-12-20: writing them as text took ~0.4% of a
+#: paper-size bed-load run, as much as the rest of the recording; a segment written before
+#: that holds ``seg_snapshots.dump``, read the same.)
+RAW_FILES = ("seg_timeseries.txt", "seg_budget.txt", "seg_fluid.txt", "seg_grains.txt", "seg_snapshots.bin",
+             "seg_snapshots.dump")
 
 
 class StoreError(RuntimeError):
@@ -61,7 +65,9 @@ def process_segment(seg: Path, bin_width: float) -> None:
     fl_steps, _, fl = rawio.read_fluid_profiles(seg / "seg_fluid.txt")
     gp_steps, gp_coord, gp = rawio.read_ave_spatial(seg / "seg_grains.txt",
                                                     ["Ncount", *(q.deck for q in records.GRAIN_PROFILE)])
-    snaps = list(rawio.iter_dump(seg / "seg_snapshots.dump"))
+    text = seg / "seg_snapshots.dump"
+    snaps = list(rawio.iter_dump(text) if text.exists() and not (seg / "seg_snapshots.bin").exists()
+                 else rawio.iter_binary_dump(seg / "seg_snapshots.bin", records.SNAPSHOT))
     ids = snaps[0]["id"].astype(np.int64) if snaps else np.empty(0, np.int64)
     for before, s in zip(snaps, snaps[1:]):
         if not np.array_equal(s["id"].astype(np.int64), ids):
