@@ -240,13 +240,14 @@ class Scene:
         the grain's velocity to first order).  A steady slip is exact (a settling grain
         keeps its terminal velocity to 1e-5 at N dt = 0.47 t_d).  N must divide the sample
         interval, and N dt <= FORCE_HOLD_FRACTION t_d is asked.  ``None`` (default): 1,
-        every step.  At N = 10 the fix's own time falls from ~12% to ~6% of a bed-load run.
-        Over paired 10 sqrt(d/g) windows from the same states (``bench paired``) it moves
-        the flux by +0.07% +- 0.10% at the paper's size (12 states) and +0.10% +- 0.12% in
-        200 d boxes (48 states), both at s = 2, Theta = 0.3.  Not the default: it does not
-        bring the fix and the recording to the issue's 3% either, and the defaults' demo,
-        bench and reproduction numbers would have to be redone (README, "Holding the whole
-        fluid force").
+        every step.  At N = 10 the fix's own time falls from ~9% to ~4% of a bed-load run, at
+        N = 15 with ``fluid_sample`` 30 to ~2.7% (the fix and the recording ~3%).  Over
+        paired 10 sqrt(d/g) windows from the same states (``bench paired``) it moves the
+        flux by +0.05% +- 0.11% at N = 10 and +0.20% +- 0.09% at N = 15 with samples every
+        30 steps (paper size, 10 states; s = 2, Theta = 0.3).  Not the default: that would
+        need N chosen per scene from t_d, and the defaults' demo, bench, stress and
+        reproduction numbers would have to be redone (README, "Holding the whole fluid
+        force").
     fluid_hold_order : int or None
         With ``fluid_hold`` > 1, how the held force follows the grain between two
         evaluations (fix keyword ``holdlinear``).
