@@ -71,12 +71,12 @@ def test_bench_runs_are_cached_by_the_code_as_well_as_the_scene(tmp_path, monkey
 
 def test_paired_continuations_resolve_what_independent_runs_cannot(tiny_result, cache):
     """bench paired: from the last state of a finished run, the reference (its own scene),
-    the null (round-off: fluid_follow 1e-9) and each variant, continued for the same steps.
+    the null (the averaging weight perturbed by 1e-9) and each variant, continued for the same steps.
     A variant with the reference's numerics under another name gives exactly 0 (the same
     deck, bit for bit); the null differs by round-off grown by chaos, far less than a real
-    scheme change (the whole force held 10 steps, unchanged)."""
+    scheme change (every step against the default hold of 15 steps)."""
     from sedtrans.bench import paired
-    r = paired([tiny_result.parent], {"same": {"fluid_hold": 1}, "held": {"fluid_hold": 10, "fluid_hold_order": 0}},
+    r = paired([tiny_result.parent], {"same": {"fluid_hold": None}, "held": {"fluid_hold": 1}},
                steps=800, cache=cache)
     v = r["variants"]
     assert set(v) == {"null", "same", "held"} and all(x["n"] == 1 for x in v.values())

@@ -398,8 +398,9 @@ def test_the_fix_shortcuts_change_no_number(tmp_path, tiny_bed, monkeypatch):
     from sedtrans.deckvalues import transport_values
     from sedtrans.run import intervals
     from sedtrans.scene import RunControl
-    iv = intervals(TINY, RunControl())
-    vals = transport_values(TINY, tiny_bed, iv, tiny_bed.restart, 1500)
+    every_step = dataclasses.replace(TINY, fluid_hold=1)  # the paper's scheme (the default holds)
+    iv = intervals(every_step, RunControl())
+    vals = transport_values(every_step, tiny_bed, iv, tiny_bed.restart, 1500)
     out = {}
     # "follow": the keyword follow given with forces 1 holds nothing (follow only acts with
     # forces N > 1), so it too must be the same run, samples fed by the force pass

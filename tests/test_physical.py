@@ -173,6 +173,11 @@ def test_every_summary_value_round_trips_between_code_units_and_si(sand_run):
         value = float(res.summary[name])
         assert unit in physical.SI_UNITS, f"summary/{name}: code unit {unit!r} has no SI conversion"
         si, si_unit = to_si(value, unit, sc, s)
+        if math.isnan(value):  # e.g. w2 when no grain was above z = 0 (a tiny box can stop moving)
+            assert math.isnan(si) and math.isnan(from_si(si, unit, sc, s)), name
+            assert math.isnan(stored[name][0]) and stored[name][1] == si_unit, name
+            checked += 1
+            continue
         assert si == pytest.approx(value * _table_i(unit, d, g, rho_p, s), rel=1e-13), name
         assert from_si(si, unit, sc, s) == pytest.approx(value, rel=1e-14), name
         assert stored[name] == (pytest.approx(si, rel=1e-14), si_unit), name

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import dataclasses
+import warnings
 
 import numpy as np
 
@@ -130,7 +131,7 @@ def test_a_held_fluid_force_is_sampled_on_its_evaluations_and_stays_short_agains
     interval; N dt must stay within FORCE_HOLD_FRACTION of the smallest grain's t_d; the
     other holds exclude it."""
     from sedtrans.scene import FORCE_HOLD_FRACTION
-    s = Scene(density_ratio=2.0, shields=0.3)
+    s = Scene(density_ratio=2.0, shields=0.3, fluid_hold=1)
     assert s.hold_every == 1 and s.sample_every == 10
     assert dataclasses.replace(s, fluid_hold=10).sample_every == 10
     assert dataclasses.replace(s, fluid_hold=9).sample_every == 9    # update 90
@@ -158,14 +159,45 @@ def test_a_held_fluid_force_is_sampled_on_its_evaluations_and_stays_short_agains
         dataclasses.replace(fast, fluid_hold=2).validate()
 
 
-def test_a_new_parameter_at_its_default_keeps_the_scene_identity():
-    """fluid_hold came after runs and sweeps existed: at its default (None) a scene keeps
-    the key it had before (these keys are those of 35fd325), so its run directory and sweep
-    rows are found again; given, it is another scene."""
-    assert Scene(density_ratio=2.0, shields=0.3).key() == "b428d9e2fa751210"
+def test_the_scene_identity_follows_its_hold():
+    """fluid_hold came after runs and sweeps existed, and the default hold after that: a
+    scene whose fluid force is evaluated every step (fluid_hold 1, or the default where t_d
+    allows no hold, or with fluid_follow) keeps the key it had before either (these keys are
+    those of 35fd325), so its run directory and sweep rows are found again.  The default
+    hold is another scene (a run at the defaults made before it is not resumed with it), and
+    so is a hold given."""
+    every_step = Scene(density_ratio=2.0, shields=0.3, fluid_hold=1)
+    assert every_step.key() == "b428d9e2fa751210"
     assert Scene(density_ratio=2000.0, shields=0.1, fluid_follow=1e-3, length=200.0).key() == "32e29d0a26fd50ea"
-    assert Scene(density_ratio=2.0, shields=0.3, fluid_hold=10).key() != "b428d9e2fa751210"
-    assert Scene(density_ratio=2.0, shields=0.3, fluid_hold=1).key() != "b428d9e2fa751210"
+    default = Scene(density_ratio=2.0, shields=0.3)
+    assert (default.hold_every, default.sample_every) == (15, 30)
+    assert default.key() != every_step.key()
+    assert Scene(density_ratio=2.0, shields=0.3, fluid_hold=15, fluid_sample=30).key() != default.key()
+    assert Scene(density_ratio=2.0, shields=0.3, fluid_hold=10).key() not in (default.key(), every_step.key())
+    light = Scene(density_ratio=1.1, shields=0.3, reynolds=0.5)
+    assert light.hold_every == 1 and light.key() == dataclasses.replace(light, fluid_hold=1).key()
+
+
+def test_the_default_hold_follows_the_drag_relaxation_time():
+    """The default hold (AUTO_HOLD_FRACTION, AUTO_HOLD_MAX): the largest N <= 15 with
+    N dt <= 0.065 t_d dividing the solve interval (and a given sample interval), the samples
+    then on the evaluations, up to every 30 steps; every step where t_d is too short or the
+    fluid at the grains is held otherwise.  Every default passes validate."""
+    cases = [({"density_ratio": 2.0, "shields": 0.3}, 15, 30),        # t_d = 235 dt
+             ({"density_ratio": 2000.0, "shields": 0.1}, 15, 30),     # t_d = 5200 dt: capped
+             ({"density_ratio": 2.65, "shields": 0.3, "reynolds": 1.0}, 2, 30),   # t_d = 33 dt
+             ({"density_ratio": 1.1, "shields": 0.3, "reynolds": 0.5}, 1, 10),    # t_d = 29 dt
+             ({"density_ratio": 2.0, "shields": 0.3, "fluid_sample": 10}, 10, 10),
+             ({"density_ratio": 2.0, "shields": 0.3, "fluid_update": 400}, 10, 20),
+             ({"density_ratio": 2.0, "shields": 0.3, "steps_per_contact": 50.0}, 10, 20),  # update 100
+             ({"density_ratio": 2.0, "shields": 0.3, "fluid_follow": 1e-3}, 1, 10),
+             ({"density_ratio": 2.0, "shields": 0.3, "fluid_forces_every": 10}, 1, 10)]
+    for kw, hold, sample in cases:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # the light scenes' solve-interval warning
+            scene = Scene(**kw).validate()
+        assert (scene.hold_every, scene.sample_every) == (hold, sample), kw
+        assert scene.hold_every == 1 or scene.hold_every * scene.timestep <= 0.065 * scene.drag_relaxation_time
 
 
 def test_a_held_scene_names_its_hold_order():
@@ -179,9 +211,9 @@ def test_a_held_scene_names_its_hold_order():
     assert zero == dataclasses.replace(held, fluid_hold_order=0).key() == "955d564f403ff13c"
     assert first != zero
     assert Scene(density_ratio=2.0, shields=0.3, fluid_hold=5, length=200.0).key() == "889552d4f052ff69"
-    assert Scene(density_ratio=2.0, shields=0.3).key() == "b428d9e2fa751210"
+    assert Scene(density_ratio=2.0, shields=0.3, fluid_hold=1).key() == "b428d9e2fa751210"
     with pytest.raises(SceneError, match=r"^fluid_hold_order = 0 .*without fluid_hold > 1"):
-        Scene(density_ratio=2.0, shields=0.3, fluid_hold_order=0).validate()
+        Scene(density_ratio=2.0, shields=0.3, fluid_hold=1, fluid_hold_order=0).validate()
     for bad in (2, -1, 0.5):
         with pytest.raises(SceneError, match=rf"^fluid_hold_order = {bad} .*must be None, 0 or 1"):
             dataclasses.replace(held, fluid_hold_order=bad).validate()
@@ -192,7 +224,8 @@ def test_a_held_scene_names_its_hold_order():
     bed = SimpleNamespace(surface=10.0, info={"base_top": 1.0})
     iv = records.Intervals(dt=1e-3, timeseries=160, profile=1600, snapshot=3200, segment=32000)
     for scene, hold, linear in ((held, 10, "off"), (dataclasses.replace(held, fluid_hold_order=1), 10, "on"),
-                                (Scene(density_ratio=2.0, shields=0.3), 1, "off")):
+                                (Scene(density_ratio=2.0, shields=0.3, fluid_hold=1), 1, "off"),
+                                (Scene(density_ratio=2.0, shields=0.3), 15, "off")):
         vals = transport_values(scene, bed, iv, "bed.restart", 100)
         assert (vals["fluid_hold"], vals["fluid_hold_linear"]) == (hold, linear)
 
@@ -217,9 +250,9 @@ def test_a_whole_number_and_its_float_are_one_scene():
 def test_fluid_solves_span_whole_contact_times(steps, update, sample):
     """The default solve interval is the fix's 100 steps rounded down to whole contact times
     (a resting bed's jitter at the contact frequency then averages out in every block), the
-    sample interval the largest divisor of it up to 10; a non-integer or a longer contact
-    keeps 100.  Given values are kept."""
-    s = Scene(density_ratio=2.0, shields=0.3, steps_per_contact=steps)
+    sample interval the largest divisor of it up to 10 (without a hold); a non-integer or a
+    longer contact keeps 100.  Given values are kept."""
+    s = Scene(density_ratio=2.0, shields=0.3, steps_per_contact=steps, fluid_hold=1)
     assert (s.update_every, s.sample_every) == (update, sample)
     assert s.update_every % s.sample_every == 0
     given = Scene(density_ratio=2.0, shields=0.3, steps_per_contact=steps, fluid_update=40, fluid_sample=4)

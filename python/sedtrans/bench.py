@@ -174,10 +174,12 @@ def engines(binaries: dict, scene: Scene | None = None, steps: int = 2000, nproc
 # ---------------------------------------------------------------------------
 # paired short continuations: a scheme's effect on the flux below the runs' scatter
 
-#: The null of a paired comparison: the reference's numerics perturbed by round-off only
-#: (the fluid at each grain recomputed once it has moved 1e-9 d: the machinery of
-#: fluid_follow, no approximation), i.e. the scatter chaos gives identical numerics.
-PAIRED_NULL = {"fluid_follow": 1e-9}
+#: The null of a paired comparison: the reference's numerics perturbed at the 1e-9 level
+#: only (the column's running average of the grains weighted 1/(1 + 1e-9) instead of 1 for
+#: the latest block), i.e. the scatter chaos gives identical numerics.  Until the default
+#: hold (2026-12-20) the null was fluid_follow = 1e-9 d (the machinery of fluid_follow,
+#: round-off), which cannot be combined with a hold and would run every step.
+PAIRED_NULL = {"fluid_window": 1.0 + 1e-9}
 
 
 def paired(run_dirs, variants: dict, steps: int, nprocs: int = 1, cache: Path | None = None) -> dict:
@@ -249,7 +251,7 @@ REFERENCES = {
 #: The landed numerics (issue 9's "today"): what the reference and "all skips off" use.
 LANDED = {"steps_per_contact": 50.0, "frozen_depth": None, "column_depth": 5.0, "fluid_update": 100,
           "fluid_sample": 10, "grid_fraction": None, "fluid_window": None, "neighbor_skin": 0.3,
-          "fluid_forces_every": None, "fluid_follow": None, "fluid_hold": None, "bed_unit": None}
+          "fluid_forces_every": None, "fluid_follow": None, "fluid_hold": 1, "bed_unit": None}
 #: The reference runs long, averaging after the transient: (min_transient, max_time) in
 #: sqrt(d/g).  On the flat beds of layout 4 the paper-size bed-load flux is level from t ~ 50
 #: (the overshoot and relaxation measured before were the thickness step of layout 3).
@@ -267,7 +269,7 @@ KNOBS = {
     "neighbor_skin": [0.3, 0.6, 1.0],
     "fluid_forces_every": [1, 5, 10, 25],
     "fluid_follow": [None, 1e-4, 1e-3, 1e-2],
-    "fluid_hold": [None, 5, 10],
+    "fluid_hold": [1, 5, 10, None],  # None: the default hold (15 steps at s = 2, R_e = 10)
     "bed_unit": [None, 100.0],
     "bed_depth": [6.0, 10.0, 14.0],
     "nprocs": [1, 2],

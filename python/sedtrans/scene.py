@@ -68,6 +68,24 @@ UPDATE_FRACTION = 0.5
 #: step N dt, a rate off by ~N dt/(2 t_d) (5% at this bound; order 0).  A steady slip is
 #: exact.  Refused beyond.
 FORCE_HOLD_FRACTION = 0.1
+#: The default hold (``fluid_hold`` None): the whole fluid force evaluated every N steps, N
+#: the largest number up to AUTO_HOLD_MAX with N dt <= AUTO_HOLD_FRACTION t_d that divides
+#: the solve interval (and ``fluid_sample`` when given); 1 (every step, the paper's scheme)
+#: when t_d is too short, or with fluid_forces_every/fluid_follow.  Both are the largest
+#: values measured: at the paper's size (s = 2, Theta = 0.3, R_e = 10: N = 15, 0.064 t_d)
+#: over paired 10 sqrt(d/g) windows from 10 states the flux moved by +0.20% +- 0.09% with
+#: samples every 30 steps (the default) and +0.27% +- 0.12% with one sample per solve, and
+#: the fix's own time fell from 8.3-9.4% of the run to 2.5-2.8% and 2.2-2.4% (README,
+#: "Holding the whole fluid force").  Light grains get a short hold or none (s = 2.65, R_e = 1: 2 steps).
+AUTO_HOLD_FRACTION = 0.065
+AUTO_HOLD_MAX = 15
+#: With the default hold the samples are taken on the evaluations, the sparsest up to this
+#: many steps: three per 90-step solve.  One per solve (90) would save another ~0.4% of a
+#: paper-size run (flux +0.27% +- 0.12%), but each solve then rests on one instant of the
+#: grains: the profile jitters more from solve to solve, and the drag's second-order
+#: residual about its linearisation (the grains receive the exact drag, the column its
+#: tangent) grew to 0.6% of Theta in a 12 d box (2.4e-4 at the paper's size).
+AUTO_SAMPLE_MAX = 30
 #: The column averages the grain data over fluid_window solve intervals: longer than this
 #: many t_d, it lags a transient (the exchange missed by 15% of Theta while the flux rose, at
 #: 13 t_d; a steady state closes).  Warned about.
@@ -239,15 +257,18 @@ class Scene:
         through neighbour-list builds) (``fluid_hold_order``: unchanged, or with the drag following
         the grain's velocity to first order).  A steady slip is exact (a settling grain
         keeps its terminal velocity to 1e-5 at N dt = 0.47 t_d).  N must divide the sample
-        interval, and N dt <= FORCE_HOLD_FRACTION t_d is asked.  ``None`` (default): 1,
-        every step.  At N = 10 the fix's own time falls from ~9% to ~4% of a bed-load run, at
-        N = 15 with ``fluid_sample`` 30 to ~2.7% (the fix and the recording ~3%).  Over
-        paired 10 sqrt(d/g) windows from the same states (``bench paired``) it moves the
-        flux by +0.05% +- 0.11% at N = 10 and +0.20% +- 0.09% at N = 15 with samples every
-        30 steps (paper size, 10 states; s = 2, Theta = 0.3).  Not the default: that would
-        need N chosen per scene from t_d, and the defaults' demo, bench, stress and
-        reproduction numbers would have to be redone (README, "Holding the whole fluid
-        force").
+        interval, and N dt <= FORCE_HOLD_FRACTION t_d is asked.  1: every step, the
+        paper's scheme.  ``None`` (default): the default hold, chosen from the smallest
+        grain's drag relaxation time t_d (:attr:`hold_every`: N dt <= 0.065 t_d, N <= 15,
+        the samples then on the evaluations, up to every 30 steps): 15 steps and samples
+        every 30 steps in the paper's bed load (s = 2, R_e = 10) and in air, 2 steps at
+        s = 2.65, R_e = 1, every step for lighter or slower grains.  The fix's own time
+        falls from 8.3-9.4% of a paper-size bed-load run (every step) to 2.5-2.8% there,
+        the fix and the recording together to ~3%.  Over paired 10 sqrt(d/g) windows from
+        the same 10 paper-size states (``bench paired``) the flux moves by +0.20% +- 0.09%
+        (+0.05% +- 0.11% at N = 10; README, "Holding the whole fluid force").  The default
+        hold came on 2026-12-20: a scene it holds has another identity (``key``) than the
+        same scene before, which was evaluated every step.
     fluid_hold_order : int or None
         With ``fluid_hold`` > 1, how the held force follows the grain between two
         evaluations (fix keyword ``holdlinear``).
@@ -344,15 +365,35 @@ class Scene:
             return int(self.fluid_sample)
         update, hold = self.update_every, max(1, self.hold_every)  # (validate names a bad hold)
         # with a hold of N steps the samples fall on the evaluations: the largest multiple of
-        # N dividing the solve interval, up to the default (or N itself)
+        # N dividing the solve interval, up to the default (or N itself); with the default
+        # hold, up to AUTO_SAMPLE_MAX (the setting measured)
         top = max(int(FIX_DEFAULTS["sample"]), hold)
+        if self.fluid_hold is None and hold > 1:
+            top = max(AUTO_SAMPLE_MAX, hold)
         return next((n for n in range(top, 0, -1) if update % n == 0 and n % hold == 0), update)
 
     @property
     def hold_every(self) -> int:
         """Steps the whole fluid force is held between evaluations (fix keyword ``hold``):
-        ``fluid_hold``, else the fix's default (evaluated every step)."""
-        return int(self.fluid_hold) if self.fluid_hold is not None else int(FIX_DEFAULTS["hold"])
+        ``fluid_hold``, else the default hold chosen from the drag relaxation time t_d
+        (:data:`AUTO_HOLD_FRACTION`, :data:`AUTO_HOLD_MAX`): the largest N up to 15 with
+        N dt <= 0.065 t_d dividing the solve interval (and ``fluid_sample`` when given), 1
+        (every step) when none is longer or with ``fluid_forces_every``/``fluid_follow``."""
+        if self.fluid_hold is not None:
+            return int(self.fluid_hold)
+        if self.fluid_follow is not None or self.fluid_forces_every not in (None, 1):
+            return int(FIX_DEFAULTS["hold"])
+        return self.auto_hold
+
+    @property
+    def auto_hold(self) -> int:
+        """The default hold of this scene (see :attr:`hold_every`), whatever ``fluid_hold``."""
+        t_drag, dt = self.drag_relaxation_time, self.timestep
+        if not (t_drag > 0.0 and dt > 0.0):
+            return 1  # validate names the bad value
+        top = min(AUTO_HOLD_MAX, int(AUTO_HOLD_FRACTION * t_drag / dt))
+        divides = [self.update_every] + ([int(self.fluid_sample)] if self.fluid_sample is not None else [])
+        return next((n for n in range(top, 1, -1) if all(m % n == 0 for m in divides)), 1)
 
     @property
     def hold_order(self) -> int:
@@ -613,6 +654,13 @@ class Scene:
         runs existed (:data:`KEY_OMITS_AT_DEFAULT`) are left out at their default, so that a
         scene that does not use them keeps the identity it had (its run directory, its sweep row)."""
         d = self.to_dict()
+        # the hold by what it is: every step (None before the default hold, or 1) keeps the
+        # identity of the runs made before it; the default hold names its N and samples
+        # (2026-12-20: runs at the defaults made before are not resumed with it)
+        if self.hold_every == 1:
+            d["fluid_hold"] = None
+        elif self.fluid_hold is None:
+            d["fluid_hold_auto"] = [self.hold_every, self.sample_every]
         for name in KEY_OMITS_AT_DEFAULT:
             if d[name] is None:
                 del d[name]

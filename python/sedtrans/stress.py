@@ -181,7 +181,7 @@ def _cases() -> list[Case]:
     add("hold10", "forcehold", values={"fluid_hold": 10})
     add("hold10_linear", "forcehold", values={"fluid_hold": 10, "fluid_hold_order": 1})
     add("air_hold10", "forcehold", values={"density_ratio": 2000.0, "shields": 0.1, "fluid_hold": 10})
-    add("air_hold1", "forcehold", values={"density_ratio": 2000.0, "shields": 0.1})  # its twin, no hold
+    add("air_hold1", "forcehold", values={"density_ratio": 2000.0, "shields": 0.1, "fluid_hold": 1})  # its twin, no hold
     add("air_hold10_linear", "forcehold", values={"density_ratio": 2000.0, "shields": 0.1, "fluid_hold": 10,
                                                   "fluid_hold_order": 1})
     add("shields3_hold10", "forcehold", values={"shields": 3.0, "fluid_hold": 10})
