@@ -75,8 +75,9 @@ FORCE_HOLD_FRACTION = 0.1
 #: values measured: at the paper's size (s = 2, Theta = 0.3, R_e = 10: N = 15, 0.064 t_d)
 #: over paired 10 sqrt(d/g) windows from 10 states the flux moved by +0.20% +- 0.09% with
 #: samples every 30 steps (the default) and +0.27% +- 0.12% with one sample per solve, and
-#: the fix's own time fell from 8.3-9.4% of the run to 2.5-2.8% and 2.2-2.4% (README,
-#: "Holding the whole fluid force").  Light grains get a short hold or none (s = 2.65, R_e = 1: 2 steps).
+#: the fix's own time fell from 8-10% of a one-rank run to 2.7-2.9% (3.3-3.5% on 2 ranks,
+#: where every rank solves the column) and 2.2-2.4% (README, "Holding the whole fluid
+#: force").  Light grains get a short hold or none (s = 2.65, R_e = 1: 2 steps).
 AUTO_HOLD_FRACTION = 0.065
 AUTO_HOLD_MAX = 15
 #: With the default hold the samples are taken on the evaluations, the sparsest up to this
@@ -263,8 +264,8 @@ class Scene:
         the samples then on the evaluations, up to every 30 steps): 15 steps and samples
         every 30 steps in the paper's bed load (s = 2, R_e = 10) and in air, 2 steps at
         s = 2.65, R_e = 1, every step for lighter or slower grains.  The fix's own time
-        falls from 8.3-9.4% of a paper-size bed-load run (every step) to 2.5-2.8% there,
-        the fix and the recording together to ~3%.  Over paired 10 sqrt(d/g) windows from
+        falls from 8-10% of a one-rank paper-size bed-load run (every step) to 2.7-2.9%
+        there (3.3-3.5% on 2 ranks), the fix and the recording together to ~3.0-3.2%.  Over paired 10 sqrt(d/g) windows from
         the same 10 paper-size states (``bench paired``) the flux moves by +0.20% +- 0.09%
         (+0.05% +- 0.11% at N = 10; README, "Holding the whole fluid force").  The default
         hold came on 2026-12-20: a scene it holds has another identity (``key``) than the
