@@ -198,6 +198,12 @@ def test_the_default_hold_follows_the_drag_relaxation_time():
             scene = Scene(**kw).validate()
         assert (scene.hold_every, scene.sample_every) == (hold, sample), kw
         assert scene.hold_every == 1 or scene.hold_every * scene.timestep <= 0.065 * scene.drag_relaxation_time
+    # a scene with no t_d has no default hold, and an identity, until validate names its bad value
+    for bad in ({"density_ratio": 0.5}, {"density_ratio": 1.0}, {"reynolds": 0.0}):
+        scene = Scene(**{"density_ratio": 2.0, "shields": 0.3, **bad})
+        assert scene.hold_every == 1 and len(scene.key()) == 16
+        with pytest.raises(SceneError, match=rf"^{next(iter(bad))} = "):
+            scene.validate()
 
 
 def test_a_held_scene_names_its_hold_order():

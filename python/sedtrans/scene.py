@@ -389,10 +389,13 @@ class Scene:
     @property
     def auto_hold(self) -> int:
         """The default hold of this scene (see :attr:`hold_every`), whatever ``fluid_hold``."""
-        t_drag, dt = self.drag_relaxation_time, self.timestep
+        try:
+            t_drag, dt = self.drag_relaxation_time, self.timestep
+            top = min(AUTO_HOLD_MAX, int(AUTO_HOLD_FRACTION * t_drag / dt))
+        except (ArithmeticError, ValueError):  # a scene validate refuses, naming the bad value
+            return 1
         if not (t_drag > 0.0 and dt > 0.0):
-            return 1  # validate names the bad value
-        top = min(AUTO_HOLD_MAX, int(AUTO_HOLD_FRACTION * t_drag / dt))
+            return 1
         divides = [self.update_every] + ([int(self.fluid_sample)] if self.fluid_sample is not None else [])
         return next((n for n in range(top, 1, -1) if all(m % n == 0 for m in divides)), 1)
 
