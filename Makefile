@@ -100,7 +100,7 @@ bench-quick: all
 	$(BENCH_ENV) $(PY) -m sedtrans.bench knobs --quick --reference bedload --reference saltation --window 150,350 --knobs '$(QUICK_KNOBS)'
 
 # bench-quick's knobs: the skips with the largest effect on the wall time
-QUICK_KNOBS = {"steps_per_contact": [25.0, 50.0, 15.0], "fluid_forces_every": [1, 10], "fluid_hold": [10], "frozen_depth": [6.0]}
+QUICK_KNOBS = {"steps_per_contact": [25.0, 50.0, 15.0], "fluid_forces_every": [1, 10], "fluid_hold": [1, 10], "frozen_depth": [6.0]}
 
 # The reproduction campaign of issue 10 (python/sedtrans/reproduce.py): the sweeps of
 # reproduce/quick (about half an hour on 2 cores) or reproduce/full (the paper's size),
