@@ -57,7 +57,8 @@ def iter_binary_dump(path: Path, names):
     """Snapshots of a LIGGGHTS binary ``dump custom`` (a file name ending in ``.bin``) as
     dicts of arrays (plus ``step``), its columns named ``names`` (the dump's fields, which
     the file does not hold).  Per snapshot (LIGGGHTS 3.8, ``DumpCustom::header_binary``
-    and ``write_binary``, native byte order): the step and the atom count (int64), the
+    and ``write_binary``, in the writer's native byte order, read here as little-endian:
+    x86): the step and the atom count (int64), the
     triclinic flag (int32), the six boundary flags (int32), the box bounds (6 float64, 9
     if triclinic), the values per atom and the number of chunks (int32), then per chunk
     its value count (int32) and the values (float64), atom after atom."""
@@ -65,32 +66,39 @@ def iter_binary_dump(path: Path, names):
     names = list(names)
     head = np.dtype([("step", "<i8"), ("natoms", "<i8"), ("triclinic", "<i4"), ("boundary", "<i4", 6)])
     at = 0
+
+    def take(dtype, count):
+        """The next ``count`` values, or None where the file ends first (a truncated snapshot)."""
+        nonlocal at
+        size = np.dtype(dtype).itemsize * count
+        if at + size > len(raw):
+            return None
+        out = np.frombuffer(raw, dtype, count, at)
+        at += size
+        return out
+
     while at < len(raw):
-        if at + head.itemsize > len(raw):
-            return  # truncated header
-        h = np.frombuffer(raw, head, 1, at)[0]
-        at += head.itemsize
-        nbox = 9 if h["triclinic"] else 6
-        if h["triclinic"] not in (0, 1) or h["natoms"] < 0:
-            raise RawFileError(f"{path}: byte {at - head.itemsize} does not start a snapshot of a binary dump")
-        if at + 8 * nbox + 8 > len(raw):
+        start = at
+        h = take(head, 1)
+        if h is None:
             return
-        at += 8 * nbox
-        size_one, nchunk = np.frombuffer(raw, "<i4", 2, at)
-        at += 8
+        h = h[0]
+        if h["triclinic"] not in (0, 1) or h["natoms"] < 0:
+            raise RawFileError(f"{path}: byte {start} does not start a snapshot of a binary dump")
+        box, sizes = take("<f8", 9 if h["triclinic"] else 6), take("<i4", 2)
+        if box is None or sizes is None:
+            return
+        size_one, nchunk = (int(v) for v in sizes)
         if size_one != len(names):
-            raise RawFileError(f"{path}: snapshot of step {int(h['step'])} has {int(size_one)} values per atom, "
+            raise RawFileError(f"{path}: snapshot of step {int(h['step'])} has {size_one} values per atom, "
                                f"not the {len(names)} of its fields {names}")
         chunks = []
-        for _ in range(int(nchunk)):
-            if at + 4 > len(raw):
+        for _ in range(nchunk):
+            n = take("<i4", 1)
+            values = take("<f8", int(n[0])) if n is not None else None
+            if values is None:
                 return
-            n = int(np.frombuffer(raw, "<i4", 1, at)[0])
-            at += 4
-            if at + 8 * n > len(raw):
-                return  # truncated snapshot
-            chunks.append(np.frombuffer(raw, "<f8", n, at))
-            at += 8 * n
+            chunks.append(values)
         data = np.concatenate(chunks) if chunks else np.empty(0)
         if data.size != int(h["natoms"]) * len(names):
             raise RawFileError(f"{path}: snapshot of step {int(h['step'])} holds {data.size} values, "
