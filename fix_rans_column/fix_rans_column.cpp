@@ -140,6 +140,7 @@ FixRansColumn::FixRansColumn(LAMMPS *lmp, int narg, char **arg)
 }
 
 FixRansColumn::~FixRansColumn() {
+  if (sample_pending_) MPI_Wait(&sample_request_, MPI_STATUS_IGNORE);
   delete column_;
   delete[] output_name_;
   delete[] budget_name_;
@@ -316,6 +317,9 @@ void FixRansColumn::parse(int narg, char **arg) {
     } else if (strcmp(k, "holdlinear") == 0) {
       hold_linear_ = onoff(iarg, k);
       iarg += 2;
+    } else if (strcmp(k, "offset") == 0) {
+      offset_ = onoff(iarg, k);
+      iarg += 2;
     } else if (strcmp(k, "moving") == 0) {
       if (iarg + 1 >= narg) bad("keyword moving needs a group ID");
       const int g = group->find(arg[iarg + 1]);
@@ -355,6 +359,12 @@ void FixRansColumn::parse(int narg, char **arg) {
     char buf[256];
     snprintf(buf, sizeof(buf), "sample = %d must be a multiple of hold = %d (the samples are taken by the "
              "evaluations of the force)", sample_every_, hold_every_);
+    bad(buf);
+  }
+  if (offset_ && !(hold_every_ > 1 && sample_every_ > hold_every_)) {
+    char buf[256];
+    snprintf(buf, sizeof(buf), "offset on needs hold > 1 and sample > hold (the samples are taken hold steps "
+             "before the multiples of sample), got hold = %d, sample = %d", hold_every_, sample_every_);
     bad(buf);
   }
   if (hold_every_ > 1 && (forces_every_ > 1 || follow_ > 0.0)) {
@@ -426,7 +436,7 @@ void FixRansColumn::setup(int /*vflag*/) {
   // one continues with the fluid of its restart file.
   if (column_->solves() == 0) {
     sample();
-    column_->end_block(1.0);
+    close_block(1.0);
     solve_fluid();
     if (output_every_ > 0 && update->ntimestep % output_every_ == 0) write_profile();
   }
@@ -449,8 +459,10 @@ void FixRansColumn::post_force(int /*vflag*/) {
   const bool solve = step % update_every_ == 0;
   // A sample on a step without a solve is taken by the force pass itself, which evaluates
   // the same drag at the same grains (unless the fluid at the grains is held: then the
-  // sample needs the exact velocity at each, as here before a solve)
-  const bool fed = !solve && step % sample_every_ == 0 && !plain_ && !held_;
+  // sample needs the exact velocity at each, as here before a solve).  With offset on no
+  // sample falls on a solve (a multiple of sample): every one is taken by an evaluation.
+  const bool sample_step = step % sample_every_ == sample_phase();
+  const bool fed = sample_step && !solve && !plain_ && !held_;
   // the parts of the own time other than the forces, timed only on the steps they run
   // (part_time_: samples in their own pass, solves, the fix's files)
   auto timed = [this](int part, auto &&work) {
@@ -458,10 +470,10 @@ void FixRansColumn::post_force(int /*vflag*/) {
     work();
     part_time_[part] += MPI_Wtime() - a;
   };
-  if (step % sample_every_ == 0 && !fed) timed(0, [this] { sample(); });
+  if (sample_step && !fed) timed(0, [this] { sample(); });
   if (solve)
     timed(1, [this] {
-      column_->end_block(1.0 / window_);
+      close_block(1.0 / window_);
       solve_fluid();
     });
   if (output_every_ > 0 && step % output_every_ == 0) timed(2, [this] { write_profile(); });
@@ -478,6 +490,7 @@ void FixRansColumn::post_force(int /*vflag*/) {
 // of comparing two runs): the wall time of post_force, averaged over the ranks, against
 // the run's wall time since setup.
 void FixRansColumn::post_run() {
+  finish_sample();  // a run leaves the column's samples complete (write_restart, the next run)
   const double elapsed = MPI_Wtime() - run_start_;
   double mean = 0.0;
   MPI_Allreduce(&own_time_, &mean, 1, MPI_DOUBLE, MPI_SUM, world);
@@ -526,6 +539,7 @@ double FixRansColumn::area() const { return domain->xprd * domain->yprd; }
 // grain, shared among the cells its sphere crosses, summed over all ranks.
 void FixRansColumn::sample() {
   double **x = atom->x, **v = atom->v, *radius = atom->radius;
+  finish_sample();
   refresh_list();
   const double zlo = zlo_, zhi = column_->grid().zhi();
   for (const int i : list_) {
@@ -543,9 +557,35 @@ void FixRansColumn::sample() {
   close_sample();
 }
 
+// The open sample summed over the ranks and closed.  With offset on the sum is started
+// here and completed by finish_sample, at least hold steps later (the next sample or solve):
+// the ranks do not wait for each other at every sample (on 2 ranks such waits, the imbalance
+// of the step's other work, were ~0.4% of a paper-size run).  The same sums either way.
 void FixRansColumn::close_sample() {
+  if (offset_) {
+    MPI_Iallreduce(MPI_IN_PLACE, column_->sample_data(), column_->sample_size(), MPI_DOUBLE, MPI_SUM, world,
+                   &sample_request_);
+    sample_pending_ = true;
+    sample_area_ = area();
+    return;
+  }
   MPI_Allreduce(MPI_IN_PLACE, column_->sample_data(), column_->sample_size(), MPI_DOUBLE, MPI_SUM, world);
   column_->end_sample(area());
+}
+
+// Completes and closes a sample close_sample left summing (nothing otherwise): before the
+// column's samples are next added to, averaged or written.
+void FixRansColumn::finish_sample() {
+  if (!sample_pending_) return;
+  MPI_Wait(&sample_request_, MPI_STATUS_IGNORE);
+  sample_pending_ = false;
+  column_->end_sample(sample_area_);
+}
+
+// The block of samples since the last solve, averaged into the column's cell data
+void FixRansColumn::close_block(double weight) {
+  finish_sample();
+  column_->end_block(weight);
 }
 
 void FixRansColumn::solve_fluid() {
@@ -696,6 +736,7 @@ void FixRansColumn::apply_forces(bool fresh, bool feed_sample) {
   double **held = held_ ? held_->array_atom : NULL;
   const bool recompute_all = !held || fresh || step % forces_every_ == 0;
   if (feed_sample && held) fail("internal: a fed sample needs fresh fluid at every grain, not held");
+  if (feed_sample) finish_sample();
   const double follow = follow_ > 0.0 ? follow_ : INFINITY;
   const double zlo = zlo_, zhi = column_->grid().zhi();
   const double bx = -params_.rho * gravity_[0], by = -params_.rho * gravity_[1], bz = -params_.rho * gravity_[2];
@@ -1049,6 +1090,7 @@ double FixRansColumn::compute_array(int i, int j) {
 /* ---------------------------------------------------------------------- */
 
 void FixRansColumn::write_restart(FILE *fp) {
+  finish_sample();
   std::vector<double> state = column_->pack_state();
   state.insert(state.begin(), static_cast<double>(state.size()));
   if (comm->me == 0) {

@@ -48,6 +48,8 @@ class FixRansColumn : public Fix {
   void grain_stats(double &dmean, double &ztop, double &count);
   void sample();
   void close_sample();
+  void finish_sample();
+  void close_block(double weight);
   void build_list();
   void refresh_list();
   bool atoms_changed() const;
@@ -78,6 +80,16 @@ class FixRansColumn : public Fix {
   // derivative in the grain velocity times the velocity change since (first order in the
   // change), instead of the evaluation's unchanged
   bool hold_linear_ = rans_column::fix_defaults::holdlinear != 0.0;
+  // offset on (with hold N > 1): the samples are taken by the evaluations N steps before the
+  // multiples of sample (steps = sample - N mod sample), so that the last one before a solve
+  // is N steps old and none needs a pass of its own, and each is summed over the ranks
+  // while the run goes on (MPI_Iallreduce, completed before the column next reads it:
+  // finish_sample); off: on the multiples of sample, the one at a solve in a pass of its own
+  bool offset_ = rans_column::fix_defaults::offset != 0.0;
+  int sample_phase() const { return offset_ ? sample_every_ - hold_every_ : 0; }
+  MPI_Request sample_request_ = MPI_REQUEST_NULL;
+  bool sample_pending_ = false;
+  double sample_area_ = 0.0;
   // per-grain fluid held between recomputations (forces N > 1): u at the grain, x Archimedes,
   // and the height it was computed at
   class FixPropertyAtom *held_;

@@ -16,10 +16,17 @@ const double kInf = std::numeric_limits<double>::infinity();
 // Grains over the lowest `bed_average` of the column make it a bed when their
 // mean volume fraction exceeds this; below it zlo is a smooth no-slip wall.
 const double kBedPhi = 0.05;
-// Convergence: Newton on u for fixed l, then l and u alternated until both settle
-// to near round-off.
+// Convergence: Newton on u for fixed l (to near round-off, so that the discrete momentum
+// balance holds with the l it used), then l and u alternated until both change by less
+// than kOuterRelTol.  A warm start contracts by ~1/40 per outer iteration (the paper-size
+// bed load), so what is left of the l-u mismatch is ~3e-11 relative, and ~4e-8 at the
+// slowest contraction seen (0.976 per iteration, a cold start at R_e = 1000): below the
+// RK4 error of the mixing length (~1e-6, dz_fraction), whatever it costs the solve.
 const double kNewtonRelTol = 1e-13;
-const double kOuterRelTol = 1e-11;
+const double kOuterRelTol = 1e-9;
+const double kNewtonEarly = 1e-3;
+// the change expected of a warm start's first outer iteration (~4e-3 in paper-size bed load)
+const double kWarmChange = 1e-3;
 const int kMaxNewton = 60;
 // The outer (Picard) iteration between l and u converges linearly.  At R_e = 1000 on an
 // 18,401-cell column it can be slow: a cold start from a stress-map failure (12 d box,
@@ -292,10 +299,19 @@ double Column::mixing_vandriest(double zz) const {
   return p_.kappa * y * (-std::expm1(-y * p_.ustar / (p_.nu * p_.R_vd)));
 }
 
-double Column::mixing_rate(double u, double ell) const {
-  const double re = std::fabs(u) * std::max(ell, 0.0) / (p_.nu * p_.Rc);
-  return -p_.kappa * std::expm1(-std::sqrt(re));  // Eq. 20
-}
+namespace {
+// dl/dz of Eq. 20, kappa [1 - exp(-sqrt(|u| l / (nu R_c)))], inline in compute_mixing's
+// loop (a member function of a -fPIC library is not inlined), with 1/(nu R_c) set once.
+// 1 - exp(-y) is formed with exp where y > 0.7 (exp(-y) < 0.5: no cancellation, within
+// 2 ulp of expm1's value, and exp costs about half of expm1), with expm1 below.
+struct MixingRate {
+  double kappa, inv_nu_rc;
+  double operator()(double u, double ell) const {
+    const double y = std::sqrt(std::fabs(u) * std::max(ell, 0.0) * inv_nu_rc);
+    return y > 0.7 ? kappa * (1.0 - std::exp(-y)) : -kappa * std::expm1(-y);
+  }
+};
+}  // namespace
 
 void Column::prepare_bottom() {
   // Bed or wall at zlo, from the grains in [zlo + a/2, zlo + 3a/2], a = bed_average: one
@@ -353,6 +369,7 @@ void Column::compute_mixing() {
     ell_[1] = c * h * h * h;
     k0 = 1;
   }
+  const MixingRate mixing_rate{p_.kappa, 1.0 / (p_.nu * p_.Rc)};
   for (int k = k0; k < nc; ++k) {
     const double z0 = g_.z(k), h = g_.h(k), u0 = u_[k], du = (u_[k + 1] - u_[k]) / h;
     double ell = ell_[k];
@@ -375,7 +392,7 @@ void Column::compute_mixing() {
 // Eqs. 8-9 (divided by 1 - phi, Eq. 18b) integrated over its control volume.  Top: tau = rho u_*^2
 // (Eq. 16).  Bottom: no slip on a wall (Sec. II.D.1), or on a bed the asymptote of Eqs. 22-24,
 // tau = rho nu (u - u_inf)/lambda_b.  Solved by Newton's method (tridiagonal) for fixed l.
-void Column::newton_velocity(double T) {
+void Column::newton_velocity(double T, double rel_tol) {
   const int nc = g_.cells(), nn = g_.nodes();
   const int first = bed_mode_ ? 0 : 1;
   if (!bed_mode_) u_[0] = 0.0;
@@ -422,7 +439,7 @@ void Column::newton_velocity(double T) {
     }
     ++iterations_;
     if (!std::isfinite(dmax)) throw SolverError("u", g_.zhi(), dmax, "non-finite Newton update");
-    if (dmax <= kNewtonRelTol * std::max(umax, std::numeric_limits<double>::min()) || dmax == 0.0) break;
+    if (dmax <= rel_tol * std::max(umax, std::numeric_limits<double>::min()) || dmax == 0.0) break;
   }
 }
 
@@ -443,14 +460,22 @@ void Column::solve() {
   iterations_ = 0;
   std::vector<double> u_prev, ell_prev;
   const double tiny = std::numeric_limits<double>::min();
+  double change = solves_ > 0 ? kWarmChange : 1.0;  // relative change of u or l in the last outer iteration
   for (int outer = 0;; ++outer) {
     if (outer > kMaxOuter)
       throw SolverError("ell", g_.zhi(), ell_.back(),
                         "profile fails to converge (mixing length and velocity do not settle)");
     ell_prev = ell_;
-    compute_mixing();
+    // A warm start's first Newton uses the l of the last solve (what its last Newton used)
+    // rather than l recomputed from the last solve's u: the same fixed point, one mixing
+    // integration fewer.
+    if (outer > 0 || solves_ == 0) compute_mixing();
     u_prev = u_;
-    newton_velocity(T);
+    // While l is still moving, Newton stops once its step is 1e-3 of the last outer change
+    // (finer digits would be overwritten by the next l); the l that ends the iteration
+    // gets a Newton to kNewtonRelTol below.
+    const double newton_tol = std::max(kNewtonRelTol, kNewtonEarly * change);
+    newton_velocity(T, newton_tol);
     double du = 0.0, umax = 0.0, dl = 0.0, lmax = 0.0;
     for (int i = 0; i < nn; ++i) {
       du = std::max(du, std::fabs(u_[i] - u_prev[i]));
@@ -458,7 +483,11 @@ void Column::solve() {
       dl = std::max(dl, std::fabs(ell_[i] - ell_prev[i]));
       lmax = std::max(lmax, ell_[i]);
     }
-    if (outer > 0 && du <= kOuterRelTol * std::max(umax, tiny) && dl <= kOuterRelTol * std::max(lmax, tiny)) break;
+    if (outer > 0 && du <= kOuterRelTol * std::max(umax, tiny) && dl <= kOuterRelTol * std::max(lmax, tiny)) {
+      if (newton_tol > kNewtonRelTol) newton_velocity(T, kNewtonRelTol);
+      break;
+    }
+    change = std::max(du / std::max(umax, tiny), dl / std::max(lmax, tiny));
   }
   // l is kept as Newton used it, so the discrete momentum balance holds exactly.
   finish_profile(T);

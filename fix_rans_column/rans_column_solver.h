@@ -112,6 +112,9 @@ void validate(const Params &p);
   X(holdlinear, 0, "with hold N > 1, the held drag follows the grain's velocity to first order (the drag " \
                    "linearised in the grain velocity at each evaluation, Eqs. 3-4); 0: held unchanged (it biased the flux " \
                    "less: -0.19% against +0.07% in paper-size windows); no effect at hold 1") \
+  X(offset, 0, "with hold N > 1: samples N steps before the multiples of sample, all taken by the " \
+               "evaluations and summed over the ranks while the run goes on (the newest sample of a solve N " \
+               "steps old); 0: on the multiples of sample, the one at a solve in a pass of its own") \
   X(window, 1.0, "blocks in the running average of the cell data: the latest block only")
 
 namespace fix_defaults {
@@ -343,8 +346,8 @@ class Column {
  private:
   void prepare_bottom();
   void compute_mixing();
-  void newton_velocity(double T);
-  double mixing_rate(double u, double ell) const;
+  // Newton until its step is below rel_tol of max |u|
+  void newton_velocity(double T, double rel_tol);
   double closure_dudz(double tau, double ell) const;
   double mixing_vandriest(double zz) const;
   void check_cells() const;

@@ -21,11 +21,13 @@ def test_engines_times_the_same_deck_on_each_engine_with_the_fix_timing_itself(l
             # the fix's own time is part of the run's, never zero (it samples and solves)
             assert 0.0 < t["fix_own"] < t["loop"]
             assert 0.0 < t["fix_own_share"] < 1.0
-            # its parts add up to it (each printed to 6 digits); 300 steps hold solves and
-            # the samples taken beside them
+            # its parts add up to it (each printed to 6 digits); 300 steps hold solves, and
+            # samples in a pass of their own beside them unless the evaluations take every
+            # sample (the default hold's offset)
             parts = t["fix_parts"]
             assert sum(parts.values()) == pytest.approx(t["fix_own"], rel=1e-4)
-            assert parts["forces"] > 0.0 and parts["samples"] > 0.0 and parts["solves"] > 0.0
+            assert parts["forces"] > 0.0 and parts["solves"] > 0.0
+            assert parts["samples"] == 0.0 if TINY.sample_offset else parts["samples"] > 0.0
             assert parts["files"] >= 0.0
         assert r["best"][name]["loop"] == min(t["loop"] for t in runs)
         assert r["best"][name]["fix_own"] == min(t["fix_own"] for t in runs)

@@ -56,7 +56,11 @@ def test_grains_are_coloured_by_their_horizontal_velocity(tiny):
     height = rgba.shape[0]
     offsets, colours = coll.get_offsets(), coll.get_array()
     norm, cmap = coll.norm, plt.get_cmap(CMAP)
-    inside = (offsets[:, 0] > 0.6) & (offsets[:, 0] < TINY.length - 0.6)
+    # grains whose centre is drawn (a grain reaching into the view from below is drawn
+    # with its centre under the axes)
+    (zlo, zhi) = ax.get_ylim()
+    inside = ((offsets[:, 0] > 0.6) & (offsets[:, 0] < TINY.length - 0.6)
+              & (offsets[:, 1] > zlo + 0.6) & (offsets[:, 1] < zhi - 0.6))
     fast = np.flatnonzero(inside)[np.argmax(colours[inside])]
     still = np.flatnonzero(inside)[np.argmin(np.abs(colours[inside]))]
     assert colours[fast] > 1.0 and abs(colours[still]) < 0.05     # a moving grain and a grain at rest

@@ -124,10 +124,14 @@ def test_recorded_sums_are_those_of_the_snapshot_grains(tiny_result):
             assert ts[name][i] == pytest.approx(np.sum(value), rel=1e-5, abs=1e-6 * scale), name
         top = np.argsort(-z)
         cum_u, cum_u2 = np.concatenate([[0.0], np.cumsum(u[top])]), np.concatenate([[0.0], np.cumsum((u * u)[top])])
-        n_above = int(np.argmin(np.abs(cum_u2 - ts["sum_u2_above"][i])))
-        assert 0 < n_above < len(z)  # the cut is inside the bed: some grains above, most below
-        assert ts["sum_u2_above"][i] == pytest.approx(cum_u2[n_above], rel=1e-5, abs=1e-6 * scale)
-        assert ts["sum_u_above"][i] == pytest.approx(cum_u[n_above], rel=1e-5, abs=1e-6 * scale)
+        # the k whose sums match both (u^2 alone cannot tell apart two k that differ by a
+        # grain with |u| ~ 1e-3, whose u^2 is below the tolerance)
+        def close(a, b):
+            return np.abs(a - b) <= np.maximum(1e-5 * np.abs(b), 1e-6 * scale)
+        both = np.flatnonzero(close(ts["sum_u2_above"][i], cum_u2) & close(ts["sum_u_above"][i], cum_u))
+        assert len(both) > 0, (ts["sum_u_above"][i], ts["sum_u2_above"][i])
+        # the cut is inside the bed: some grains above, most below
+        assert all(0 < n < len(z) for n in both)
         checked += 1
     assert checked >= 3
 

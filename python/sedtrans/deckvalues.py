@@ -64,5 +64,6 @@ def transport_values(scene: Scene, bed, iv: records.Intervals, restart_in: Path,
             "fluid_window": FIX_DEFAULTS["window"] if scene.fluid_window is None else scene.fluid_window,
             "fluid_forces": scene.forces_every, "fluid_follow": scene.fluid_follow or 0.0,
             "fluid_hold": scene.hold_every, "fluid_hold_linear": "on" if scene.hold_order == 1 else "off",
+            "fluid_sample_offset": "on" if scene.sample_offset else "off",
             "ts_every": iv.timeseries, "profile_every": iv.profile, "snap_every": iv.snapshot,
             "thermo_every": iv.timeseries, **contact_values(scene), **records.deck_values()}

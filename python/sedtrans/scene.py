@@ -103,7 +103,7 @@ UNSUPPORTED_GEOMETRY: dict = {}  # both geometries are supported (the map's peri
 
 
 #: Scene parameters newer than existing runs, left out of Scene.key() when None (their default).
-KEY_OMITS_AT_DEFAULT = ("fluid_hold", "fluid_hold_order")
+KEY_OMITS_AT_DEFAULT = ("fluid_hold", "fluid_hold_order", "fluid_sample_offset")
 
 
 class SceneError(ValueError):
@@ -283,6 +283,16 @@ class Scene:
         the paper's size, -0.18% +- 0.10% in 200 d boxes. Order 1 is there for transients.
         A run held to first order names its order in its identity (``key``). The zero-order
         hold keeps the identity it had before this parameter existed.
+    fluid_sample_offset : bool or None
+        With a hold of N > 1 steps, when the drag samples are taken (fix keyword
+        ``offset``).  True: N steps before the multiples of the sample interval, so that
+        every sample is taken by an evaluation of the force (none needs a pass over the
+        grains of its own) and is summed over the MPI ranks while the run goes on; the
+        newest sample of a solve is then N steps old.  False: on the multiples, the one at
+        each solve in a pass of its own, so that the solve sees the grains of its own step.
+        ``None`` (default): True with the default hold, False otherwise (an explicit
+        ``fluid_hold`` keeps the scheme and the identity it had).  A scene sampled with the
+        offset names it in its identity (``key``).
     neighbor_skin : float or None
         LIGGGHTS neighbour-list skin (d).  ``None``: 0.3 d in bed load (the lists are
         rebuilt every few hundred steps), 1.0 d from s = 10 on (saltating grains fly at up to
@@ -326,6 +336,7 @@ class Scene:
     fluid_follow: float | None = None
     fluid_hold: int | None = None
     fluid_hold_order: int | None = None
+    fluid_sample_offset: bool | None = None
     neighbor_skin: float | None = None
     fluid_update: int | None = None
     fluid_sample: int | None = None
@@ -404,6 +415,16 @@ class Scene:
         """How a held drag follows the grain between two evaluations (fix keyword
         ``holdlinear``): ``fluid_hold_order``, else the fix's default (0, held unchanged)."""
         return int(self.fluid_hold_order) if self.fluid_hold_order is not None else int(FIX_DEFAULTS["holdlinear"])
+
+    @property
+    def sample_offset(self) -> bool:
+        """Whether the samples are taken ``hold_every`` steps before the multiples of the
+        sample interval (fix keyword ``offset``): ``fluid_sample_offset``, else with the
+        default hold whenever the sample interval is longer than the hold."""
+        if self.fluid_sample_offset is not None:
+            return bool(self.fluid_sample_offset)
+        hold = self.hold_every
+        return self.fluid_hold is None and hold > 1 and self.sample_every > hold
 
     @property
     def forces_every(self) -> int:
@@ -514,7 +535,7 @@ class Scene:
                                         "frozen_depth",
                                         "grid_fraction", "fluid_window", "fluid_forces_every", "fluid_follow",
                                         "fluid_hold", "fluid_hold_order", "neighbor_skin") \
-                    or f.name == "geometry":
+                    or f.name in ("geometry", "fluid_sample_offset"):
                 continue
             need(f.name, _finite(v), "must be a finite number")
         need("density_ratio", self.density_ratio > 1.0, "must be > 1 (grains denser than the fluid)")
@@ -575,6 +596,13 @@ class Scene:
         if self.fluid_hold_order is not None:
             need("fluid_hold_order", self.fluid_hold_order in (0, 1), "must be None, 0 or 1")
             need("fluid_hold_order", self.hold_every > 1, "has no effect without fluid_hold > 1: leave it None")
+        if self.fluid_sample_offset is not None:
+            need("fluid_sample_offset", isinstance(self.fluid_sample_offset, bool), "must be None, True or False")
+            if self.fluid_sample_offset:
+                need("fluid_sample_offset", self.hold_every > 1 and self.sample_every > self.hold_every,
+                     f"needs a hold of more than one step and a sample interval longer than it (the samples "
+                     f"are taken fluid_hold steps before its multiples): fluid_hold = {self.hold_every}, "
+                     f"fluid_sample = {self.sample_every}")
         if self.frozen_depth is not None:
             need("frozen_depth", 1.0 <= self.frozen_depth < self.mobile_bed_depth,
                  f"must be None or in [1, bed depth {self.mobile_bed_depth:.3g}) (d below the surface)")
@@ -675,6 +703,12 @@ class Scene:
         d.pop("fluid_hold_order", None)
         if self.hold_every > 1 and self.hold_order != 0:
             d["fluid_hold_order"] = self.hold_order
+        # the samples' schedule is part of the numerics: a scene sampled with the offset (the
+        # default hold's from 2026-12-20 on) names it; the samples on the multiples keep the
+        # identity they had
+        d.pop("fluid_sample_offset", None)
+        if self.sample_offset:
+            d["fluid_sample_offset"] = True
         blob = json.dumps(d, sort_keys=True).encode()
         return hashlib.sha256(blob).hexdigest()[:16]
 

@@ -254,7 +254,7 @@ def drag_relaxation_time(scene: Scene) -> float:
 # the probe: the transport deck continued, with records at every solve
 
 _RUN_LINE = "run             ${steps}"
-_FORCES_LINE = "forces ${fluid_forces} follow ${fluid_follow} hold ${fluid_hold} holdlinear ${fluid_hold_linear} moving mobile &"
+_FORCES_LINE = "forces ${fluid_forces} follow ${fluid_follow} hold ${fluid_hold} holdlinear ${fluid_hold_linear} offset ${fluid_sample_offset} moving mobile &"
 
 
 def _probe_deck(values: dict, dump_every: int, nodes: list[int] | None, fix_keywords: str) -> str:
