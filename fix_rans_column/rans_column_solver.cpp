@@ -17,13 +17,18 @@ const double kInf = std::numeric_limits<double>::infinity();
 // mean volume fraction exceeds this; below it zlo is a smooth no-slip wall.
 const double kBedPhi = 0.05;
 // Convergence: Newton on u for fixed l (to near round-off, so that the discrete momentum
-// balance holds with the l it used), then l and u alternated until both change by less
-// than kOuterRelTol.  A warm start contracts by ~1/40 per outer iteration (the paper-size
-// bed load), so what is left of the l-u mismatch is ~3e-11 relative, and ~4e-8 at the
-// slowest contraction seen (0.976 per iteration, a cold start at R_e = 1000): below the
-// RK4 error of the mixing length (~1e-6, dz_fraction), whatever it costs the solve.
+// balance holds with the l it used), then l and u alternated (a fixed-point iteration that
+// converges linearly) until the last relative change c of either is below kOuterRelTol and
+// the distance left to the fixed point, estimated from the contraction q = c / c_before as
+// c q / (1 - q), is below kFixedPointTol.  A warm start contracts by ~1/40 per iteration
+// (paper-size bed load: changes ~5e-3, 2e-4, 7e-7, 1.5e-8), where it stops after the
+// change of 1.5e-8 with ~4e-10 left; at the slowest contraction seen (0.976, a cold start
+// at R_e = 1000) it goes on to a change of ~2.5e-11.  1e-9 is far below the RK4 error of
+// the mixing length (~1e-6, dz_fraction).  (Until 2026-12-20 every change had to fall
+// below 1e-11: one or two more mixing integrations per solve, u within 1e-9 of this.)
 const double kNewtonRelTol = 1e-13;
-const double kOuterRelTol = 1e-9;
+const double kOuterRelTol = 1e-7;
+const double kFixedPointTol = 1e-9;
 const double kNewtonEarly = 1e-3;
 // the change expected of a warm start's first outer iteration (~4e-3 in paper-size bed load)
 const double kWarmChange = 1e-3;
@@ -483,11 +488,15 @@ void Column::solve() {
       dl = std::max(dl, std::fabs(ell_[i] - ell_prev[i]));
       lmax = std::max(lmax, ell_[i]);
     }
-    if (outer > 0 && du <= kOuterRelTol * std::max(umax, tiny) && dl <= kOuterRelTol * std::max(lmax, tiny)) {
+    const double before = change;
+    change = std::max(du / std::max(umax, tiny), dl / std::max(lmax, tiny));
+    // contraction of the last iteration (at most 0.999: a change that did not shrink
+    // leaves ~1000 c to go); none after the first, whose change has no predecessor
+    const double q = outer > 0 && before > 0.0 ? std::min(change / before, 0.999) : 0.999;
+    if (outer > 0 && change <= kOuterRelTol && change * q / (1.0 - q) <= kFixedPointTol) {
       if (newton_tol > kNewtonRelTol) newton_velocity(T, kNewtonRelTol);
       break;
     }
-    change = std::max(du / std::max(umax, tiny), dl / std::max(lmax, tiny));
   }
   // l is kept as Newton used it, so the discrete momentum balance holds exactly.
   finish_profile(T);

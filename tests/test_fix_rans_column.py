@@ -405,9 +405,14 @@ def test_the_fix_shortcuts_change_no_number(tmp_path, tiny_bed, monkeypatch):
     # "follow": the keyword follow given with forces 1 holds nothing (follow only acts with
     # forces N > 1), so it too must be the same run, samples fed by the force pass
     # "hold": the held fluid force both ways
+    # "offset": every sample taken by an evaluation 10 steps before the multiples of 30, summed
+    # over the ranks without waiting, against the same samples each in a pass of its own
+    offset = {"fluid_hold": 10, "fluid_sample": 30, "fluid_sample_offset": "on"}
+    assert vals["fluid_update"] % 30 == 0
     for name, plain, extra in (("fast", None, {}), ("follow", None, {"fluid_forces": 1, "fluid_follow": 1e-3}),
                                ("hold", None, {"fluid_hold": 10}), ("plain", "1", {}),
-                               ("hold_plain", "1", {"fluid_hold": 10})):
+                               ("hold_plain", "1", {"fluid_hold": 10}), ("offset", None, offset),
+                               ("offset_plain", "1", offset)):
         if plain:
             monkeypatch.setenv("SEDTRANS_FIX_PLAIN", plain)
         else:
@@ -423,7 +428,10 @@ def test_the_fix_shortcuts_change_no_number(tmp_path, tiny_bed, monkeypatch):
         np.testing.assert_array_equal(out["fast"][f], out["plain"][f], err_msg=f)
         np.testing.assert_array_equal(out["follow"][f], out["plain"][f], err_msg=f)
         np.testing.assert_array_equal(out["hold"][f], out["hold_plain"][f], err_msg=f)
+        np.testing.assert_array_equal(out["offset"][f], out["offset_plain"][f], err_msg=f)
     assert not np.array_equal(out["hold"]["timeseries"], out["fast"]["timeseries"])  # a hold is another scheme
+    # and the offset another schedule of the samples
+    assert not np.array_equal(out["offset"]["fluid"], out["hold"]["fluid"])
 
 
 def _contact_sum_after_restart(tmp_path, scene):
@@ -465,24 +473,29 @@ def test_one_and_two_ranks_give_the_same_profile(tmp_path, tiny_bed):
         np.testing.assert_allclose(two[k], one[k], rtol=1e-10, atol=1e-11 * np.max(np.abs(one[k])))
 
 
-def test_restarted_run_continues_with_the_same_fluid(tmp_path, tiny_bed):
+@pytest.mark.parametrize("schedule", [{}, {"hold": 5, "offset": "on"}], ids=["every-step", "offset"])
+def test_restarted_run_continues_with_the_same_fluid(tmp_path, tiny_bed, schedule):
     """2N steps in one go against N steps, restart file, N more, on the bed at rest, where
     the DEM is trivially the same (a moving bed is not: LIGGGHTS recomputes velocity-dependent
     forces at every setup, so two runs of N steps differ from one of 2N even without restart).
     N = 150 with a fluid solve every 20 steps, so the restart falls in the middle of an
     averaging block; at d u_*/nu = 300 the drag linearisation is still far from converged
-    after 15 updates, so a lost or stale state would show."""
+    after 15 updates, so a lost or stale state would show.  With the offset (hold 5, 2 ranks)
+    the samples fall 5 steps before the multiples of 10, each summed over the ranks without
+    waiting: the restart file then holds the sample of step 145, completed before it is
+    written, in the open block."""
     zlo = tiny_bed.surface - TINY.column_depth
-    common = {"zlo": zlo, "zhi": TINY.box_height, "update": 20, "ustar": 1.5, "nu": 0.005}
+    common = {"zlo": zlo, "zhi": TINY.box_height, "update": 20, "ustar": 1.5, "nu": 0.005, **schedule}
+    nprocs = 2 if schedule else 1
     for d in ("whole", "first", "second"):
         (tmp_path / d).mkdir()
     _run(tmp_path / "whole", "static_bed.in", {**common, "restart_in": str(tiny_bed.restart), "steps": 300,
-                                               "profile_every": 150})
+                                               "profile_every": 150}, nprocs=nprocs)
     _run(tmp_path / "first", "static_bed.in", {**common, "restart_in": str(tiny_bed.restart), "steps": 150,
-                                               "profile_every": 150})
+                                               "profile_every": 150}, nprocs=nprocs)
     _run(tmp_path / "second", "static_bed.in", {**common, "profile_every": 150,
                                                 "restart_in": str(tmp_path / "first" / "static_bed.restart"),
-                                                "steps": 150})
+                                                "steps": 150}, nprocs=nprocs)
     sw, _, whole = rawio.read_fluid_profiles(tmp_path / "whole" / "static_bed_profile.txt")
     sf, _, first = rawio.read_fluid_profiles(tmp_path / "first" / "static_bed_profile.txt")
     ss, _, again = rawio.read_fluid_profiles(tmp_path / "second" / "static_bed_profile.txt")
@@ -513,6 +526,8 @@ def test_restarted_run_continues_with_the_same_fluid(tmp_path, tiny_bed):
     (("buoyancy off", "buoyancy off hold 3"), "sample = 10 must be a multiple of hold = 3"),
     (("buoyancy off", "buoyancy off hold 0"), "hold = 0 is out of range"),
     (("buoyancy off", "buoyancy off hold 5 forces 5"), "hold = 5 cannot be combined with forces = 5"),
+    (("buoyancy off", "buoyancy off hold 10 offset on"), "offset on needs hold > 1 and sample > hold"),
+    (("buoyancy off", "buoyancy off offset yes"), "keyword offset takes on or off, got 'yes'"),
     (("buoyancy off", "buoyancy off Rc 0"), "Rc = 0 is out of range: must be > 0"),
     (("buoyancy off", "buoyancy off kappa -0.4"), "kappa = -0.4 is out of range: must be > 0"),
     (("buoyancy off", "buoyancy off cdinf -1"), "cdinf = -1 is out of range: must be >= 0"),
