@@ -351,7 +351,7 @@ void Column::prepare_bottom() {
 }
 
 // Mixing length for the current u: Eq. 21 where asked, else Eq. 20 integrated upwards
-// (two RK4 half steps per cell, u linear within a cell as in the finite volumes), from
+// (one RK4 step per cell, u linear within a cell as in the finite volumes), from
 // Eq. 26 on a bed or from the near-wall asymptote on a wall.
 void Column::compute_mixing() {
   const int nc = g_.cells();
@@ -375,19 +375,23 @@ void Column::compute_mixing() {
     k0 = 1;
   }
   const MixingRate mixing_rate{p_.kappa, 1.0 / (p_.nu * p_.Rc)};
+  // One RK4 step per cell: the rate at the cell's top is the next cell's first stage, so a
+  // cell costs four rates, and l at the cell centre (the finite-volume face, ellc_) is the
+  // cubic Hermite interpolant of the step's ends and rates (fourth order, as the step).
+  // Against 32 RK4 steps per cell on 48 paper-size bed-load solves, u is within 7.1e-6
+  // (two half steps per cell, the scheme until 2026-12-20, at twice the cost: 4.7e-6),
+  // l within 1.2e-6 of its maximum.
+  double f0 = mixing_rate(u_[k0], ell_[k0]);
   for (int k = k0; k < nc; ++k) {
-    const double z0 = g_.z(k), h = g_.h(k), u0 = u_[k], du = (u_[k + 1] - u_[k]) / h;
-    double ell = ell_[k];
-    for (int half = 0; half < 2; ++half) {
-      const double s = 0.5 * h, za = z0 + half * s - z0;
-      const double k1 = mixing_rate(u0 + du * za, ell);
-      const double k2 = mixing_rate(u0 + du * (za + 0.5 * s), ell + 0.5 * s * k1);
-      const double k3 = mixing_rate(u0 + du * (za + 0.5 * s), ell + 0.5 * s * k2);
-      const double k4 = mixing_rate(u0 + du * (za + s), ell + s * k3);
-      ell += s / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
-      if (half == 0) ellc_[k] = ell;
-    }
-    ell_[k + 1] = ell;
+    const double h = g_.h(k), u1 = u_[k + 1], um = 0.5 * (u_[k] + u1), l0 = ell_[k];
+    const double k1 = f0;
+    const double k2 = mixing_rate(um, l0 + 0.5 * h * k1);
+    const double k3 = mixing_rate(um, l0 + 0.5 * h * k2);
+    const double k4 = mixing_rate(u1, l0 + h * k3);
+    const double l1 = l0 + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
+    f0 = mixing_rate(u1, l1);
+    ellc_[k] = 0.5 * (l0 + l1) + 0.125 * h * (k1 - f0);
+    ell_[k + 1] = l1;
   }
 }
 

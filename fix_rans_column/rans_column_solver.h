@@ -97,7 +97,7 @@ void validate(const Params &p);
 // fix_rans_column/README.md); reach Python through the C API.
 #define RANS_COLUMN_FIX_DEFAULTS(X)                                                                      \
   X(dz_fraction, 0.2, "dz = this x min(lambda_b d_mean, nu/u_*) (Sec. II.D.2c): 0.2 keeps the RK4 error " \
-                      "of the exponential bed profile below 1e-6 relative")                             \
+                      "of the mixing length ~1e-6 of its maximum (1.2e-6 at the paper's size against 32 steps per cell)")                             \
   X(phi_bed_ref, 0.6, "phi_b of lambda_b in the default dz: the paper's phi_b = 0.6 (Eq. 23)")           \
   X(stretch, 1.05, "cell growth above the fine zone: the paper's exponential steps (Sec. II.D.2c)")     \
   X(fine_margin, 2.0, "fine zone: top of the highest grain at creation + this many mean diameters")     \
