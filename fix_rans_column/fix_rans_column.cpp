@@ -667,8 +667,10 @@ void FixRansColumn::build_list() {
       held[i][2] = kNeverHeld;
     }
     // out of the column until the next build: no held force (it gets none until the next
-    // evaluation, as a grain out of the column at the last one)
-    if (hold) std::fill(hold[i], hold[i] + stride, 0.0);
+    // evaluation, as a grain out of the column at the last one); written only where it is
+    // not zero already (most of the deep bed), a read being cheaper than a write
+    if (hold && std::any_of(hold[i], hold[i] + stride, [](double h) { return h != 0.0; }))
+      std::fill(hold[i], hold[i] + stride, 0.0);
   }
   list_nlocal_ = nlocal;
   list_lastcall_ = neighbor->lastcall;

@@ -148,13 +148,6 @@ void drag_linearised(const Params &p, double d, double u0, const double v[3], do
   force = c * dx;
 }
 
-double sphere_volume_below(double zc, double r, double zz) {
-  const double h = zz - (zc - r);
-  if (h <= 0.0) return 0.0;
-  if (h >= 2.0 * r) return 4.0 / 3.0 * kPi * r * r * r;
-  return kPi * h * h * (3.0 * r - h) / 3.0;
-}
-
 // ---------------------------------------------------------------------------
 // Column
 

@@ -246,8 +246,14 @@ inline double drag_coefficient(const Params &p, double d, double slip) { return 
 void drag_linearised(const Params &p, double diameter, double u0, const double v[3], double &beta,
                      double &force);
 
-// Volume of the part of a sphere (centre zc, radius r) below height zz.
-double sphere_volume_below(double zc, double r, double zz);
+// Volume of the part of a sphere (centre zc, radius r) below height zz.  Inline: the
+// samples call it for every grain (Column::add_grain).
+inline double sphere_volume_below(double zc, double r, double zz) {
+  const double h = zz - (zc - r);
+  if (h <= 0.0) return 0.0;
+  if (h >= 2.0 * r) return 4.0 / 3.0 * kPi * r * r * r;
+  return kPi * h * h * (3.0 * r - h) / 3.0;
+}
 
 class Column {
  public:
