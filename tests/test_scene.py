@@ -178,6 +178,39 @@ def test_the_scene_identity_follows_its_hold():
     assert light.hold_every == 1 and light.key() == dataclasses.replace(light, fluid_hold=1).key()
 
 
+def test_the_default_hold_takes_its_samples_offset():
+    """fluid_sample_offset: on with the default hold wherever the sample interval is longer
+    than the hold (the samples then fall hold steps before its multiples, all on
+    evaluations), off with a hold given (which keeps the scheme and the identity it had) and
+    at every step; given, it is checked and named in the identity, and the deck gets it."""
+    from types import SimpleNamespace
+    from sedtrans import records
+    from sedtrans.deckvalues import transport_values
+    default = Scene(density_ratio=2.0, shields=0.3)
+    assert default.sample_offset
+    assert dataclasses.replace(default, fluid_sample_offset=False).key() != default.key()
+    assert dataclasses.replace(default, fluid_sample_offset=True).key() == default.key()
+    given = Scene(density_ratio=2.0, shields=0.3, fluid_hold=15, fluid_sample=30)
+    assert not given.sample_offset
+    assert dataclasses.replace(given, fluid_sample_offset=False).key() == given.key()
+    offset = dataclasses.replace(given, fluid_sample_offset=True).validate()
+    assert offset.sample_offset and offset.key() not in (given.key(), default.key())
+    assert not Scene(density_ratio=2.0, shields=0.3, fluid_hold=1).sample_offset
+    assert not Scene(density_ratio=2.0, shields=0.3, fluid_sample=10).sample_offset  # hold 10 = sample
+    assert not Scene(density_ratio=1.1, shields=0.3, reynolds=0.5).sample_offset    # every step
+    with pytest.raises(SceneError, match=r"^fluid_sample_offset = True .*fluid_hold = 1, fluid_sample = 10"):
+        Scene(density_ratio=2.0, shields=0.3, fluid_hold=1, fluid_sample_offset=True).validate()
+    with pytest.raises(SceneError, match=r"^fluid_sample_offset = 'yes' .*must be None, True or False"):
+        Scene(density_ratio=2.0, shields=0.3, fluid_sample_offset="yes").validate()
+    # --param fluid_sample_offset=false (the command line's text) is the boolean
+    from sedtrans.cli import _value
+    assert _value("false") is False and _value("True") is True and _value("none") is None
+    bed = SimpleNamespace(surface=10.0, info={"base_top": 1.0})
+    iv = records.Intervals(dt=1e-3, timeseries=160, profile=1600, snapshot=3200, segment=32000)
+    assert transport_values(default, bed, iv, "bed.restart", 100)["fluid_sample_offset"] == "on"
+    assert transport_values(given, bed, iv, "bed.restart", 100)["fluid_sample_offset"] == "off"
+
+
 def test_the_default_hold_follows_the_drag_relaxation_time():
     """The default hold (AUTO_HOLD_FRACTION, AUTO_HOLD_MAX): the largest N <= 15 with
     N dt <= 0.065 t_d dividing the solve interval (and a given sample interval), the samples

@@ -45,6 +45,8 @@ SUMMARY_ORDER = {**dict(list(SUMMARY_ORDER.items())[:1]), "q_sat_mass": "rho_p p
 def _value(text: str):
     if text.lower() == "none":
         return None
+    if text.lower() in ("true", "false"):  # e.g. --param fluid_sample_offset=false
+        return text.lower() == "true"
     for kind in (int, float):
         try:
             return kind(text)

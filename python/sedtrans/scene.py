@@ -77,7 +77,9 @@ FORCE_HOLD_FRACTION = 0.1
 #: samples every 30 steps (the default) and +0.27% +- 0.12% with one sample per solve, and
 #: the fix's own time fell from 8-10% of a one-rank run to 2.7-2.9% (3.3-3.5% on 2 ranks,
 #: where every rank solves the column) and 2.2-2.4% (README, "Holding the whole fluid
-#: force").  Light grains get a short hold or none (s = 2.65, R_e = 1: 2 steps).
+#: force"); with the samples offset (fluid_sample_offset) and the cheaper solve of
+#: c119ed0, 2.6% on one rank and 2.35-2.57% on two.  Light grains get a short hold or none
+#: (s = 2.65, R_e = 1: 2 steps).
 AUTO_HOLD_FRACTION = 0.065
 AUTO_HOLD_MAX = 15
 #: With the default hold the samples are taken on the evaluations, the sparsest up to this
@@ -264,8 +266,9 @@ class Scene:
         the samples then on the evaluations, up to every 30 steps): 15 steps and samples
         every 30 steps in the paper's bed load (s = 2, R_e = 10) and in air, 2 steps at
         s = 2.65, R_e = 1, every step for lighter or slower grains.  The fix's own time
-        falls from 8-10% of a one-rank paper-size bed-load run (every step) to 2.7-2.9%
-        there (3.3-3.5% on 2 ranks), the fix and the recording together to ~3.0-3.2%.  Over paired 10 sqrt(d/g) windows from
+        falls from 8-10% of a one-rank paper-size bed-load run (every step) to 2.6% there
+        (2.35-2.57% on 2 ranks) with the samples offset (``fluid_sample_offset``), the fix
+        and the recording together to ~2.8-2.9%.  Over paired 10 sqrt(d/g) windows from
         the same 10 paper-size states (``bench paired``) the flux moves by +0.20% +- 0.09%
         (+0.05% +- 0.11% at N = 10; README, "Holding the whole fluid force").  The default
         hold came on 2026-12-20: a scene it holds has another identity (``key``) than the
@@ -292,7 +295,14 @@ class Scene:
         each solve in a pass of its own, so that the solve sees the grains of its own step.
         ``None`` (default): True with the default hold, False otherwise (an explicit
         ``fluid_hold`` keeps the scheme and the identity it had).  A scene sampled with the
-        offset names it in its identity (``key``).
+        offset names it in its identity (``key``).  Over paired 10 sqrt(d/g) windows from
+        10 paper-size bed-load states the default hold with the offset is +0.03% +- 0.08%
+        from every step, without it +0.28% +- 0.08%; at Theta = 0.2 (200 d) -0.18% +- 0.27%
+        and -0.40% +- 0.29%; in 100 d air boxes -0.06% +- 0.39% and -0.52% +- 0.38% (none
+        resolved).  It removes the samples' own passes and the ranks' waits at the samples:
+        with the cheaper solve of the same day the fix's own time in a paper-size segment
+        fell from 3.34-3.43% to 2.35-2.57% on 2 ranks and from 2.86-2.93% to 2.6% on one
+        (README, "The defaults").
     neighbor_skin : float or None
         LIGGGHTS neighbour-list skin (d).  ``None``: 0.3 d in bed load (the lists are
         rebuilt every few hundred steps), 1.0 d from s = 10 on (saltating grains fly at up to
