@@ -22,7 +22,7 @@ const double kBedPhi = 0.05;
 // the distance left to the fixed point, estimated from the contraction q = c / c_before as
 // c q / (1 - q), is below kFixedPointTol.  A warm start contracts by ~1/40 per iteration
 // (paper-size bed load: changes ~5e-3, 2e-4, 7e-7, 1.5e-8), where it stops after the
-// change of 1.5e-8 with ~4e-10 left; at the slowest contraction seen (0.976, a cold start
+// change of 1.5e-8 with ~3e-10 left; at the slowest contraction seen (0.976, a cold start
 // at R_e = 1000) it goes on to a change of ~2.5e-11.  1e-9 is far below the RK4 error of
 // the mixing length (~1e-6, dz_fraction).  (Until 2026-12-20 every change had to fall
 // below 1e-11: one or two more mixing integrations per solve, u within 1e-9 of this.)
