@@ -297,7 +297,8 @@ class Scene:
         ``fluid_hold`` keeps the scheme and the identity it had).  A scene sampled with the
         offset names it in its identity (``key``).  Over paired 10 sqrt(d/g) windows from
         10 paper-size bed-load states the default hold with the offset is +0.03% +- 0.08%
-        from every step, without it +0.28% +- 0.08%; at Theta = 0.2 (200 d) -0.18% +- 0.27%
+        from every step, without it +0.28% +- 0.08% (again with the one-step RK4 of Eq. 20:
+        +0.13% +- 0.09% and +0.23% +- 0.10%); at Theta = 0.2 (200 d) -0.18% +- 0.27%
         and -0.40% +- 0.29%; in 100 d air boxes -0.06% +- 0.39% and -0.52% +- 0.38% (none
         resolved).  It removes the samples' own passes and the ranks' waits at the samples:
         with the cheaper solve of the same day the fix's own time in a paper-size segment
