@@ -104,8 +104,9 @@ SKIPS_MAX_SHIELDS = 1.0
 UNSUPPORTED_GEOMETRY: dict = {}  # both geometries are supported (the map's periodic cases pass)
 
 
-#: Scene parameters newer than existing runs, left out of Scene.key() when None (their default).
-KEY_OMITS_AT_DEFAULT = ("fluid_hold", "fluid_hold_order", "fluid_sample_offset")
+#: Scene parameters newer than existing runs, left out of Scene.key() when None (their default);
+#: fluid_hold_order and fluid_sample_offset enter it by what they resolve to (Scene.key).
+KEY_OMITS_AT_DEFAULT = ("fluid_hold",)
 
 
 class SceneError(ValueError):
@@ -707,19 +708,16 @@ class Scene:
         for name in KEY_OMITS_AT_DEFAULT:
             if d[name] is None:
                 del d[name]
-        # a hold's order is part of its numerics: a run held to first order names it, so that
-        # it is never resumed as a zero-order one; the zero-order hold (the default, the only
-        # scheme before fluid_hold_order) keeps the identity it had, whether the order is
-        # given or not
-        d.pop("fluid_hold_order", None)
-        if self.hold_every > 1 and self.hold_order != 0:
-            d["fluid_hold_order"] = self.hold_order
-        # the samples' schedule is part of the numerics: a scene sampled with the offset (the
-        # default hold's from 2026-12-20 on) names it; the samples on the multiples keep the
-        # identity they had
-        d.pop("fluid_sample_offset", None)
-        if self.sample_offset:
-            d["fluid_sample_offset"] = True
+        # numerics named by what they resolve to, and only where that is not the scheme the
+        # runs made before the parameter had, whether it is given or not: a hold to first
+        # order (never resumed as a zero-order one), samples offset by the hold (the default
+        # hold's from 2026-12-20 on)
+        resolved = {"fluid_hold_order": self.hold_order if self.hold_every > 1 and self.hold_order != 0 else None,
+                    "fluid_sample_offset": True if self.sample_offset else None}
+        for name, value in resolved.items():
+            d.pop(name, None)
+            if value is not None:
+                d[name] = value
         blob = json.dumps(d, sort_keys=True).encode()
         return hashlib.sha256(blob).hexdigest()[:16]
 
