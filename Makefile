@@ -4,8 +4,12 @@
 #   make          build/liggghts, build/librans_column.so, .venv (incremental)
 #   make test     the whole test suite (pytest)
 #   make demo     the main job on its default scene
-#   make bench    the benchmark (hours: knobs at the paper's size, cost, scaling, Yade; not a test)
-#   make bench-quick  the same knobs on small boxes (~30 min)
+#   make bench    the benchmark (hours: cost, knobs at the paper's size, scaling, Yade; not a
+#                 test): tools/bench.py; tables in bench/results/ (committed)
+#   make bench-quick  cost and the costliest knobs on small boxes: bench/results/cost-quick.json,
+#                 knobs-quick.json
+#   make stress   the stability map (every corner case in a small box; resumable):
+#                 tools/stress.py into stress/out/, its table copied to docs/stress.csv
 #   make clean    remove build outputs (keeps the verified source in downloads/)
 #   make distclean  also remove .venv and downloads/
 
@@ -31,7 +35,7 @@ JOBS      ?= $(shell nproc 2>/dev/null || echo 2)
 LIGGGHTS_CXXFLAGS := -O2 -funroll-loops -fstrict-aliasing -fPIC -std=c++17 -Wall -Wno-class-memaccess
 SOLVER_CXXFLAGS   := -O2 -std=c++17 -Wall -Wextra -fPIC
 
-.PHONY: all engine test demo bench bench-quick clean distclean FORCE
+.PHONY: all engine test demo bench bench-quick stress clean distclean FORCE
 
 all: engine $(BUILD)/librans_column.so $(VENV)/.installed
 
@@ -84,23 +88,25 @@ test: all
 demo: all
 	$(PY) -m sedtrans.demo
 
-# The benchmark of issue 9 (python/sedtrans/bench.py), from a copy of the engine so that a
-# rebuild cannot interrupt it; outputs in bench/out, cached runs in bench/cache (git-ignored).
-BENCH_ENV = SEDTRANS_LIGGGHTS=$(abspath $(BUILD))/liggghts-bench
+# The benchmark (tools/bench.py), from a copy of the engine so that a rebuild cannot
+# interrupt it.  Each step writes its table to bench/results/<name>.json (committed: the
+# documentation's tables are rendered from them) and its whole record and figures to
+# bench/out/; runs are cached in bench/cache (both git-ignored).
+BENCH = SEDTRANS_LIGGGHTS=$(abspath $(BUILD))/liggghts-bench $(PY) tools/bench.py
 bench: all
 	cp -L $(BUILD)/liggghts $(BUILD)/liggghts-bench
-	$(BENCH_ENV) $(PY) -m sedtrans.bench cost
-	$(BENCH_ENV) $(PY) -m sedtrans.bench knobs
-	$(BENCH_ENV) $(PY) -m sedtrans.bench scaling
-	$(BENCH_ENV) $(PY) -m sedtrans.bench peer
+	$(BENCH) cost
+	$(BENCH) knobs
+	$(BENCH) scaling
+	$(BENCH) peer
 
 bench-quick: all
 	cp -L $(BUILD)/liggghts $(BUILD)/liggghts-bench
-	$(BENCH_ENV) $(PY) -m sedtrans.bench cost --steps 1000 --repeats 1
-	$(BENCH_ENV) $(PY) -m sedtrans.bench knobs --quick --reference bedload --reference saltation --window 150,350 --knobs '$(QUICK_KNOBS)'
+	$(BENCH) cost --steps 1000 --repeats 1 --name cost-quick
+	$(BENCH) knobs --quick --reference bedload --reference saltation --window 150,350 --knobs '$(QUICK_KNOBS)'
 
 # bench-quick's knobs: the skips with the largest effect on the wall time
-QUICK_KNOBS = {"steps_per_contact": [25.0, 50.0, 15.0], "fluid_forces_every": [1, 10], "fluid_hold": [1, 10], "frozen_depth": [6.0]}
+QUICK_KNOBS = {"steps_per_contact": [25.0, 50.0, 15.0], "fluid_hold": [1, 10], "frozen_depth": [6.0]}
 
 # The reproduction campaign of issue 10 (python/sedtrans/reproduce.py): the sweeps of
 # reproduce/quick (about half an hour on 2 cores) or reproduce/full (the paper's size),
@@ -112,14 +118,13 @@ reproduce-quick: all
 reproduce: all
 	$(PY) -m sedtrans.reproduce full
 
-# The stability map of issue 11 (python/sedtrans/stress.py): every corner case in small
-# boxes, resumable, into stress/out/ (git-ignored); the table and map it writes are copied
-# to docs/, which the README embeds.  Run from a copy of the engine, so that a rebuild
-# during the campaign does not interrupt it.
-.PHONY: stress
+# The stability map (tools/stress.py): every corner case in small boxes, resumable, into
+# stress/out/ (git-ignored); the table and the map it writes are copied to docs/stress.csv
+# and docs/stress_map.png (committed: the map's data and picture).  Run from a copy of the
+# engine, so that a rebuild during the campaign does not interrupt it.
 stress: all
 	cp -L $(BUILD)/liggghts $(BUILD)/liggghts-stress
-	SEDTRANS_LIGGGHTS=$(abspath $(BUILD))/liggghts-stress $(PY) -m sedtrans.stress run --docs docs
+	SEDTRANS_LIGGGHTS=$(abspath $(BUILD))/liggghts-stress $(PY) tools/stress.py run --docs docs
 
 clean:
 	rm -rf $(BUILD)

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import shutil
+import sys
 from pathlib import Path
 
 import pytest
@@ -10,6 +11,8 @@ from sedtrans import engine
 from sedtrans.scene import RunControl, Scene
 
 REPO = engine.repo_root()
+# the campaign tools (tools/bench.py, peer.py, stress.py) are scripts, not part of the package
+sys.path.insert(0, str(REPO / "tools"))
 
 
 def pytest_configure(config):

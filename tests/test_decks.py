@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import subprocess
 
+import numpy as np
 import pytest
 
 from sedtrans import decks, engine, rawio
@@ -66,3 +67,64 @@ def test_contact_constants_live_in_contacts_in_only():
     assert scene.friction == CONTACT_DEFAULTS["mu"] == 0.5
     text = decks.render("transport.in", contact_values(scene))
     assert "variable        kn          index 20000.0" in text
+
+
+def test_the_transport_deck_declares_its_extension_points_empty_by_default():
+    params = decks.template_parameters("transport.in")
+    assert params["extra_records"] == "/dev/null" and params["extra_fix_keywords"] == '""'
+    assert set(decks.EXTENSION_POINTS.values()) <= set(params)
+    text = decks.render("transport.in", {}, records="more.in", fix_keywords=["dz", 1.5, "dzmax", 1.5])
+    assert "variable        extra_records index more.in" in text
+    assert 'variable        extra_fix_keywords index "dz 1.5 dzmax 1.5"' in text
+
+
+@pytest.mark.parametrize("template,kw,message", [
+    ("settling.in", {"records": "more.in"}, "settling.in declares no extension point extra_records"),
+    ("settling.in", {"fix_keywords": ["dz", 1]}, "settling.in declares no extension point extra_fix_keywords"),
+    ("transport.in", {"fix_keywords": ["dz", "1 &"]}, "fix keyword '1 &' is empty or holds white space"),
+    ("transport.in", {"fix_keywords": ["#", "x"]}, "fix keyword '#'"),
+    ("transport.in", {"fix_keywords": [""]}, "fix keyword '' is empty"),
+])
+def test_a_bad_extension_is_refused_by_name(template, kw, message):
+    with pytest.raises(decks.DeckError, match=message):
+        decks.render(template, {}, **kw)
+    with pytest.raises(decks.DeckError, match="extra_records is given twice"):
+        decks.render("transport.in", {"extra_records": "a.in"}, records="b.in")
+
+
+def _transport(directory, bed, nprocs=1, **extensions):
+    from sedtrans.deckvalues import transport_values
+    from sedtrans.run import intervals
+
+    from conftest import QUICK, TINY
+    directory.mkdir()
+    values = transport_values(TINY, bed, intervals(TINY, QUICK), bed.restart, 4 * TINY.update_every)
+    decks.write_deck(directory / "transport.in", "transport.in", values, **extensions)
+    engine.run_deck("transport.in", directory, nprocs=nprocs)
+    return directory
+
+
+def test_the_extension_points_add_to_a_run_and_leave_its_records_alone(tmp_path, cache):
+    """Extra records (a file of commands included before run) leave the run's own records
+    bit for bit as they are without them; extra fix keywords reach the fix (here the grid
+    spacing dz of 1 d, on 2 ranks: the include is read by the first rank)."""
+    from sedtrans.bed import prepare_bed
+
+    from conftest import TINY
+    bed = prepare_bed(TINY, cache=cache)
+    (tmp_path / "more.in").write_text("compute more_ke all ke\n"
+                                      "fix more all ave/time ${fluid_update} 1 ${fluid_update} c_more_ke file more.txt\n")
+    plain = _transport(tmp_path / "plain", bed)
+    more = _transport(tmp_path / "more", bed, records=tmp_path / "more.in")
+    for name in ("seg_timeseries.txt", "seg_budget.txt", "seg_fluid.txt", "seg_grains.txt", "segment.restart"):
+        assert (plain / name).read_bytes() == (more / name).read_bytes(), name
+    steps, ke = rawio.read_ave_time(more / "more.txt")
+    assert list(steps) == [TINY.update_every * k for k in range(5)] and (ke[1:] > 0).all()  # from the bed's step 0
+    assert not (plain / "more.txt").exists()
+    grid = _transport(tmp_path / "grid", bed, nprocs=2, records=tmp_path / "more.in", fix_keywords=["dz", 1.0, "dzmax", 1.0])
+    _, _, fluid = rawio.read_fluid_profiles(grid / "seg_fluid.txt")
+    _, _, default = rawio.read_fluid_profiles(plain / "seg_fluid.txt")
+    spacing = np.diff(fluid["z"][-1])
+    assert spacing[:-1] == pytest.approx(1.0, abs=1e-9) and 0.0 < spacing[-1] <= 1.0  # the last cell ends at zhi
+    assert np.diff(default["z"][-1]).min() < 0.1  # the default grid: 0.2 nu/u_* at the bed
+    assert (grid / "more.txt").exists()

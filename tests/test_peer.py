@@ -1,4 +1,4 @@
-"""sedtrans.peer without running Yade: the units of the comparison on made-up numbers, the driver's output."""
+"""tools/peer.py without running Yade: the units of the comparison on made-up numbers, the driver's output."""
 from __future__ import annotations
 
 import json
@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from sedtrans import peer
+import peer
 from sedtrans.scene import Scene
 
 # The lines of the example that the scaling reads or changes, with its values (the rest does not matter here).
@@ -161,7 +161,7 @@ def _installed_example():
         return None
 
 
-@pytest.mark.skipif(_installed_example() is None, reason="Yade's example is not installed (bench/install_yade.sh)")
+@pytest.mark.skipif(_installed_example() is None, reason="Yade's example is not installed (tools/install_yade.sh)")
 def test_the_installed_example_takes_every_substitution_and_scales_to_the_issues_cell():
     source = peer.read_example(_installed_example())
     peer.substituted(source, 26)

@@ -481,14 +481,14 @@ def test_fluid_forces_held_between_recomputations_keep_flux_and_budget(tiny_resu
 
 
 def test_with_every_skip_off_the_flux_is_the_landed_one(default_runs, tmp_path, cache):
-    """Every skip of the benchmark off at once (``bench.LANDED``: t_c/50, the fluid at each
-    grain recomputed every step, the landed skin, no frozen bed, a poured bed): on four beds
+    """Every skip of the benchmark off at once (``LANDED`` of tools/bench.py: t_c/50, the
+    fluid force evaluated every step (no hold), the landed skin, no frozen bed, a poured bed): on four beds
     the same flux as the defaults (the mean paired difference within three standard errors
     of the differences; each bed is settled at its run's time step, so the pairs share the
     grains and the initial packing, not the settled positions), and the fluid budget still
     closes."""
-    from sedtrans.bench import LANDED
-    assert LANDED["steps_per_contact"] == 50.0 and LANDED["fluid_forces_every"] is None
+    from bench import LANDED  # tools/bench.py
+    assert LANDED["steps_per_contact"] == 50.0 and LANDED["fluid_hold"] == 1
     for b in _paired_differences_agree(default_runs, LANDED, tmp_path, cache):
         s = b.summary
         assert abs(s["fluid_force_mismatch"]) < 3 * s["fluid_force_mismatch_err"] + 1e-3 * TINY.shields

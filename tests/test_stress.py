@@ -1,5 +1,5 @@
-"""The short stability campaign (issue 11): a handful of the hardest corners of
-sedtrans.stress, run for real, and the measures and scene rules the map rests on."""
+"""The short stability campaign: a handful of the hardest corners of tools/stress.py,
+run for real, and the measures and scene rules the map rests on."""
 from __future__ import annotations
 
 import math
@@ -8,7 +8,7 @@ import warnings
 import numpy as np
 import pytest
 
-from sedtrans import stress
+import stress
 from sedtrans.scene import HOLD_FRACTION, SUPPORTED_RANGE, Scene, SceneError
 
 
@@ -20,9 +20,11 @@ def quick_map(tmp_path_factory, cache):
     return out, {r["case"]: r for r in rows}
 
 
-#: the light-grain holds of 1000 steps solve the fluid further apart than t_d/2 (warned
-#: about): their exchange holds only on time average, so the exchange check is not theirs
-INSIDE = [n for n in stress.QUICK_CASES if not n.startswith("light_hold")]
+#: the far corners: light grains whose fluid is solved 1000 steps (35 drag relaxation times)
+#: apart, warned about (their exchange holds only on time average, so the exchange check is
+#: not theirs), and a hold of 100 steps beyond the rule Scene.validate refuses it by
+FAR = ("light_update1000", "hold100_unguarded")
+INSIDE = [n for n in stress.QUICK_CASES if n not in FAR]
 
 
 @pytest.mark.slow
@@ -51,16 +53,27 @@ def test_momentum_budget_holds_to_round_off_at_the_corners(quick_map):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["light_hold1000", "light_hold1000_unguarded"])
-def test_a_long_hold_of_the_fluid_stays_stable(quick_map, name):
-    """Holding the fluid at the grains for 1000 steps (10 drag relaxation times of these
-    light grains): the drag is still evaluated every step with the grain's velocity, so the
-    run stays finite, in the box, without overlaps (it lost grains within 4 sqrt(d/g) when
-    the drag itself was held)."""
+@pytest.mark.parametrize("name", FAR)
+def test_a_far_corner_stays_stable(quick_map, name):
+    """Fluid solves 35 drag relaxation times apart (the drag still evaluated every step with
+    the grain's velocity), and the whole fluid force held for 100 steps, 0.43 t_d in bed load
+    (beyond Scene.validate's 0.1 t_d, within forward Euler's 2 t_d): the run stays finite, in
+    the box, without overlaps."""
     row = quick_map[1][name]
     assert row["status"] == "ok", row["message"]
     for check in ("finite", "left_box", "tunnel", "overlap"):
         assert row["checks"][check] is True, check
+
+
+@pytest.mark.slow
+def test_an_unguarded_case_runs_what_the_rules_refuse(quick_map):
+    """hold100_unguarded is refused by Scene.validate, ran with the rules lifted, and the
+    rules are back afterwards."""
+    case = next(c for c in stress.CASES if c.name == "hold100_unguarded")
+    with pytest.raises(SceneError, match=r"^fluid_hold = "):
+        case.scene().validate()
+    row = quick_map[1]["hold100_unguarded"]
+    assert row["status"] == "ok" and row["hold_time"] == pytest.approx(100 * case.scene().timestep)
 
 
 @pytest.mark.slow
@@ -120,14 +133,14 @@ def test_a_scene_outside_the_supported_range_is_warned_about_with_the_reason(nam
 
 
 def test_the_skips_at_a_high_shields_number_are_warned_about():
-    """Above SKIPS_MAX_SHIELDS the held fluid and a time step above t_c/50 cost the exchange a few per cent of
-    Theta (make stress at Theta = 3): warned about, and not once the skips are off."""
+    """Above SKIPS_MAX_SHIELDS a time step above t_c/50 costs the exchange a few per cent of
+    Theta (make stress at Theta = 3): warned about, and not once the skip is off."""
     from sedtrans.scene import SKIPS_MAX_SHIELDS
-    with pytest.warns(UserWarning, match=r"^shields = 3 with fluid_forces_every = None and steps_per_contact = 15"):
+    with pytest.warns(UserWarning, match=r"^shields = 3 with .*steps_per_contact = 15"):
         Scene(density_ratio=2.0, shields=3.0).validate()
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        Scene(density_ratio=2.0, shields=3.0, fluid_forces_every=None, steps_per_contact=50.0).validate()
+        Scene(density_ratio=2.0, shields=3.0, steps_per_contact=50.0).validate()
         Scene(density_ratio=2.0, shields=SKIPS_MAX_SHIELDS).validate()
 
 
@@ -137,3 +150,17 @@ def test_the_default_scene_is_inside_the_supported_range():
         Scene(density_ratio=2.0, shields=0.3).validate()
         Scene(density_ratio=2000.0, shields=0.05).validate()
     assert math.isfinite(stress.drag_relaxation_time(Scene(density_ratio=2.0, shields=0.3)))
+
+
+def test_the_tool_runs_as_a_script_and_lists_its_cases(repo):
+    import subprocess
+    import sys
+    res = subprocess.run([sys.executable, "tools/stress.py", "list", "--only", "base,grid_dz1.5"], cwd=repo,
+                         capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    lines = res.stdout.splitlines()
+    assert [ln.split()[0] for ln in lines] == ["base", "grid_dz1.5"] and lines[1].endswith("dz 1.5 dzmax 1.5")
+    res = subprocess.run([sys.executable, "tools/stress.py", "list", "--only", "nosuchcase"], cwd=repo,
+                         capture_output=True, text=True)
+    assert res.returncode == 2 and "unknown case 'nosuchcase'" in res.stderr
+

@@ -9,20 +9,33 @@ template parameter without a value keeps its default), inlines the
 alone, and writes a header stating what the deck was made from.  A user can
 run the result by hand with ``build/liggghts -in DECK`` and override any
 parameter with ``-var NAME VALUE``.
+
+A template may declare *extension points*, parameters that add to the deck
+without changing what it does by default: ``extra_records``, a file of
+LIGGGHTS commands the deck includes at run time (default ``/dev/null``), and
+``extra_fix_keywords``, words appended to a fix line (default empty).
+:func:`render` sets them from its explicit arguments ``records`` and
+``fix_keywords`` (``inputs/transport.in`` declares both, in its header).
 """
 from __future__ import annotations
 
 import re
 from pathlib import Path
-from typing import Mapping
+from typing import Mapping, Sequence
 
 from .paths import inputs_dir
 
-__all__ = ["DeckError", "inputs_dir", "template_parameters", "render", "write_deck"]
+__all__ = ["DeckError", "EXTENSION_POINTS", "inputs_dir", "template_parameters", "render", "write_deck"]
 
 _BEGIN, _END = "# --- parameters ---", "# --- end parameters ---"
 _VAR = re.compile(r'^(\s*variable\s+)(\w+)(\s+index\s+)("[^"]*"|\S+)(.*)$')
 _INCLUDE = re.compile(r"^\s*include\s+(\S+)\s*$")
+
+
+#: The extension points a template may declare: render's argument -> the template parameter.
+EXTENSION_POINTS = {"records": "extra_records", "fix_keywords": "extra_fix_keywords"}
+#: Characters a fix keyword may not hold: they would end it, quote it, continue or comment the line.
+_NOT_IN_KEYWORD = set('"\'&#')
 
 
 class DeckError(ValueError):
@@ -107,7 +120,29 @@ def template_parameters(template: str) -> dict[str, str]:
     return {name: _VAR.match(lines[i]).group(4) for name, i in _parameter_lines(lines).items()}
 
 
-def render(template: str, values: Mapping[str, object], header: str = "") -> str:
+def _extensions(template: str, known, values: Mapping[str, object], records, fix_keywords) -> dict:
+    """The values of the extension points asked for, checked against the template."""
+    words = list(fix_keywords)
+    for word in words:
+        text = str(word)
+        if not text or any(c.isspace() or c in _NOT_IN_KEYWORD for c in text):
+            raise DeckError(f"fix keyword {word!r} is empty or holds white space or one of "
+                            f"{''.join(sorted(_NOT_IN_KEYWORD))}")
+    out = {}
+    for arg, value in (("records", None if records is None else str(records)), ("fix_keywords", words or None)):
+        if value is None:
+            continue
+        name = EXTENSION_POINTS[arg]
+        if name not in known:
+            raise DeckError(f"template {template} declares no extension point {name} (for {arg} = {value!r})")
+        if name in values:
+            raise DeckError(f"{name} is given twice: as a value and as {arg} = {value!r}")
+        out[name] = value
+    return out
+
+
+def render(template: str, values: Mapping[str, object], header: str = "", *, records: str | Path | None = None,
+           fix_keywords: Sequence[object] = ()) -> str:
     """Render ``inputs/<template>`` with ``values`` for its parameters.
 
     The ``include`` lines that name files of ``inputs/`` are inlined, and the
@@ -124,14 +159,28 @@ def render(template: str, values: Mapping[str, object], header: str = "") -> str
     header : str
         Comment text (several lines allowed) put at the top of the deck,
         typically the scene the values were derived from.
+    records : str or Path, optional
+        Extension point ``extra_records``: a file of LIGGGHTS commands the deck includes
+        (at run time, relative to the run directory; the template says where).
+    fix_keywords : sequence, optional
+        Extension point ``extra_fix_keywords``: words appended to the template's fix line,
+        e.g. ``["dz", 1.5, "dzmax", 1.5]``.
 
     Raises
     ------
     DeckError
-        For an unknown parameter or a value that cannot be written.
+        For an unknown parameter, a value that cannot be written, or an extension point
+        the template does not declare.
+
+    Examples
+    --------
+    >>> deck = render("transport.in", {}, fix_keywords=["dz", 1.5])
+    >>> 'variable        extra_fix_keywords index "dz 1.5"' in deck
+    True
     """
     lines = _inlined(template)
     known = _parameter_lines(lines)
+    values = {**values, **_extensions(template, known, values, records, fix_keywords)}
     unknown = sorted(set(values) - set(known))
     if unknown:
         raise DeckError(f"template {template} has no parameter {unknown[0]!r} (it has: {', '.join(sorted(known))})")
@@ -144,10 +193,12 @@ def render(template: str, values: Mapping[str, object], header: str = "") -> str
     return "\n".join(top + [""] + lines) + "\n"
 
 
-def write_deck(path: Path, template: str, values: Mapping[str, object], header: str = "") -> Path:
-    """Render and write a deck (atomically: a partial deck never exists under its name)."""
+def write_deck(path: Path, template: str, values: Mapping[str, object], header: str = "", *,
+               records: str | Path | None = None, fix_keywords: Sequence[object] = ()) -> Path:
+    """Render (:func:`render`) and write a deck (atomically: a partial deck never exists
+    under its name)."""
     path = Path(path)
-    text = render(template, values, header)
+    text = render(template, values, header, records=records, fix_keywords=fix_keywords)
     tmp = path.with_name(path.name + ".tmp")
     tmp.write_text(text)
     tmp.replace(path)

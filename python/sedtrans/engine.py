@@ -41,9 +41,9 @@ class RunResult:
     seconds: float
 
 
-def liggghts_path() -> Path:
-    """The engine (:func:`sedtrans.paths.liggghts_binary`), checked to exist."""
-    path = liggghts_binary()
+def liggghts_path(path: Path | str | None = None) -> Path:
+    """The engine ``path``, by default :func:`sedtrans.paths.liggghts_binary`, checked to exist."""
+    path = liggghts_binary() if path is None else Path(path)
     if not path.exists():
         raise LiggghtsError(f"LIGGGHTS engine not found at {path}: run `make` at the repository root")
     return path
@@ -79,7 +79,8 @@ def _tail(path: Path, lines: int = 25) -> str:
 
 def run_deck(deck: Path | str, cwd: Path | str, *, nprocs: int = 1, log_name: str = "log.liggghts",
              variables: Mapping[str, object] | None = None, on_line: Callable[[str], None] | None = None,
-             timeout: float | None = None, extra_args: Sequence[str] = ()) -> RunResult:
+             timeout: float | None = None, extra_args: Sequence[str] = (),
+             liggghts: Path | str | None = None) -> RunResult:
     """Run one LIGGGHTS input deck.
 
     Parameters
@@ -99,6 +100,11 @@ def run_deck(deck: Path | str, cwd: Path | str, *, nprocs: int = 1, log_name: st
         Called with every line the engine prints (progress display).
     timeout : float, optional
         Seconds before the run is killed (raises :class:`LiggghtsError`).
+    extra_args : sequence of str
+        Further command-line arguments of the engine.
+    liggghts : path, optional
+        The engine to run (default :func:`sedtrans.paths.liggghts_binary`), e.g. to time
+        two builds against each other in one process.
 
     Raises
     ------
@@ -109,7 +115,7 @@ def run_deck(deck: Path | str, cwd: Path | str, *, nprocs: int = 1, log_name: st
 
     cwd = Path(cwd)
     log = cwd / log_name
-    exe = liggghts_path()
+    exe = liggghts_path(liggghts)
     cmd = [*mpi_command(nprocs), str(exe), "-in", str(deck), "-log", log_name]
     for name, value in (variables or {}).items():
         cmd += ["-var", str(name), str(value)]

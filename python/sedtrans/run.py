@@ -25,7 +25,7 @@ from .deckvalues import transport_values
 from .scene import MIN_TARGET_BLOCKS, RunControl, Scene
 from .segments import RunStore, StoreError
 
-__all__ = ["RunError", "run_scene", "build_result", "intervals"]
+__all__ = ["RunError", "run_scene", "source_state", "build_result", "intervals"]
 
 
 class RunError(StoreError):
@@ -104,7 +104,7 @@ def run_scene(scene: Scene, control: RunControl, out: Path, *, progress: bool | 
     control.validate()
     if progress is None:
         progress = sys.stderr.isatty()
-    source = _source_state(scene, start_from) if start_from is not None else None
+    source = source_state(scene, start_from) if start_from is not None else None
     commit = results.git_commit()  # the code the run started with (the tree may change under a long run)
     with RunStore(out) as store:
         store.claim({"scene": scene.to_dict(), "control": control.to_dict(),
@@ -124,8 +124,34 @@ def run_scene(scene: Scene, control: RunControl, out: Path, *, progress: bool | 
         return build_result(scene, control, bed, store.result_path, data, t0, t_end, iv, reason, origin)
 
 
-def _source_state(scene: Scene, start_from: Path):
-    """The restart file and scene of a finished run to start from; its bed must be ours."""
+def source_state(scene: Scene, start_from: Path) -> tuple[Path, dict, int]:
+    """The final state of a finished run, for ``scene`` to continue from.
+
+    What ``run_scene(..., start_from=)`` starts from, and what a tool continuing a run
+    (a probe, a paired comparison) reads.
+
+    Parameters
+    ----------
+    scene : Scene
+        The scene that continues; its bed (grains, box, contacts, seed) must be the run's.
+    start_from : Path
+        A run directory with at least one completed segment.
+
+    Returns
+    -------
+    (restart, scene, step)
+        The restart file of the run's last completed segment (checked against the digest
+        ``state.json`` holds for it), the run's own scene as a dict (``Scene.to_dict``) and
+        the engine's step count at that state.  The segment's processed records are
+        ``restart.parent / "data.npz"`` (:mod:`sedtrans.segments`).
+
+    Raises
+    ------
+    RunError
+        Not a run directory, another bed, no completed segment, or its restart missing.
+    sedtrans.integrity.CorruptFileError
+        The restart is not the file the segment wrote.
+    """
     src = Path(start_from).resolve()
     try:
         ident = integrity.read_json(src / "scene.json", "sedtrans run identity", ("scene",))

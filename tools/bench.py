@@ -1,64 +1,71 @@
-"""Benchmarks (``make bench``, ``make bench-quick``, ``sedtrans bench``): run time against the
-error it costs.  Not part of ``make test``.
+"""Benchmarks (``make bench``, ``make bench-quick``): run time against the error it costs.
+Not part of ``make test``; it uses sedtrans's public API only.
 
-``python -m sedtrans.bench knobs [--quick]``
+``python tools/bench.py knobs [--quick]``
     For each reference scene (bed load s = 2, Θ = 0.3; saltation s = 2000, Θ = 0.1), a
     converged reference run (the landed numerics, long averaging; cached in
     ``bench/cache``, reused by the next invocation), then every numerical knob varied on its
     own from the defaults.  For each setting: the wall time of the transport run (the bed
     prepared before, and timed apart), and its difference from the reference in q_sat, in
     u(z) and in φ(z), each with the statistical uncertainty of both runs, so noise is never
-    read as accuracy.  Writes ``bench/out/knobs-<size>.json``, a table, and ``bench/out/pareto-<size>.png``
-    (wall time against total error, one curve per knob, the Pareto front marked).
-``python -m sedtrans.bench cost``
+    read as accuracy.  Table ``knobs-<size>``; figure ``bench/out/pareto-<size>.png`` (wall
+    time against total error, one curve per knob, the Pareto front marked).
+``python tools/bench.py cost``
     What the fix and the recording add to the wall time of the same deck (a settled bed).
-``python -m sedtrans.bench engines old=PATH new=PATH``
+``python tools/bench.py engines old=PATH new=PATH``
     The deck of ``cost`` on two or more engines, alternating, in one invocation: loop time
     and the fix's own time of each, for timing a change against the previous build.
-``python -m sedtrans.bench paired RUN_DIR... --variant NAME=JSON``
+``python tools/bench.py paired RUN_DIR... --variant NAME=JSON``
     Each variant (scene overrides) against its reference, continued for the same steps from
     the last state of each finished run, with a round-off null beside them: a scheme's
     effect on the flux to ~0.1%, where independent runs scatter by a few per cent.
-``python -m sedtrans.bench scaling``
+``python tools/bench.py scaling``
     Throughput (grain-steps per second) with and without the fix, wall time against the
     number of grains and the box length, on 1 and 2 ranks; ``bench/out/scaling.png``.
-``python -m sedtrans.bench peer``
-    Yade's HydroForceEngine example beside ours, per grain per contact time
-    (:mod:`sedtrans.peer`).
+``python tools/bench.py peer``
+    Yade's HydroForceEngine example beside ours, per grain per contact time (``peer.py``).
 
-Every subcommand gathers what ``bench/out`` holds into ``bench/results.json`` (one object,
-a key per file).  Timings on a shared 2-core machine are noisy: every comparison is made within one
-invocation, as ratios, with the absolute numbers beside them.
+Every subcommand writes two files under one name (``--name``, by default the subcommand's,
+``knobs-<size>`` for the knobs): its whole record ``bench/out/<name>.json`` (git-ignored,
+with the figures) and its table ``bench/results/<name>.json`` (committed, the data the
+documentation's tables are rendered from; :func:`write_result` gives its schema).  Timings
+on a shared 2-core machine are noisy: every comparison is made within one invocation, as
+ratios, with the absolute numbers beside them.
 """
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import datetime
 import functools
 import hashlib
 import json
 import math
 import os
+import platform
 import re
+import shlex
+import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
-from unittest import mock
 
 import numpy as np
 
-from . import analysis, decks, engine, integrity, rawio
-from .bed import bed_recipe, prepare_bed
-from .deckvalues import transport_values
-from .paths import inputs_dir, liggghts_binary, repo_root
-from .results import read_result
-from .run import intervals, run_scene
-from .scene import RunControl, Scene
+import peer
+from sedtrans import analysis, decks, engine, integrity, rawio, schema
+from sedtrans.bed import bed_recipe, prepare_bed
+from sedtrans.deckvalues import transport_values
+from sedtrans.paths import inputs_dir, liggghts_binary, repo_root
+from sedtrans.results import git_commit, read_result
+from sedtrans.run import intervals, run_scene, source_state
+from sedtrans.scene import RunControl, Scene
 
-__all__ = ["loop_times", "cost", "engines", "paired", "PAIRED_NULL", "REFERENCES", "knob_cases", "case_key", "code_fingerprint", "run_knobs",
-           "scaling", "pareto_front"]
+__all__ = ["loop_times", "cost", "engines", "paired", "PAIRED_NULL", "REFERENCES", "knob_cases", "case_key",
+           "code_fingerprint", "run_knobs", "scaling", "pareto_front", "peer_comparison", "write_result", "main"]
 
+#: Where the benchmark keeps its files: out/ and cache/ (git-ignored), results/ (committed).
 BENCH_DIR = repo_root() / "bench"
 
 
@@ -100,26 +107,27 @@ def loop_times(log: Path) -> dict:
 # cost of the fix and of the recording
 
 def _time_deck(scene: Scene, bed, steps: int, nprocs: int, directory: Path, restart: Path | None = None,
-               **flags) -> dict:
+               liggghts: Path | None = None, **flags) -> dict:
+    """The transport deck of ``scene`` for ``steps`` steps from ``restart`` (default: the
+    settled bed), run by ``liggghts`` (default: sedtrans's engine); its :func:`loop_times`.
+    ``flags``: further deck values (``with_records``, ``with_fluid``)."""
     iv = intervals(scene, RunControl())
     vals = transport_values(scene, bed, iv, restart or bed.restart, steps)
     vals.update(flags)
     directory.mkdir(parents=True, exist_ok=True)
     decks.write_deck(directory / "transport.in", "transport.in", vals)
-    engine.run_deck("transport.in", directory, nprocs=nprocs)
+    engine.run_deck("transport.in", directory, nprocs=nprocs, liggghts=liggghts)
     return loop_times(directory / "log.liggghts")
 
 
-def cost(scene: Scene | None = None, steps: int = 2000, nprocs: int = 1, repeats: int = 2) -> dict:
+def cost(scene: Scene | None = None, steps: int = 2000, nprocs: int = 1, repeats: int = 2,
+         cache: Path | None = None) -> dict:
     """Wall time per step of the transport deck on a settled bed, with the fix and the
-    recording, without the recording, and without either, alternating, best of ``repeats``;
-    when the scene holds the fluid at the grains (``fluid_follow``, ``fluid_forces_every``),
-    also without the hold (``every_step``: the fluid recomputed at every grain every step)."""
+    recording, without the recording, and without either, alternating, best of ``repeats``
+    (default scene: the paper-size bed load, s = 2, Θ = 0.3; ``cache``: the bed cache)."""
     scene = scene or Scene(density_ratio=2.0, shields=0.3)
-    bed = prepare_bed(scene, nprocs=nprocs)
+    bed = prepare_bed(scene, nprocs=nprocs, cache=cache)
     variants = {"full": {}, "no_records": {"with_records": 0}, "bare": {"with_records": 0, "with_fluid": 0}}
-    if scene.forces_every > 1:
-        variants["every_step"] = {"with_records": 0, "fluid_forces": 1, "fluid_follow": 0.0}
     best: dict = {}
     with tempfile.TemporaryDirectory() as tmp:
         for rep in range(repeats):
@@ -129,14 +137,14 @@ def cost(scene: Scene | None = None, steps: int = 2000, nprocs: int = 1, repeats
                     best[name] = t
     per_step = {k: v["loop"] / steps for k, v in best.items()}
     own = best["no_records"].get("fix_own_share", math.nan)
-    return {"grains": bed.info["n_mobile"], "steps": steps, "nprocs": nprocs, "per_step": per_step,
+    return {"scene": scene.to_dict(), "grains": bed.info["n_mobile"], "steps": steps, "nprocs": nprocs,
+            "repeats": repeats, "per_step": per_step,
             "fix_and_records": per_step["full"] / per_step["bare"] - 1.0,
             "records": per_step["full"] / per_step["no_records"] - 1.0,
             "fix": per_step["no_records"] / per_step["bare"] - 1.0,
             # what the fix adds, measured inside the run (no run-to-run noise, no physics):
             # its own time T of the run's E, so the run without it would take E - T
             "fix_own_share": own, "fix_own": own / (1.0 - own) if own == own else math.nan,
-            "every_step_own_share": best.get("every_step", {}).get("fix_own_share", math.nan),
             "breakdown": best}
 
 
@@ -160,10 +168,8 @@ def engines(binaries: dict, scene: Scene | None = None, steps: int = 2000, nproc
     with tempfile.TemporaryDirectory() as tmp:
         for rep in range(repeats):
             for name, exe in binaries.items():
-                # the engine paths.liggghts_binary() gives, for this run only
-                with mock.patch.dict(os.environ, {"SEDTRANS_LIGGGHTS": str(Path(exe).resolve())}):
-                    runs[name].append(_time_deck(scene, bed, steps, nprocs, Path(tmp) / f"{name}{rep}",
-                                                 with_records=0))
+                runs[name].append(_time_deck(scene, bed, steps, nprocs, Path(tmp) / f"{name}{rep}",
+                                             liggghts=Path(exe).resolve(), with_records=0))
     best = {name: {"loop": min(t["loop"] for t in ts), "fix_own": min(t.get("fix_own", math.nan) for t in ts),
                    "fix_own_share": [t.get("fix_own_share", math.nan) for t in ts]}
             for name, ts in runs.items()}
@@ -176,9 +182,7 @@ def engines(binaries: dict, scene: Scene | None = None, steps: int = 2000, nproc
 
 #: The null of a paired comparison: the reference's numerics perturbed at the 1e-9 level
 #: only (the column's running average of the grains weighted 1/(1 + 1e-9) instead of 1 for
-#: the latest block), i.e. the scatter chaos gives identical numerics.  Until the default
-#: hold (2026-12-20) the null was fluid_follow = 1e-9 d (the machinery of fluid_follow,
-#: round-off), which cannot be combined with a hold and would run every step.
+#: the latest block), i.e. the scatter chaos gives identical numerics.
 PAIRED_NULL = {"fluid_window": 1.0 + 1e-9}
 
 
@@ -192,7 +196,6 @@ def paired(run_dirs, variants: dict, steps: int, nprocs: int = 1, cache: Path | 
     190 sqrt(d/g), where paired windows of 10 sqrt(d/g) resolve ~0.1% (README, "Holding the
     whole fluid force"); what they measure is the scheme's effect over the window (a slow
     drift of the bed would not show)."""
-    from .run import _source_state  # the checks of --start-from: a finished run, its restart intact
     if steps < 2:
         raise ValueError(f"paired: steps = {steps} must be >= 2")
     if not run_dirs:
@@ -216,7 +219,8 @@ def paired(run_dirs, variants: dict, steps: int, nprocs: int = 1, cache: Path | 
             if steps < 3 * every:
                 raise ValueError(f"paired: steps = {steps} holds fewer than 3 records of the time series "
                                  f"(one every {every} steps)")
-            restart, _, step = _source_state(reference, Path(run_dir))
+            # the checks of --start-from: a finished run, its restart intact
+            restart, _, step = source_state(reference, Path(run_dir))
             bed = prepare_bed(reference, nprocs=nprocs, cache=cache)
             flux = {}
             for name, scene in scenes.items():
@@ -251,7 +255,7 @@ REFERENCES = {
 #: The landed numerics (issue 9's "today"): what the reference and "all skips off" use.
 LANDED = {"steps_per_contact": 50.0, "frozen_depth": None, "column_depth": 5.0, "fluid_update": 100,
           "fluid_sample": 10, "grid_fraction": None, "fluid_window": None, "neighbor_skin": 0.3,
-          "fluid_forces_every": None, "fluid_follow": None, "fluid_hold": 1, "bed_unit": None}
+          "fluid_hold": 1, "bed_unit": None}
 #: The reference runs long, averaging after the transient: (min_transient, max_time) in
 #: sqrt(d/g).  On the flat beds of layout 4 the paper-size bed-load flux is level from t ~ 50
 #: (the overshoot and relaxation measured before were the thickness step of layout 3).
@@ -267,8 +271,6 @@ KNOBS = {
     "fluid_window": [None, 4.0],
     "grid_fraction": [0.1, None, 0.5],
     "neighbor_skin": [0.3, 0.6, 1.0],
-    "fluid_forces_every": [1, 5, 10, 25],
-    "fluid_follow": [None, 1e-4, 1e-3, 1e-2],
     "fluid_hold": [1, 5, 10, None],  # None: the default hold (15 steps at s = 2, R_e = 10)
     "bed_unit": [None, 100.0],
     "bed_depth": [6.0, 10.0, 14.0],
@@ -413,7 +415,8 @@ def pareto_front(points):
 
 def run_knobs(size: str = "quick", references=("bedload", "saltation"), defaults: dict | None = None,
               out: Path | None = None, knobs: dict | None = None, tag: str = "", window: tuple | None = None) -> dict:
-    """Run (or reuse) the reference and the knob cases; return and write the comparison."""
+    """Run (or reuse) the reference and the knob cases; return the comparison, and draw
+    its figure ``out/pareto-<size><tag>.png``."""
     out = Path(out or BENCH_DIR / "out")
     out.mkdir(parents=True, exist_ok=True)
     cache = BENCH_DIR / "cache" / size
@@ -440,9 +443,6 @@ def run_knobs(size: str = "quick", references=("bedload", "saltation"), defaults
             print(f"    {rows[-1]['seconds']:.0f} s, q_sat = {rec['q_sat']:.4g} +- {rec['q_sat_err']:.2g}, "
                   f"dq = {dq:+.3g} +- {dq_err:.2g}, du = {du:.2g} +- {du_err:.2g}", flush=True)
         report[name] = rows
-    (out / f"knobs-{size}{tag}.json").write_text(json.dumps(report, indent=1))
-    if out == BENCH_DIR / "out":
-        collect()
     _knob_figure(report, out / f"pareto-{size}{tag}.png")
     return report
 
@@ -489,7 +489,7 @@ def _print_knobs(report: dict) -> None:
 def scaling(lengths=(50.0, 100.0, 200.0, 500.0, 1000.0), ranks=(1, 2), steps: int = 1000,
             out: Path | None = None) -> dict:
     """Wall time per step and throughput against box length (hence grains), with and
-    without the fix, on 1 and 2 ranks, at the defaults."""
+    without the fix, on 1 and 2 ranks, at the defaults; the figure ``out/scaling.png``."""
     out = Path(out or BENCH_DIR / "out")
     out.mkdir(parents=True, exist_ok=True)
     rows = []
@@ -507,9 +507,6 @@ def scaling(lengths=(50.0, 100.0, 200.0, 500.0, 1000.0), ranks=(1, 2), steps: in
                     print(f"[scaling] L = {length:g}, {bed.info['n_mobile']} grains, {np_} rank(s), "
                           f"fix {'on ' if with_fluid else 'off'}: {rows[-1]['per_step'] * 1e3:.3f} ms/step, "
                           f"{rows[-1]['grain_steps_per_s']:.3g} grain-steps/s", flush=True)
-    (out / "scaling.json").write_text(json.dumps(rows, indent=1))
-    if out == BENCH_DIR / "out":
-        collect()
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -525,25 +522,24 @@ def scaling(lengths=(50.0, 100.0, 200.0, 500.0, 1000.0), ranks=(1, 2), steps: in
     fig.tight_layout()
     fig.savefig(out / "scaling.png", dpi=100)
     plt.close(fig)
-    return {"rows": rows}
+    return {"steps": steps, "rows": rows}
 
 
 # ---------------------------------------------------------------------------
 # the peer
 
 def peer_comparison(grains: int = 3000, steps: int = 3000) -> dict:
-    """Yade's HydroForceEngine example (:func:`sedtrans.peer.yade_timing`) and ours at the
+    """Yade's HydroForceEngine example (:func:`peer.yade_timing`) and ours at the
     defaults on about as many mobile grains, one after the other, one process each; ours
     timed during transport (continuing a 40 sqrt(d/g) run of the bed-load reference scene),
     both put per grain per contact time and per grain per sqrt(d/g) by one formula."""
-    from . import peer
     probe = Scene(density_ratio=2.0, shields=0.3, length=100.0)
     scene = dataclasses.replace(probe, length=float(round(100.0 * grains / probe.n_grains)))
     with tempfile.TemporaryDirectory() as tmp:
         control = RunControl(max_time=40.0, min_transient=10.0, average_time=30.0, segment_time=40.0,
                              target_error=None)
         run_scene(scene, control, Path(tmp) / "moving", progress=False)
-        restart = sorted((Path(tmp) / "moving" / "segments").glob("*/segment.restart"))[-1]
+        restart, _, _ = source_state(scene, Path(tmp) / "moving")
         bed = prepare_bed(scene)
         t = _time_deck(scene, bed, steps, 1, Path(tmp) / "timed", restart=restart)
     ours = peer.ours_per_grain(t["loop"] / steps, bed.info["n_mobile"], scene.timestep, scene.contact_time)
@@ -552,27 +548,258 @@ def peer_comparison(grains: int = 3000, steps: int = 3000) -> dict:
             "speedup": peer.speedup(ours, yade)}
 
 
-def _save(name: str, record) -> None:
-    """Write bench/out/NAME.json, then gather every bench/out/*.json into bench/results.json
-    (one object, a key per file: cost, peer, scaling, knobs-paper, knobs-quick, ...)."""
+# ---------------------------------------------------------------------------
+# results as committed data
+
+#: Where the tables go (committed): the data the documentation's tables are rendered from.
+RESULTS_DIR = BENCH_DIR / "results"
+_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]*$")
+
+
+def machine() -> dict:
+    """The machine a measurement ran on: ``cpu`` (the model name of /proc/cpuinfo, else
+    what :mod:`platform` knows) and ``cores`` (logical CPUs)."""
+    cpu = ""
+    try:
+        cpu = next((line.split(":", 1)[1].strip() for line in Path("/proc/cpuinfo").read_text().splitlines()
+                    if line.startswith("model name")), "")
+    except OSError:
+        pass
+    return {"cpu": cpu or platform.processor() or platform.machine(), "cores": os.cpu_count() or 1}
+
+
+def code_state() -> tuple[str, bool]:
+    """The git commit of the checkout and whether its tracked files differ from it."""
+    try:
+        out = subprocess.run(["git", "-C", str(repo_root()), "status", "--porcelain", "--untracked-files=no"],
+                             capture_output=True, text=True, timeout=10)
+        dirty = out.returncode == 0 and bool(out.stdout.strip())
+    except (OSError, subprocess.TimeoutExpired):
+        dirty = False
+    return git_commit(), dirty
+
+
+def _cell(value, where: str):
+    if isinstance(value, np.generic):
+        value = value.item()
+    if value is None or isinstance(value, (str, bool, int)):
+        return value
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None  # strict JSON has no NaN: not measured
+    raise ValueError(f"{where}: {value!r} is not a string, number, bool or None")
+
+
+def write_result(name: str, title: str, columns, rows, notes: str = "", *, command: str, commit: str,
+                 date: str | None = None, machine_info: dict | None = None, directory: Path | None = None) -> Path:
+    """Write one benchmark table as ``<directory>/<name>.json`` (default ``bench/results``).
+
+    Parameters
+    ----------
+    name : str
+        The file's stem, letters, digits, ``.``, ``_`` and ``-`` (e.g. ``cost``, ``knobs-paper``).
+    title : str
+        What the table shows, in a line.
+    columns : sequence
+        One ``(name, unit, doc)`` per column: ``unit`` ``""`` for a label, ``"1"`` for a pure
+        number, ``"%"`` for a percentage, else the unit (code units as in :mod:`sedtrans.schema`).
+    rows : sequence of sequences
+        One value per column: a string, number, bool or None (NaN and infinities, which strict
+        JSON cannot hold, become None: not measured).
+    notes : str
+        What a reader needs beside the table: the scene, the steps, the caveats.
+    command : str
+        The command that produced it (e.g. ``tools/bench.py cost --steps 1000``).
+    commit : str
+        The git commit of the code measured.
+    date, machine_info : optional
+        Default today (ISO ``YYYY-MM-DD``) and :func:`machine`.
+
+    Returns
+    -------
+    Path of the file, whose JSON object has the keys ``name``, ``title``, ``command``,
+    ``commit``, ``date``, ``machine`` (``cpu``, ``cores``), ``columns`` (``name``, ``unit``,
+    ``doc`` each), ``rows`` and ``notes``; written atomically, a column or a row per line.
+
+    Raises
+    ------
+    ValueError
+        A bad name, a column without its three strings or named twice, a row of another
+        length than the columns, or a value JSON cannot hold; the message names it.
+    """
+    if not _NAME.match(name):
+        raise ValueError(f"result name {name!r}: use letters, digits, '.', '_' and '-' only")
+    cols = []
+    for i, col in enumerate(columns):
+        if len(col) != 3 or not all(isinstance(x, str) for x in col):
+            raise ValueError(f"{name}: column {i} is {col!r}, not (name, unit, doc) strings")
+        cols.append(dict(zip(("name", "unit", "doc"), col)))
+    seen = [c["name"] for c in cols]
+    twice = sorted({n for n in seen if seen.count(n) > 1})
+    if twice:
+        raise ValueError(f"{name}: column {twice[0]!r} is named twice")
+    table = []
+    for i, row in enumerate(rows):
+        row = list(row)
+        if len(row) != len(cols):
+            raise ValueError(f"{name}: row {i} has {len(row)} values for {len(cols)} columns ({row!r})")
+        table.append([_cell(v, f"{name}: row {i}, column {c['name']}") for v, c in zip(row, cols)])
+    head = {"name": name, "title": title, "command": command, "commit": commit,
+            "date": date or datetime.date.today().isoformat(), "machine": machine_info or machine()}
+
+    def dump(x) -> str:
+        return json.dumps(x, ensure_ascii=False)
+
+    lines = [f" {dump(k)}: {dump(v)}" for k, v in head.items()]
+    lines += [f' "{k}": [' + ",".join(f"\n  {dump(x)}" for x in items) + "\n ]" for k, items in
+              (("columns", cols), ("rows", table))]
+    text = "{\n" + ",\n".join([*lines, f' "notes": {dump(notes)}']) + "\n}\n"
+    path = Path(directory or RESULTS_DIR) / f"{name}.json"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text, encoding="utf-8")
+    os.replace(tmp, path)
+    return path
+
+
+def _pct(x):
+    return None if x is None or not math.isfinite(x) else 100.0 * x
+
+
+def _cost_table(r: dict) -> dict:
+    ps, bare = r["per_step"], r["per_step"]["bare"]
+    sc = r["scene"]
+    rows = [[v, ps[v] * 1e3, _pct(ps[v] / bare - 1.0),
+             _pct(r["breakdown"][v].get("fix_own_share", math.nan))] for v in ("bare", "no_records", "full")]
+    return {"title": "What the fix and the recording add to the wall time of a transport run",
+            "columns": [("variant", "", "bare: the DEM alone; no_records: with fix rans/column, nothing recorded; "
+                                        "full: with the fix and the recording (a default run)"),
+                        ("wall_per_step", "ms", "the best wall time per step over the repeats (loop time / steps)"),
+                        ("added", "%", "the wall time added to the bare DEM's"),
+                        ("fix_own_share", "%", "the fix's own wall time, timed inside the run, as a share of it")],
+            "rows": rows,
+            "notes": (f"A settled bed of {r['grains']} mobile grains (s = {sc['density_ratio']:g}, Theta = "
+                      f"{sc['shields']:g}, a {sc['length']:g} d box, the rest at the defaults), {r['steps']} steps on "
+                      f"{r['nprocs']} rank(s), best of {r['repeats']} alternating runs.  The fix's own time is "
+                      f"{_pct(r['fix_own']) or math.nan:.1f}% on the same run without it; the rest of the difference "
+                      "from bare is the physics (grains moving under the flow).")}
+
+
+def _knobs_table(report: dict, size: str, window) -> dict:
+    q_unit = schema.field("q_sat").units
+    rows = [[name, r["label"], r["seconds"], r["bed_seconds"], r["q_sat"], r["q_sat_err"], r["dq"], r["dq_err"],
+             r["du"], r["du_err"], r["dphi"], r["dphi_err"], r["total_error"], r["sqrt_d_over_g"]]
+            for name, rr in report.items() for r in rr]
+    t0, t1 = window or REFERENCE_TIME[size]
+    boxes = ", ".join(f"{n} {REFERENCES[n][size]['length']:g} d" for n in report)
+    averaging = (f"every run averaged over [{t0:g}, {t1:g}] sqrt(d/g)" if window else
+                 f"the reference averaged over [{t0:g}, {t1:g}] sqrt(d/g), each knob run to a relative error "
+                 f"of q_sat of {CASE_ERROR[size]:g}")
+    return {"title": f"Each numerical knob against a converged reference ({size} boxes)",
+            "columns": [("reference", "", "the reference scene: bedload s = 2, Theta = 0.3; saltation s = 2000, "
+                                          "Theta = 0.1"),
+                        ("setting", "", "reference (the landed numerics), or knob=value with the rest at the defaults"),
+                        ("wall", "s", "wall time of the transport run (the bed prepared before, timed apart)"),
+                        ("bed_wall", "s", "wall time of preparing its bed (0 when the bed was cached)"),
+                        ("q_sat", q_unit, "saturated flux (Eq. 29)"),
+                        ("q_sat_err", q_unit, "its standard error (blocking)"),
+                        ("dq", q_unit, "q_sat less the reference's"),
+                        ("dq_err", q_unit, "the standard error of dq (both runs)"),
+                        ("du", "1", "RMS difference of the mean u(z) from the reference's, over u_*, from -2 d to "
+                                    "5 d (bed load) or 60 d (saltation) about the bed surface"),
+                        ("du_err", "1", "the same RMS of the two profiles' standard errors"),
+                        ("dphi", "1", "RMS difference of the mean phi(z) from -3 d to 3 d"),
+                        ("dphi_err", "1", "the same RMS of the two profiles' standard errors"),
+                        ("total_error", "1", "(|dq| + q_sat_err) / the reference's q_sat"),
+                        ("t_end", "sqrt(d/g)", "simulated time of the run")],
+            "rows": rows,
+            "notes": (f"Boxes: {boxes}; {averaging}.  The reference's numerics: "
+                      f"{json.dumps(LANDED, sort_keys=True)}.  Runs are cached in bench/cache/{size} under a key of "
+                      "their scene, run control and code (engine binary, decks, bed recipe): a reused run keeps the "
+                      "wall time it was measured with.")}
+
+
+def _scaling_table(r: dict) -> dict:
+    return {"title": "Wall time per step and throughput against the number of grains and ranks",
+            "columns": [("length", "d", "box length (s = 2, Theta = 0.3, the rest at the defaults)"),
+                        ("grains", "1", "mobile grains"), ("ranks", "1", "MPI ranks"),
+                        ("fix", "", "true: with fix rans/column and the recording; false: the DEM alone"),
+                        ("wall_per_step", "ms", "wall time per step (loop time / steps)"),
+                        ("grain_steps_per_second", "1/s", "mobile grains x steps / wall time")],
+            "rows": [[x["length"], x["grains"], x["nprocs"], x["fix"], x["per_step"] * 1e3, x["grain_steps_per_s"]]
+                     for x in r["rows"]],
+            "notes": f"{r['steps']} steps from each settled bed, one run per row."}
+
+
+def _peer_table(r: dict) -> dict:
+    o, y, sp = r["ours"], r["yade"], r["speedup"]
+
+    def row(code, grains, x):
+        return [code, grains, x["steps_per_contact"], x["wall_per_step"] * 1e3, x["wall_per_contact_time"] * 1e3,
+                x["wall_per_grain_per_contact_time"] * 1e6, x["wall_per_grain_per_sqrt_d_over_g"] * 1e6]
+
+    return {"title": "sedtrans beside Yade's HydroForceEngine example, per grain per contact time",
+            "columns": [("code", "", "sedtrans at the defaults (s = 2, Theta = 0.3), or Yade's example"),
+                        ("grains", "1", "mobile grains"), ("steps_per_contact", "1", "t_c / dt"),
+                        ("wall_per_step", "ms", "mean wall time per step"),
+                        ("wall_per_contact_time", "ms", "wall time per simulated contact time t_c"),
+                        ("wall_per_grain_per_contact_time", "us", "the same per mobile grain"),
+                        ("wall_per_grain_per_sqrt_d_over_g", "us", "wall time per mobile grain per sqrt(d/g)")],
+            "rows": [row("sedtrans", r["ours_grains"], o), row(y["code"], y["grains"], y)],
+            "notes": (f"One process each, one after the other.  sedtrans faster by {sp['per_contact_time']:.2f}x per "
+                      f"grain per t_c and {sp['per_sqrt_d_over_g']:.2f}x per grain per sqrt(d/g).  Yade used "
+                      f"{100 * y['cpu_share']:.0f}% of a core in its timed steps (load average {y['load_before']:.2f} "
+                      f"before, {y['load_after']:.2f} after); its command: {y['command']}.")}
+
+
+def _engines_table(r: dict) -> dict:
+    first = next(iter(r["best"].values()))
+    return {"title": "The cost deck timed on several engines, alternating",
+            "columns": [("engine", "", "the name given on the command line"), ("path", "", "the binary"),
+                        ("loop", "s", "best loop time"), ("fix_own", "s", "best own time of the fix"),
+                        ("loop_ratio", "1", "loop time over the first engine's")],
+            "rows": [[n, r["binaries"][n], b["loop"], b["fix_own"], b["loop"] / first["loop"]]
+                     for n, b in r["best"].items()],
+            "notes": (f"A settled bed of {r['grains']} grains, {r['steps']} steps on {r['nprocs']} rank(s), records off, "
+                      f"{r['repeats']} rounds alternating.")}
+
+
+def _paired_table(r: dict) -> dict:
+    return {"title": "Scheme variants against their reference, continued from the same states",
+            "columns": [("variant", "", "null: the reference perturbed at round-off; else the name given"),
+                        ("overrides", "", "the scene values the variant changes (JSON)"),
+                        ("flux_change", "%", "mean relative change of the mean flux over the states"),
+                        ("flux_change_err", "%", "its standard error over the states"),
+                        ("states", "1", "states continued")],
+            "rows": [[n, json.dumps(v["overrides"], sort_keys=True), _pct(v["mean"]), _pct(v["err"]), v["n"]]
+                     for n, v in r["variants"].items()],
+            "notes": f"{r['steps']} steps from the last state of each of: {', '.join(s['run'] for s in r['states'])}."}
+
+
+def _save(name: str, record, table: dict, provenance: dict) -> Path:
+    """Write ``bench/out/NAME.json`` (the whole record, git-ignored) and the table
+    ``bench/results/NAME.json`` (:func:`write_result`, committed); return the table's path."""
     out = BENCH_DIR / "out"
     out.mkdir(parents=True, exist_ok=True)
     (out / f"{name}.json").write_text(json.dumps(record, indent=1, default=str))
-    collect()
-
-
-def collect() -> Path:
-    """bench/results.json from what bench/out holds (git-ignored, like bench/out)."""
-    merged = {p.stem: json.loads(p.read_text()) for p in sorted((BENCH_DIR / "out").glob("*.json"))}
-    path = BENCH_DIR / "results.json"
-    path.write_text(json.dumps(merged, indent=1, default=str))
+    notes = table["notes"] + ("  Measured with uncommitted changes to the tracked files." if provenance["dirty"] else "")
+    path = write_result(name, table["title"], table["columns"], table["rows"], notes,
+                        command=provenance["command"], commit=provenance["commit"])
+    print(f"[bench] {path.relative_to(repo_root()) if path.is_relative_to(repo_root()) else path}")
     return path
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m sedtrans.bench")
+    argv = list(sys.argv[1:] if argv is None else argv)
+    commit, dirty = code_state()  # the code measured: as it is when the measurement starts
+    provenance = {"command": shlex.join(["tools/bench.py", *argv]), "commit": commit, "dirty": dirty}
+    p = argparse.ArgumentParser(prog="tools/bench.py", description=__doc__.split("\n\n")[0])
     sub = p.add_subparsers(dest="what", required=True)
-    c = sub.add_parser("cost", help="what the fix and the recording add to the wall time")
+
+    def named(parser, default):
+        parser.add_argument("--name", default=default, help=f"name of the result files (default {default})")
+        return parser
+
+    c = named(sub.add_parser("cost", help="what the fix and the recording add to the wall time"), "cost")
     c.add_argument("--steps", type=int, default=2000)
     c.add_argument("--np", type=int, default=1)
     c.add_argument("--repeats", type=int, default=2)
@@ -581,25 +808,29 @@ def main(argv=None) -> int:
     k.add_argument("--reference", action="append", choices=sorted(REFERENCES))
     k.add_argument("--defaults", help="JSON of scene values the knob runs start from")
     k.add_argument("--knobs", help="JSON {knob: [values]} instead of the full list")
-    k.add_argument("--tag", default="", help="suffix of the output files")
+    k.add_argument("--tag", default="", help="suffix of the result name knobs-<size>")
     k.add_argument("--window", help="T0,T1: every run averages over [T0, T1] (sqrt(d/g))")
-    e = sub.add_parser("engines", help="the cost deck on two or more engines, alternating")
+    e = named(sub.add_parser("engines", help="the cost deck on two or more engines, alternating"), "engines")
     e.add_argument("binary", nargs="+", metavar="NAME=PATH", help="an engine to time, e.g. old=build/liggghts-old")
     e.add_argument("--steps", type=int, default=2000)
     e.add_argument("--np", type=int, default=1)
     e.add_argument("--repeats", type=int, default=3)
     e.add_argument("--density-ratio", type=float, default=2.0)
     e.add_argument("--shields", type=float, default=0.3)
-    pp = sub.add_parser("paired", help="variants against the reference, continued from the same states")
+    pp = named(sub.add_parser("paired", help="variants against the reference, continued from the same states"),
+               "paired")
     pp.add_argument("runs", nargs="+", metavar="RUN_DIR", help="finished runs: their last states, their scenes")
     pp.add_argument("--variant", action="append", default=[], metavar="NAME=JSON",
                     help='scene overrides, e.g. hold10=\'{"fluid_hold": 10}\'')
     pp.add_argument("--steps", type=int, default=4800, help="steps of each continuation")
     pp.add_argument("--np", type=int, default=1)
-    s = sub.add_parser("scaling", help="wall time against grains and ranks")
+    s = named(sub.add_parser("scaling", help="wall time against grains and ranks"), "scaling")
     s.add_argument("--steps", type=int, default=1000)
-    sub.add_parser("peer", help="Yade's HydroForceEngine beside ours")
+    named(sub.add_parser("peer", help="Yade's HydroForceEngine beside ours"), "peer")
     args = p.parse_args(argv)
+    name = getattr(args, "name", None)
+    if name is not None and not _NAME.match(name):
+        p.error(f"--name {name!r}: use letters, digits, '.', '_' and '-' only")
     if args.what == "cost":
         r = cost(steps=args.steps, nprocs=args.np, repeats=args.repeats)
         ps = r["per_step"]
@@ -614,10 +845,7 @@ def main(argv=None) -> int:
         if parts:
             print("  its parts (s): " + ", ".join(f"{k} {v:.3f}" for k, v in parts.items())
                   + " (the forces with the samples their pass takes)")
-        if "every_step" in ps:
-            print(f"  the fix without its hold:  {ps['every_step'] * 1e3:.3f} ms/step, own time "
-                  f"{r['every_step_own_share'] * 100:.1f}% of the run")
-        _save("cost", r)
+        _save(name, r, _cost_table(r), provenance)
     elif args.what == "engines":
         pairs = [b.partition("=") for b in args.binary]
         bad = [b for b, (n, eq, path) in zip(args.binary, pairs) if not (n and eq and path)]
@@ -631,37 +859,39 @@ def main(argv=None) -> int:
             p.error(str(exc))
         print(f"settled bed of {r['grains']} grains, {r['steps']} steps on {r['nprocs']} rank(s), "
               f"{r['repeats']} rounds alternating (best loop time; the fix's own time and its share of each run):")
-        for name, b in r["best"].items():
+        for n, b in r["best"].items():
             shares = ", ".join(f"{x * 100:.1f}%" for x in b["fix_own_share"])
-            print(f"  {name:12s} loop {b['loop']:.3f} s, fix own {b['fix_own']:.3f} s ({shares})")
+            print(f"  {n:12s} loop {b['loop']:.3f} s, fix own {b['fix_own']:.3f} s ({shares})")
         first = next(iter(r["best"].values()))
-        for name, b in list(r["best"].items())[1:]:
-            print(f"  {name} / {next(iter(r['best']))}: loop x{b['loop'] / first['loop']:.3f}, "
+        for n, b in list(r["best"].items())[1:]:
+            print(f"  {n} / {next(iter(r['best']))}: loop x{b['loop'] / first['loop']:.3f}, "
                   f"fix own x{b['fix_own'] / first['fix_own']:.3f}")
-        _save("engines", r)
+        _save(name, r, _engines_table(r), provenance)
     elif args.what == "knobs":
         size = "quick" if args.quick else "paper"
+        window = tuple(float(x) for x in args.window.split(",")) if args.window else None
         report = run_knobs(size, tuple(args.reference or REFERENCES),
                            json.loads(args.defaults) if args.defaults else None,
-                           knobs=json.loads(args.knobs) if args.knobs else None, tag=args.tag,
-                           window=tuple(float(x) for x in args.window.split(",")) if args.window else None)
+                           knobs=json.loads(args.knobs) if args.knobs else None, tag=args.tag, window=window)
         _print_knobs(report)
+        _save(f"knobs-{size}{args.tag}", report, _knobs_table(report, size, window), provenance)
     elif args.what == "paired":
         variants = {}
         for item in args.variant:
-            name, sep, text = item.partition("=")
+            vname, sep, text = item.partition("=")
             try:
-                variants[name] = json.loads(text) if sep else None
+                variants[vname] = json.loads(text) if sep else None
             except json.JSONDecodeError:
-                variants[name] = None
-            if not name or not isinstance(variants[name], dict):
+                variants[vname] = None
+            if not vname or not isinstance(variants[vname], dict):
                 p.error(f"paired: --variant {item!r} is not NAME=JSON of scene overrides")
         r = paired(args.runs, variants, args.steps, nprocs=args.np)
-        for name, v in r["variants"].items():
-            print(f"{name:12s} {100 * v['mean']:+.3f}% +- {100 * v['err']:.3f}% over {v['n']} states ({v['overrides']})")
-        _save("paired", r)
+        for vname, v in r["variants"].items():
+            print(f"{vname:12s} {100 * v['mean']:+.3f}% +- {100 * v['err']:.3f}% over {v['n']} states ({v['overrides']})")
+        _save(name, r, _paired_table(r), provenance)
     elif args.what == "scaling":
-        scaling(steps=args.steps)
+        r = scaling(steps=args.steps)
+        _save(name, r, _scaling_table(r), provenance)
     elif args.what == "peer":
         r = peer_comparison()
         o, y, sp = r["ours"], r["yade"], r["speedup"]
@@ -671,7 +901,7 @@ def main(argv=None) -> int:
               f"{y['wall_per_grain_per_contact_time'] * 1e6:.3g} us per grain per t_c")
         print(f"ours faster by {sp['per_contact_time']:.2f}x per grain per t_c, "
               f"{sp['per_sqrt_d_over_g']:.2f}x per grain per sqrt(d/g)")
-        _save("peer", r)
+        _save(name, r, _peer_table(r), provenance)
     return 0
 
 

@@ -1,4 +1,4 @@
-"""The peer of ``make bench``: Yade's HydroForceEngine sediment-transport example, timed (issue 9, item 4).
+"""The peer of ``make bench``: Yade's HydroForceEngine sediment-transport example, timed.
 
 Yade (Debian package ``yade``, 2023.02a on Debian 12) ships the DEM-1D RANS
 example ``examples/FluidCouplingVANS1D/twoWayCoupling/
@@ -14,9 +14,9 @@ same units through the same formula (:func:`per_grain`).
 
 The example takes no parameters, so a temporary copy of it is changed by the
 documented :data:`SUBSTITUTIONS` (nothing of Yade enters this repository);
-``bench/install_yade.sh`` installs the package when the benchmark needs it.
-``python -m sedtrans.peer`` runs it from the command line.  Not part of
-``make test``.
+``tools/install_yade.sh`` installs the package when the benchmark needs it.
+``python tools/peer.py`` runs it from the command line (``tools/bench.py peer`` beside
+sedtrans).  Not part of ``make test``; it uses sedtrans's public API only.
 """
 from __future__ import annotations
 
@@ -37,8 +37,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from . import units
-from .paths import repo_root
+from sedtrans import units
 
 __all__ = ["EXAMPLE", "SUBSTITUTIONS", "WARMUP_STEPS", "BLOCK_STEPS", "install_script", "ensure_yade",
            "find_example", "read_example", "example_parameters", "mobile_grains", "cell_length", "substituted",
@@ -121,8 +120,8 @@ print(PARAMS["tag"] + json.dumps({
 
 
 def install_script() -> Path:
-    """``bench/install_yade.sh``: checks for Yade, installs Debian's package as root, else names it."""
-    return repo_root() / "bench" / "install_yade.sh"
+    """``tools/install_yade.sh``: checks for Yade, installs Debian's package as root, else names it."""
+    return Path(__file__).resolve().parent / "install_yade.sh"
 
 
 def ensure_yade(install: bool = True) -> str:
@@ -225,7 +224,7 @@ def driver_source(example: Path, steps: int, warmup: int = WARMUP_STEPS) -> str:
         raise ValueError(f"warmup must be >= 0, got {warmup}")
     params = {"example": str(example), "steps": int(steps), "warmup": int(warmup), "block": BLOCK_STEPS,
               "setup_chunk": _SETUP_CHUNK, "tag": RESULT_TAG}
-    return ("# sedtrans.peer's driver for Yade, generated at run time (see sedtrans/peer.py)\n"
+    return ("# sedtrans's peer driver for Yade, generated at run time (see tools/peer.py)\n"
             f"PARAMS = {params!r}\n" + _DRIVER_BODY)
 
 
@@ -428,8 +427,8 @@ def yade_timing(n_grains: int = 3000, steps: int = 3000, timeout: float = 600.0,
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m sedtrans.peer",
-                                description="time Yade's HydroForceEngine sediment-transport example (issue 9)")
+    p = argparse.ArgumentParser(prog="tools/peer.py",
+                                description="time Yade's HydroForceEngine sediment-transport example")
     p.add_argument("--grains", type=int, default=3000, help="mobile grains wanted (default 3000)")
     p.add_argument("--steps", type=int, default=3000, help="timed steps after the set-up (default 3000)")
     p.add_argument("--warmup", type=int, default=WARMUP_STEPS,

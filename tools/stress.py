@@ -1,17 +1,21 @@
-"""The stability map (issue 11): small boxes, short runs, at the corners of parameter space.
+"""The stability map: small boxes, short runs, at the corners of parameter space.
 
-``python -m sedtrans.stress [run|table|list] [--out DIR] [--cores N] [--only NAME,...] [--docs DIR]``
-(``make stress``) runs every case of :data:`CASES` into ``DIR/<case>/`` (default
-``stress/out``), resumable (a case whose ``stress.json`` matches its definition is not
-run again), then writes the table ``DIR/stress.csv`` and the map ``DIR/stress_map.png``.
+``python tools/stress.py [run|table|list] [--out DIR] [--cores N] [--only NAME,...] [--docs DIR]``
+(``make stress``: ``run --docs docs``) runs every case of :data:`CASES` into ``DIR/<case>/``
+(default ``stress/out``, git-ignored), resumable (a case whose ``stress.json`` matches its
+definition is not run again), then writes the table ``DIR/stress.csv`` and the map
+``DIR/stress_map.png`` and, with ``--docs docs``, copies both to ``docs/`` (committed:
+``docs/stress.csv`` is the map's data, ``docs/stress_map.png`` its picture).  It uses
+sedtrans's public API only.
 
 A case is the tiny scene of the tests, :data:`BASE`, with a few values changed; every
 other value is the current default of :class:`sedtrans.scene.Scene`.  Each case is run
 by :func:`sedtrans.run.run_scene` with the short :func:`control`, then continued from its
-final state for a *probe* (:func:`run_probe`): the same transport deck, rendered with
-records at every fluid update, a dump of every grain (base included) a tenth of a
-contact time apart, and the x force on all atoms averaged over every step (contacts
-cancel and gravity is vertical, so it is what the fluid gave the grains: the exchange).  A case the scene rules refuse is recorded as ``refused`` with the
+final state for a *probe* (:func:`run_probe`): the same transport deck, with records at
+every fluid update, a dump of every grain (base included) a tenth of a contact time apart,
+and the x force on all atoms averaged over every step (contacts cancel and gravity is
+vertical, so it is what the fluid gave the grains: the exchange), added through the deck's
+extension point ``extra_records`` (:func:`sedtrans.decks.render`).  A case the scene rules refuse is recorded as ``refused`` with the
 reason; one whose run stops is ``failed`` with the engine's message (step, height,
 quantity), its partial outputs kept.  What is measured, and the limits of each check, is
 in :data:`CHECKS` and :func:`measure`.
@@ -48,14 +52,14 @@ from pathlib import Path
 
 import numpy as np
 
-from . import analysis, decks, engine, rawio, records, units
-from .bed import prepare_bed
-from .deckvalues import fluid_extent, transport_values
-from .paths import repo_root
-from .results import read_result
-from .run import run_scene
-from . import scene as scene_module
-from .scene import RunControl, Scene, SceneError
+from sedtrans import analysis, decks, engine, rawio, records, units
+from sedtrans import scene as scene_module
+from sedtrans.bed import prepare_bed
+from sedtrans.deckvalues import fluid_extent, transport_values
+from sedtrans.paths import repo_root
+from sedtrans.results import read_result
+from sedtrans.run import run_scene, source_state
+from sedtrans.scene import RunControl, Scene, SceneError
 
 __all__ = ["Case", "CASES", "QUICK_CASES", "BASE", "CHECKS", "control", "drag_relaxation_time", "run_case",
            "run_probe", "measure", "alternation", "max_overlap", "run_campaign", "write_table", "plot_map", "main"]
@@ -101,8 +105,9 @@ CHECKS = {
 @dataclass(frozen=True)
 class Case:
     """One corner: ``values`` change :data:`BASE`; ``fix_keywords`` (e.g. ``"dz 1.5 dzmax 1.5"``)
-    are appended to the ``fix rans/column`` line, for what no scene parameter sets: such a
-    case is run as a probe only, from the settled bed, for ``probe_time``."""
+    are appended to the ``fix rans/column`` line (the deck's extension point
+    ``extra_fix_keywords``), for what no scene parameter sets: such a case is run as a probe
+    only, from the settled bed, for ``probe_time``."""
 
     name: str
     axis: str
@@ -110,7 +115,7 @@ class Case:
     fix_keywords: str = ""
     probe_time: float = 10.0
     run_time: float | None = None
-    #: run with Scene.validate's two hold rules lifted (HOLD_FRACTION, FORCE_HOLD_FRACTION):
+    #: run with Scene.validate's time-step and hold rules lifted (:data:`LIFTED_RULES`):
     #: what the rules refuse
     unguarded: bool = False
 
@@ -126,8 +131,9 @@ class Case:
         return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
-#: Bumped when what a case measures changes (a stored case is then run again).
-_VERSION = 4
+#: Bumped when what a case measures changes (a stored case is then run again); 5: the row
+#: records the hold (hold_time) instead of the retired held fluid (forces_time).
+_VERSION = 5
 
 
 def _cases() -> list[Case]:
@@ -166,24 +172,12 @@ def _cases() -> list[Case]:
         add(f"update{n}", "update", values={"fluid_update": n})
     for w in (10.0, 100.0):
         add(f"window{w:g}", "window", values={"fluid_window": w})
-    # held fluid forces
-    for n in (10, 100, 1000):
-        add(f"forces{n}", "forces", values={"fluid_forces_every": n})
-    # held until the grain moves (fix keyword follow), in bed load and in air
-    for dz in (1e-4, 1e-3, 1e-2):
-        add(f"follow{dz:g}", "forces", values={"fluid_follow": dz})
-    add("air_follow1e-4", "forces", values={"density_ratio": 2000.0, "shields": 0.1, "fluid_follow": 1e-4})
     # the whole fluid force held (fix keyword hold): at the largest N the sample interval
     # allows, in bed load, in air and at Theta = 3; and 100 steps (0.43 t_d in bed load,
     # beyond Scene.validate's 0.1 t_d, within forward Euler's 2 t_d)
-    # (held unchanged, the default; with the drag linearised in the grain velocity,
-    # fluid_hold_order 1, in bed load and in air, where a bed at rest was flagged)
     add("hold10", "forcehold", values={"fluid_hold": 10})
-    add("hold10_linear", "forcehold", values={"fluid_hold": 10, "fluid_hold_order": 1})
     add("air_hold10", "forcehold", values={"density_ratio": 2000.0, "shields": 0.1, "fluid_hold": 10})
     add("air_hold1", "forcehold", values={"density_ratio": 2000.0, "shields": 0.1, "fluid_hold": 1})  # its twin, no hold
-    add("air_hold10_linear", "forcehold", values={"density_ratio": 2000.0, "shields": 0.1, "fluid_hold": 10,
-                                                  "fluid_hold_order": 1})
     add("shields3_hold10", "forcehold", values={"shields": 3.0, "fluid_hold": 10})
     add("hold100_unguarded", "forcehold", values={"fluid_hold": 100, "fluid_sample": 100,
                                                   "fluid_update": 900}, unguarded=True)
@@ -195,18 +189,7 @@ def _cases() -> list[Case]:
     light = {"density_ratio": 1.1, "reynolds": 0.5}
     add("light_update1000", "combined", values={**light, "fluid_update": 1000})
     add("light_window100", "combined", values={**light, "fluid_window": 100.0})
-    add("light_forces100", "combined", values={**light, "fluid_forces_every": 100})
-    add("light_forces1000", "combined", values={**light, "fluid_forces_every": 1000})
     add("light_steps10", "combined", values={**light, "steps_per_contact": 10.0})
-    # forces held over a whole solve interval of 1000 steps: 10 drag relaxation times
-    held = {"fluid_update": 1000, "fluid_forces_every": 1000}
-    hold_cases = {"light_hold1000": {**light, **held}, "light_hold1000_shields0": {**light, **held, "shields": 0.0},
-                  "light_hold100_poly0.4": {**light, "fluid_forces_every": 100,
-                                            "polydispersity": 0.4, "width": 1.1},
-                  "Re0.5_hold100": {"reynolds": 0.5, "fluid_forces_every": 100}, "hold1000": held}
-    for name, v in hold_cases.items():
-        add(name, "hold", values=v)
-        add(f"{name}_unguarded", "hold", values=v, unguarded=True)
     # what the exchange mismatch of the far corners depends on: sampling and solve interval
     for base_name, v in (("Re0.5", {"reynolds": 0.5}), ("shields3", {"shields": 3.0})):
         add(f"{base_name}_sample1", "exchange", values={**v, "fluid_sample": 1})
@@ -217,10 +200,8 @@ def _cases() -> list[Case]:
     add("Re0.1", "outside", values={"reynolds": 0.1})
     add("shields10", "outside", values={"shields": 10.0})
     add("window100_long", "window", values={"fluid_window": 100.0}, run_time=48.0)
-    add("air_update1000_forces100", "combined",
-        values={"density_ratio": 2000.0, "shields": 0.05, "fluid_update": 1000, "fluid_forces_every": 100})
-    add("fast_knobs", "combined", values={"steps_per_contact": 10.0, "fluid_forces_every": 10,
-                                          "fluid_update": 1000})
+    add("air_update1000", "combined", values={"density_ratio": 2000.0, "shields": 0.05, "fluid_update": 1000})
+    add("fast_knobs", "combined", values={"steps_per_contact": 10.0, "fluid_update": 1000})
     add("frozen2", "combined", values={"frozen_depth": 2.0})
     add("shields3_s1.1_Re1000", "combined", values={"shields": 3.0, "density_ratio": 1.1, "reynolds": 1000.0})
     return c
@@ -229,7 +210,10 @@ def _cases() -> list[Case]:
 CASES = _cases()
 #: The short campaign of the tests (tests/test_stress.py): a handful of the hardest corners.
 QUICK_CASES = ("base", "shields0", "s10000_shields0.05", "Re0.5_update10", "update5000", "grid_dz1.5",
-               "light_hold1000", "light_hold1000_unguarded")
+               "light_update1000", "hold100_unguarded")
+#: The rules of sedtrans.scene an ``unguarded`` case runs without (module constants, lifted
+#: for its run alone): the time step and the hold against the drag relaxation time.
+LIFTED_RULES = ("HOLD_FRACTION", "FORCE_HOLD_FRACTION")
 
 
 def control(scene: Scene | None = None, run_time: float | None = None) -> RunControl:
@@ -253,35 +237,25 @@ def drag_relaxation_time(scene: Scene) -> float:
 # ---------------------------------------------------------------------------
 # the probe: the transport deck continued, with records at every solve
 
-_RUN_LINE = "run             ${steps}"
-_FORCES_LINE = "forces ${fluid_forces} follow ${fluid_follow} hold ${fluid_hold} holdlinear ${fluid_hold_linear} offset ${fluid_sample_offset} moving mobile &"
-
-
-def _probe_deck(values: dict, dump_every: int, nodes: list[int] | None, fix_keywords: str) -> str:
-    """inputs/transport.in rendered, with the probe's records added before its ``run``:
-    a dump of every grain (base included) and u at the given fluid nodes every solve."""
-    text = decks.render("transport.in", values, "sedtrans stress probe")
-    extra = [f"dump            stress_probe all custom {dump_every} probe.dump id type radius x y z vx vy vz",
+def _probe_records(dump_every: int, nodes: list[int] | None) -> str:
+    """The probe's records, included by the transport deck before its ``run`` (extension
+    point ``extra_records``): a dump of every grain (base included), the x force on all
+    atoms averaged over every step of each solve interval, and u at the given fluid nodes
+    every solve."""
+    lines = [f"dump            stress_probe all custom {dump_every} probe.dump id type radius x y z vx vy vz",
              "dump_modify     stress_probe sort id",
-             # the x force on every atom, averaged over every step of each solve interval: contacts
-             # cancel, gravity is vertical, so it is the fluid force the grains received (plus the
-             # floor's, nil unless a grain reaches z = 0)
+             # contacts cancel, gravity is vertical: the fluid force the grains received (plus
+             # the floor's, nil unless a grain reaches z = 0)
              "compute         stress_fx all reduce sum fx",
              "fix             stress_fx all ave/time 1 ${fluid_update} ${fluid_update} c_stress_fx "
              "file probe_fx.txt format %.17g"]
     if nodes:
         for j, k in enumerate(nodes):
-            extra.append(f"variable        stress_u{j} equal f_fluid[{k + 1}][2]")
+            lines.append(f"variable        stress_u{j} equal f_fluid[{k + 1}][2]")
         cols = " ".join(f"v_stress_u{j}" for j in range(len(nodes)))
-        extra.append(f"fix             stress_u grains ave/time ${{fluid_update}} 1 ${{fluid_update}} {cols} "
+        lines.append(f"fix             stress_u grains ave/time ${{fluid_update}} 1 ${{fluid_update}} {cols} "
                      "file probe_u.txt format %.17g")
-    for anchor in (_RUN_LINE, _FORCES_LINE):
-        if text.count(anchor) != 1:
-            raise RuntimeError(f"inputs/transport.in: the probe needs exactly one line with {anchor!r}")
-    text = text.replace(_RUN_LINE, "\n".join(extra) + "\n" + _RUN_LINE)
-    if fix_keywords:
-        text = text.replace(_FORCES_LINE, _FORCES_LINE.replace("moving mobile &", f"{fix_keywords} &"))
-    return text
+    return "\n".join(lines) + "\n"
 
 
 def run_probe(scene: Scene, bed, restart: Path, directory: Path, probe_time: float, *, surface: float,
@@ -300,7 +274,9 @@ def run_probe(scene: Scene, bed, restart: Path, directory: Path, probe_time: flo
     values = transport_values(scene, bed, iv, restart, steps, surface)
     values.update(restart_out="probe.restart", prefix="probe_")
     dump_every = max(1, int(round(scene.steps_per_contact / 10)))
-    (directory / "probe.in").write_text(_probe_deck(values, dump_every, nodes, fix_keywords))
+    (directory / "probe_records.in").write_text(_probe_records(dump_every, nodes))
+    decks.write_deck(directory / "probe.in", "transport.in", values, "sedtrans stress probe",
+                     records="probe_records.in", fix_keywords=fix_keywords.split())
     t0 = time.monotonic()
     engine.run_deck("probe.in", directory)
     seconds = time.monotonic() - t0
@@ -552,8 +528,7 @@ def run_case(case: Case, out: Path, cache: Path, retry_failed: bool = False, war
     row = {"case": case.name, "axis": case.axis, "case_key": case.key(), "values": case.values,
            "fix_keywords": case.fix_keywords, "scene": scene.to_dict(), "status": "ok", "message": "",
            "timestep": scene.timestep, "update_time": scene.timestep * scene.update_every,
-           # forces are recomputed on every solve too (fix keyword forces)
-           "forces_time": scene.timestep * min(scene.forces_every, scene.update_every)}
+           "hold_time": scene.timestep * scene.hold_every}
     t0 = time.monotonic()
     try:
         row["warnings"] = _warnings_of(scene) if warned is None else warned
@@ -577,7 +552,7 @@ def run_case(case: Case, out: Path, cache: Path, retry_failed: bool = False, war
             path = run_scene(scene, control(scene, case.run_time), d / "run", progress=False, cache=cache)
             row["run_seconds"] = time.monotonic() - t0
             result = read_result(path)
-            seg = sorted((d / "run" / "segments").glob("*/segment.restart"))[-1]
+            seg, _, _ = source_state(scene, d / "run")
             data = np.load(seg.parent / "data.npz")
             zf = data["fl_z"][-1]
             surface = analysis.surface_height(zf, data["fl_phi"][-1], bed.phi_bed)
@@ -661,15 +636,16 @@ def run_campaign(out: Path, cases=None, cores: int = 2, cache: Path | None = Non
                        for c in cases if not c.unguarded}
             for fut in as_completed(futures):
                 done(futures[fut], fut.result())
-        # the hold rules are module constants of sedtrans.scene: lifted for these alone, one
-        # at a time
+        # the rules are module constants of sedtrans.scene: lifted for these alone, one at a time
         for c in (c for c in cases if c.unguarded):
-            saved = scene_module.HOLD_FRACTION, scene_module.FORCE_HOLD_FRACTION
-            scene_module.HOLD_FRACTION = scene_module.FORCE_HOLD_FRACTION = math.inf
+            saved = {name: getattr(scene_module, name) for name in LIFTED_RULES}
+            for name in LIFTED_RULES:
+                setattr(scene_module, name, math.inf)
             try:
                 done(c, run_case(c, out, cache, retry_failed, warned[c.name]))
             finally:
-                scene_module.HOLD_FRACTION, scene_module.FORCE_HOLD_FRACTION = saved
+                for name, value in saved.items():
+                    setattr(scene_module, name, value)
     return [rows[c.name] for c in cases]
 
 
@@ -678,8 +654,8 @@ def run_campaign(out: Path, cases=None, cores: int = 2, cache: Path | None = Non
 
 TABLE_COLUMNS = ("case", "axis", "status", *(f"check_{k}" for k in CHECKS), "density_ratio", "shields", "reynolds",
                  "polydispersity", "geometry", "grid_fraction", "fix_keywords", "fluid_update", "fluid_window",
-                 "fluid_forces_every", "steps_per_contact", "timestep", "drag_relaxation_time", "update_time",
-                 "forces_time", "n_grains", "fluid_force_grains", "fluid_force_column", "fluid_force_mismatch",
+                 "fluid_hold", "steps_per_contact", "timestep", "drag_relaxation_time", "update_time",
+                 "hold_time", "n_grains", "fluid_force_grains", "fluid_force_column", "fluid_force_mismatch",
                  "fluid_force_mismatch_err", "exchange_mismatch", "exchange_mismatch_err", "contact_sum", "stress_sum_error", "alternation_u",
                  "alternation_grains", "u_spread", "max_overlap", "max_floor_overlap", "min_bottom", "max_speed",
                  "ke_run_end", "ke_probe_max", "q_sat", "run_seconds", "seconds", "message", "warnings")
@@ -771,7 +747,7 @@ def _load_rows(out: Path, cases) -> list[dict]:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m sedtrans.stress", description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(prog="tools/stress.py", description=__doc__.split("\n\n")[0])
     ap.add_argument("command", nargs="?", default="run", choices=("run", "table", "list"),
                     help="run the cases (resumable) then write the table and map; table: only rewrite them "
                          "from the stored cases; list: the cases")

@@ -1,9 +1,9 @@
 #!/usr/bin/env bash
-# Yade, the peer of the benchmark (issue 9, item 4): Debian's package `yade`, which
-# ships the HydroForceEngine example that sedtrans.peer times.  Only `make bench`
-# needs it, never the build or the tests.
+# Yade, the peer of the benchmark: Debian's package `yade`, which ships the
+# HydroForceEngine example that tools/peer.py times.  Only `make bench` needs it,
+# never the build or the tests.
 #
-#   bench/install_yade.sh       check; install with apt-get when root, otherwise name what is missing
+#   tools/install_yade.sh       check; install with apt-get when root, otherwise name what is missing
 #
 # With SEDTRANS_NO_INSTALL set it only checks.  Exit status 0 when `yade` runs.
 set -euo pipefail
