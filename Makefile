@@ -6,8 +6,8 @@
 #   make demo     the main job on its default scene
 #   make bench    the benchmark (hours: cost, knobs at the paper's size, scaling, Yade; not a
 #                 test): tools/bench.py; tables in bench/results/ (committed)
-#   make bench-quick  cost and the costliest knobs on small boxes: bench/results/cost-quick.json,
-#                 knobs-quick.json
+#   make bench-quick  cost, and the knobs that move the wall time most on small boxes:
+#                 bench/results/cost-quick.json, knobs-quick.json
 #   make stress   the stability map (every corner case in a small box; resumable):
 #                 tools/stress.py into stress/out/, its table copied to docs/stress.csv
 #   make clean    remove build outputs (keeps the verified source in downloads/)

@@ -202,3 +202,21 @@ def test_the_tool_runs_as_a_script_and_refuses_a_bad_result_name(repo):
     res = subprocess.run([sys.executable, "tools/bench.py", "cost", "--name", "../up"], cwd=repo,
                          capture_output=True, text=True)
     assert res.returncode == 2 and "--name '../up': use letters" in res.stderr
+
+
+def test_a_subcommand_writes_its_record_and_its_table_with_the_command_and_commit(tiny_result, cache, tmp_path,
+                                                                                  monkeypatch):
+    """bench paired from the command line: the whole record in bench/out, the table in
+    bench/results, naming the command and the commit measured (here in a scratch BENCH_DIR)."""
+    from sedtrans.results import git_commit
+    monkeypatch.setattr(bench, "BENCH_DIR", tmp_path)
+    monkeypatch.setattr(bench, "RESULTS_DIR", tmp_path / "results")
+    monkeypatch.setenv("SEDTRANS_CACHE", str(cache))
+    argv = ["paired", str(tiny_result.parent), "--variant", 'held={"fluid_hold": 1}', "--steps", "800", "--name", "p1"]
+    assert bench.main(argv) == 0
+    record = json.loads((tmp_path / "out" / "p1.json").read_text())
+    table = json.loads((tmp_path / "results" / "p1.json").read_text())
+    assert table["command"] == "tools/bench.py " + " ".join(argv[:3]) + " 'held={\"fluid_hold\": 1}' --steps 800 --name p1"
+    assert table["commit"] == git_commit() and len(table["commit"]) == 40
+    assert [row[0] for row in table["rows"]] == ["null", "held"]
+    assert table["rows"][1][2] == pytest.approx(100 * record["variants"]["held"]["mean"])

@@ -680,7 +680,7 @@ def _cost_table(r: dict) -> dict:
             "notes": (f"A settled bed of {r['grains']} mobile grains (s = {sc['density_ratio']:g}, Theta = "
                       f"{sc['shields']:g}, a {sc['length']:g} d box, the rest at the defaults), {r['steps']} steps on "
                       f"{r['nprocs']} rank(s), best of {r['repeats']} alternating runs.  The fix's own time is "
-                      f"{_pct(r['fix_own']) or math.nan:.1f}% on the same run without it; the rest of the difference "
+                      f"{100 * r['fix_own']:.1f}% on the same run without it; the rest of the difference "
                       "from bare is the physics (grains moving under the flow).")}
 
 
