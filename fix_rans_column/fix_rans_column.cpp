@@ -36,23 +36,6 @@ using namespace FixConst;
 namespace {
 
 const double kPi = 3.14159265358979323846;
-// Held height of a grain whose fluid was never computed (or that left the column): so far
-// from any grain that the first use recomputes it.  The property's default, as text too.
-const double kNeverHeld = -1e300;
-
-// holdlinear: the force on a grain of velocity v from its held entry h
-// (FixRansColumn::hold_store_), F = F_0 - c dv - g (g . dv) with dv the velocity change
-// since the evaluation; returns the x drag change -c dv_x - g_x (g . dv)
-inline double held_linear_force(const double *h, const double *v, double F[3]) {
-  const double dvx = v[0] - h[3], dvy = v[1] - h[4], dvz = v[2] - h[5];
-  const double gdv = h[7] * dvx + h[8] * dvy + h[9] * dvz;
-  const double cx = -h[6] * dvx - h[7] * gdv;
-  F[0] = h[0] + cx;
-  F[1] = h[1] - h[6] * dvy - h[8] * gdv;
-  F[2] = h[2] - h[6] * dvz - h[9] * gdv;
-  return cx;
-}
-const char *const kNeverHeldText = "-1e300";
 namespace defaults = rans_column::fix_defaults;  // the fix's defaults and their reasons
 
 }  // namespace
@@ -61,22 +44,10 @@ namespace defaults = rans_column::fix_defaults;  // the fix's defaults and their
 
 FixRansColumn::FixRansColumn(LAMMPS *lmp, int narg, char **arg)
     : Fix(lmp, narg, arg), column_(NULL), zlo_(NAN), zhi_(NAN), dz_(-1.0), dz_fraction_(defaults::dz_fraction),
-      fine_(-1.0),
-      stretch_(defaults::stretch), dzmax_(-1.0), update_every_(static_cast<int>(defaults::update)),
-      sample_every_(static_cast<int>(defaults::sample)), forces_every_(static_cast<int>(defaults::forces)),
-      follow_(defaults::follow), hold_every_(static_cast<int>(defaults::hold)),
-      held_(NULL), held_id_(NULL), window_(defaults::window), buoyancy_(true), output_name_(NULL), output_every_(0), out_(NULL), budget_name_(NULL),
-      budget_every_(0), budget_out_(NULL), summed_step_(-1) {
-  // diagnostic (environment SEDTRANS_CHECK_HOLD=1): compare every held fluid value with
-  // the exact one at the grain's current height and report the largest difference
-  const char *check = getenv("SEDTRANS_CHECK_HOLD");
-  check_hold_ = check && strcmp(check, "1") == 0;
-  // diagnostic (environment SEDTRANS_FIX_PLAIN=1): the per-step work without its exact
-  // shortcuts (every grain visited, budget sums every step, samples in their own pass), for
-  // comparing a run against it
-  const char *plain = getenv("SEDTRANS_FIX_PLAIN");
-  plain_ = plain && strcmp(plain, "1") == 0;
-  hold_error_[0] = hold_error_[1] = hold_error_[2] = 0.0;
+      fine_(-1.0), stretch_(defaults::stretch), dzmax_(-1.0), update_every_(static_cast<int>(defaults::update)),
+      sample_every_(static_cast<int>(defaults::sample)), hold_every_(static_cast<int>(defaults::hold)),
+      window_(defaults::window), buoyancy_(true), output_name_(NULL), output_every_(0), out_(NULL),
+      budget_every_(0), summed_step_(-1) {
   for (int k = 0; k < kSums; ++k) local_sums_[k] = global_sums_[k] = 0.0;
   gravity_[0] = gravity_[1] = gravity_[2] = 0.0;
   for (const rans_column::RealParam &q : rans_column::real_params())
@@ -115,7 +86,7 @@ FixRansColumn::FixRansColumn(LAMMPS *lmp, int narg, char **arg)
   vector_flag = 1;
   size_vector = kBudget;
   extvector = 1;
-  global_freq = update_every_;
+  global_freq = budget_every_;
   restart_global = 1;
 
   if (output_name_ && comm->me == 0) {
@@ -127,53 +98,31 @@ FixRansColumn::FixRansColumn(LAMMPS *lmp, int narg, char **arg)
     fprintf(out_, "step time z u ell tau_f tau_p phi fx\n");
     fflush(out_);
   }
-  if (budget_name_ && comm->me == 0) {
-    budget_out_ = fopen(budget_name_, "w");
-    if (!budget_out_) {
-      std::string msg = std::string("fix rans/column: cannot open budget file ") + budget_name_;
-      error->one(FLERR, msg.c_str());
-    }
-    fprintf(budget_out_, "step time drag_grains archimedes_grains drag_column archimedes_column loss_column "
-                         "force_before fluid_held\n");
-    fflush(budget_out_);
-  }
 }
 
 FixRansColumn::~FixRansColumn() {
   if (sample_pending_) MPI_Wait(&sample_request_, MPI_STATUS_IGNORE);
   delete column_;
   delete[] output_name_;
-  delete[] budget_name_;
-  delete[] held_id_;
   delete[] hold_id_;
   if (out_) fclose(out_);
-  if (budget_out_) fclose(budget_out_);
 }
 
-// Storage of what is held between evaluations, in LIGGGHTS per-atom properties, which
-// follow the grains between ranks and through atom sorting (neither is written to restart
-// files: a run's setup evaluates everything afresh).
-FixPropertyAtom *FixRansColumn::add_property(const char *what, int values, const char *last, char *&id_out) {
-  const std::string id = std::string("rans_column_") + what + "_" + this->id;
-  id_out = new char[id.size() + 1];
-  strcpy(id_out, id.c_str());
-  std::vector<const char *> fixarg = {id_out, "all", "property/atom", id_out, "vector", "no", "no", "no"};
-  for (int k = 0; k < values - 1; ++k) fixarg.push_back("0.");
-  fixarg.push_back(last);
-  return modify->add_fix_property_atom(static_cast<int>(fixarg.size()), const_cast<char **>(fixarg.data()), style);
-}
-
+// hold N > 1: per grain the whole fluid force of the last evaluation, 0 for a grain not in
+// the column then, in a LIGGGHTS per-atom property, which follows the grains between ranks
+// and through atom sorting (not written to restart files: a run's setup evaluates afresh).
 void FixRansColumn::post_create() {
-  // forces N: per grain the fluid velocity at its centre, its Archimedes force, and the
-  // height of its centre, as last computed (-inf: never, so the first use recomputes)
-  if (forces_every_ > 1) held_ = add_property("held", 3, kNeverHeldText, held_id_);
-  // hold N: per grain the whole fluid force of the last evaluation (and with holdlinear what
-  // its linearisation needs: hold_stride() values), 0 for a grain not in the column then
-  if (hold_every_ > 1) hold_store_ = add_property("hold", hold_stride(), "0.", hold_id_);
+  if (hold_every_ <= 1) return;
+  const std::string id = std::string("rans_column_hold_") + this->id;
+  hold_id_ = new char[id.size() + 1];
+  strcpy(hold_id_, id.c_str());
+  std::vector<const char *> fixarg = {hold_id_, "all", "property/atom", hold_id_, "vector", "no", "no", "no"};
+  for (int k = 0; k < kHoldValues; ++k) fixarg.push_back("0.");
+  hold_store_ = modify->add_fix_property_atom(static_cast<int>(fixarg.size()), const_cast<char **>(fixarg.data()),
+                                              style);
 }
 
 void FixRansColumn::pre_delete(bool unfixflag) {
-  if (unfixflag && held_id_) modify->delete_fix(held_id_);
   if (unfixflag && hold_id_) modify->delete_fix(hold_id_);
 }
 
@@ -207,14 +156,19 @@ double FixRansColumn::keyword_number(int narg, char **arg, int iarg, const char 
 
 void FixRansColumn::parse(int narg, char **arg) {
   auto bad = [&](const std::string &msg) { fail(msg.c_str()); };
-  auto integer = [&](int iarg, const char *name) {
+  auto whole = [&](int iarg, const char *name) {  // a whole number (its range: the callers)
     const double v = keyword_number(narg, arg, iarg, name);
-    if (!(v >= 1.0 && v == std::floor(v) && v < 2e9)) {
+    if (!(v == std::floor(v) && std::fabs(v) < 2e9)) {
       char buf[256];
-      snprintf(buf, sizeof(buf), "%s = %g is out of range: must be a whole number >= 1", name, v);
+      snprintf(buf, sizeof(buf), "%s = %g is not a whole number", name, v);
       bad(buf);
     }
     return static_cast<int>(v);
+  };
+  auto positive = [&](int iarg, const char *name) {
+    const int n = whole(iarg, name);
+    if (n < 1) bad(std::string(name) + " = " + std::to_string(n) + " is out of range: must be >= 1");
+    return n;
   };
   auto onoff = [&](int iarg, const char *name) {
     if (iarg + 1 >= narg) bad(std::string("keyword ") + name + " needs on or off");
@@ -222,13 +176,6 @@ void FixRansColumn::parse(int narg, char **arg) {
     if (strcmp(arg[iarg + 1], "off") == 0) return false;
     bad(std::string("keyword ") + name + " takes on or off, got '" + arg[iarg + 1] + "'");
     return false;
-  };
-  auto file_and_every = [&](int iarg, const char *name, char *&file, int &every) {
-    if (iarg + 2 >= narg) bad(std::string("keyword ") + name + " needs FILE N");
-    delete[] file;
-    file = new char[strlen(arg[iarg + 1]) + 1];
-    strcpy(file, arg[iarg + 1]);
-    every = integer(iarg + 1, (std::string(name) + " N").c_str());
   };
   // The fix's own real keywords: target and range [lo (or above), hi].
   struct RealKeyword {
@@ -242,17 +189,27 @@ void FixRansColumn::parse(int narg, char **arg) {
       {"zlo", &zlo_, -INFINITY, true, INFINITY},   {"zhi", &zhi_, -INFINITY, true, INFINITY},
       {"dz", &dz_, 0.0, false, INFINITY},          {"fine", &fine_, 0.0, true, INFINITY},
       {"stretch", &stretch_, 1.0, true, 2.0},      {"dzmax", &dzmax_, 0.0, false, INFINITY},
-      {"window", &window_, 1.0, true, INFINITY},   {"dzfraction", &dz_fraction_, 0.0, false, 1.0},
-      {"follow", &follow_, 0.0, true, INFINITY},
+      {"dzfraction", &dz_fraction_, 0.0, false, 1.0},
+      {"window", &window_, -INFINITY, true, INFINITY},  // range: check_fix_options below
   };
   struct IntKeyword {
     const char *name;
     int *target;
   };
-  const IntKeyword ints[] = {{"update", &update_every_},
-                             {"sample", &sample_every_},
-                             {"forces", &forces_every_},
-                             {"hold", &hold_every_}};
+  // ranges and rules: check_fix_options below
+  const IntKeyword ints[] = {{"update", &update_every_}, {"sample", &sample_every_}, {"hold", &hold_every_}};
+  // Keywords the measurements ruled out, with what stands in their place.
+  struct Retired {
+    const char *name, *instead;
+  };
+  const Retired retired[] = {
+      {"forces", "the fluid at each grain is computed at every evaluation of its force (hold N holds the whole "
+                 "force)"},
+      {"follow", "the fluid at each grain is computed at every evaluation of its force (hold N holds the whole "
+                 "force)"},
+      {"holdlinear", "a held force is held unchanged (hold N)"},
+      {"offset", "the samples offset is automatic: on exactly when hold > 1 and sample > hold"},
+  };
 
   int iarg = 3;
   while (iarg < narg) {
@@ -284,10 +241,12 @@ void FixRansColumn::parse(int narg, char **arg) {
     }
     for (const IntKeyword &n : ints) {
       if (done || strcmp(k, n.name) != 0) continue;
-      *n.target = integer(iarg, k);
+      *n.target = whole(iarg, k);
       iarg += 2;
       done = true;
     }
+    for (const Retired &r : retired)
+      if (strcmp(k, r.name) == 0) bad(std::string("keyword ") + k + " was retired: " + r.instead);
     if (done) continue;
     if (strcmp(k, "mixing") == 0) {
       if (iarg + 1 >= narg) bad("keyword mixing needs differential or vandriest RVD");
@@ -314,11 +273,8 @@ void FixRansColumn::parse(int narg, char **arg) {
     } else if (strcmp(k, "buoyancy") == 0) {
       buoyancy_ = onoff(iarg, k);
       iarg += 2;
-    } else if (strcmp(k, "holdlinear") == 0) {
-      hold_linear_ = onoff(iarg, k);
-      iarg += 2;
-    } else if (strcmp(k, "offset") == 0) {
-      offset_ = onoff(iarg, k);
+    } else if (strcmp(k, "shortcuts") == 0) {
+      shortcuts_ = onoff(iarg, k);
       iarg += 2;
     } else if (strcmp(k, "moving") == 0) {
       if (iarg + 1 >= narg) bad("keyword moving needs a group ID");
@@ -327,11 +283,20 @@ void FixRansColumn::parse(int narg, char **arg) {
       moving_bit_ = group->bitmask[g];
       iarg += 2;
     } else if (strcmp(k, "output") == 0) {
-      file_and_every(iarg, "output", output_name_, output_every_);
+      if (iarg + 2 >= narg) bad("keyword output needs FILE N");
+      delete[] output_name_;
+      output_name_ = new char[strlen(arg[iarg + 1]) + 1];
+      strcpy(output_name_, arg[iarg + 1]);
+      output_every_ = positive(iarg + 1, "output N");
       iarg += 3;
     } else if (strcmp(k, "budget") == 0) {
-      file_and_every(iarg, "budget", budget_name_, budget_every_);
-      iarg += 3;
+      char *end = NULL;
+      if (iarg + 1 < narg) strtod(arg[iarg + 1], &end);
+      if (iarg + 1 < narg && (end == arg[iarg + 1] || *end != '\0'))
+        bad(std::string("keyword budget takes N, the steps between the momentum budget's sums (its values are "
+                        "written by fix ave/time on f_ID[1..7]), got '") + arg[iarg + 1] + "'");
+      budget_every_ = positive(iarg, k);
+      iarg += 2;
     } else {
       bad(std::string("unknown keyword '") + k + "'");
     }
@@ -350,29 +315,10 @@ void FixRansColumn::parse(int narg, char **arg) {
     snprintf(buf, sizeof(buf), "zhi = %g must be above zlo = %g", zhi_, zlo_);
     bad(buf);
   }
-  if (update_every_ % sample_every_ != 0) {
-    char buf[256];
-    snprintf(buf, sizeof(buf), "update = %d must be a multiple of sample = %d", update_every_, sample_every_);
-    bad(buf);
-  }
-  if (sample_every_ % hold_every_ != 0) {
-    char buf[256];
-    snprintf(buf, sizeof(buf), "sample = %d must be a multiple of hold = %d (the samples are taken by the "
-             "evaluations of the force)", sample_every_, hold_every_);
-    bad(buf);
-  }
-  if (offset_ && !(hold_every_ > 1 && sample_every_ > hold_every_)) {
-    char buf[256];
-    snprintf(buf, sizeof(buf), "offset on needs hold > 1 and sample > hold (the samples are taken hold steps "
-             "before the multiples of sample), got hold = %d, sample = %d", hold_every_, sample_every_);
-    bad(buf);
-  }
-  if (hold_every_ > 1 && (forces_every_ > 1 || follow_ > 0.0)) {
-    char buf[256];
-    snprintf(buf, sizeof(buf), "hold = %d cannot be combined with forces = %d or follow = %g (two ways of "
-             "holding the fluid: choose one)", hold_every_, forces_every_, follow_);
-    bad(buf);
-  }
+  const std::string rules = rans_column::check_fix_options(update_every_, sample_every_, hold_every_, window_);
+  if (!rules.empty()) bad(rules);
+  offset_ = hold_every_ > 1 && sample_every_ > hold_every_;
+  if (budget_every_ == 0) budget_every_ = update_every_;
   if (dzmax_ > 0.0 && dz_ > 0.0 && dzmax_ < dz_) {
     char buf[256];
     snprintf(buf, sizeof(buf), "dzmax = %g must be >= dz = %g", dzmax_, dz_);
@@ -440,13 +386,10 @@ void FixRansColumn::setup(int /*vflag*/) {
     solve_fluid();
     if (output_every_ > 0 && update->ntimestep % output_every_ == 0) write_profile();
   }
-  apply_forces(true);
-  if (budget_every_ > 0 && update->ntimestep % budget_every_ == 0) write_budget();
+  apply_forces(false);
   own_time_ = 0.0;
   for (double &t : part_time_) t = 0.0;
   run_start_ = MPI_Wtime();
-  hold_error_[0] = hold_error_[1] = hold_error_[2] = 0.0;
-  for (double &b : hold_bias_) b = 0.0;
 }
 
 void FixRansColumn::post_force(int /*vflag*/) {
@@ -458,13 +401,12 @@ void FixRansColumn::post_force(int /*vflag*/) {
   const bool evaluate = step % hold_every_ == 0 || !hold_valid_;
   const bool solve = step % update_every_ == 0;
   // A sample on a step without a solve is taken by the force pass itself, which evaluates
-  // the same drag at the same grains (unless the fluid at the grains is held: then the
-  // sample needs the exact velocity at each, as here before a solve).  With offset on no
-  // sample falls on a solve (a multiple of sample): every one is taken by an evaluation.
+  // the same drag at the same grains.  With the samples offset no sample falls on a solve
+  // (a multiple of sample): every one is taken by an evaluation.
   const bool sample_step = step % sample_every_ == sample_phase();
-  const bool fed = sample_step && !solve && !plain_ && !held_;
+  const bool fed = sample_step && !solve && shortcuts_;
   // the parts of the own time other than the forces, timed only on the steps they run
-  // (part_time_: samples in their own pass, solves, the fix's files)
+  // (part_time_: samples in their own pass, solves, the profile file)
   auto timed = [this](int part, auto &&work) {
     const double a = MPI_Wtime();
     work();
@@ -477,12 +419,10 @@ void FixRansColumn::post_force(int /*vflag*/) {
       solve_fluid();
     });
   if (output_every_ > 0 && step % output_every_ == 0) timed(2, [this] { write_profile(); });
-  // a fresh solve changes the profile: the held forces are recomputed with it
   if (evaluate)
-    apply_forces(solve, fed);
+    apply_forces(fed);
   else
     apply_held();
-  if (budget_every_ > 0 && step % budget_every_ == 0) timed(2, [this] { write_budget(); });
   own_time_ += MPI_Wtime() - t0;
 }
 
@@ -511,25 +451,9 @@ void FixRansColumn::post_run() {
            "takes), samples %.6g s, solves %.6g s, files %.6g s\n",
            mean - parts[0] - parts[1] - parts[2], parts[0], parts[1], parts[2]);
   report();
-  if (plain_) {
-    snprintf(line, sizeof(line), "fix rans/column: SEDTRANS_FIX_PLAIN=1, ran without its exact shortcuts\n");
+  if (!shortcuts_) {
+    snprintf(line, sizeof(line), "fix rans/column: shortcuts off, ran without its exact shortcuts\n");
     report();
-  }
-  if (check_hold_) {
-    double mx[2], n = 0.0;
-    MPI_Allreduce(hold_error_, mx, 2, MPI_DOUBLE, MPI_MAX, world);
-    MPI_Allreduce(&hold_error_[2], &n, 1, MPI_DOUBLE, MPI_SUM, world);
-    snprintf(line, sizeof(line), "fix rans/column held fluid: max |u - u_exact| = %.6g, max |arch - exact| = %.6g "
-             "over %.0f held grain-steps\n", mx[0], mx[1], n);
-    report();
-    if (hold_every_ > 1) {
-      double b[6];
-      MPI_Allreduce(hold_bias_, b, 6, MPI_DOUBLE, MPI_SUM, world);
-      snprintf(line, sizeof(line), "fix rans/column held force (holdlinear %s), steps between evaluations: "
-               "sum(applied - exact) = %.9g of sum(exact) = %.9g, sum|applied - exact| = %.9g; moving grains "
-               "(|v| > 0.1): %.9g of %.9g, %.9g\n", hold_linear_ ? "on" : "off", b[0], b[1], b[2], b[3], b[4], b[5]);
-      report();
-    }
   }
 }
 
@@ -557,7 +481,7 @@ void FixRansColumn::sample() {
   close_sample();
 }
 
-// The open sample summed over the ranks and closed.  With offset on the sum is started
+// The open sample summed over the ranks and closed.  With the samples offset the sum is started
 // here and completed by finish_sample, at least hold steps later (the next sample or solve):
 // the ranks do not wait for each other at every sample (on 2 ranks such waits, the imbalance
 // of the step's other work, were ~0.4% of a paper-size run).  The same sums either way.
@@ -643,16 +567,14 @@ void FixRansColumn::refresh_table() {
 // builds no atom moves more than half the skin (neighbour checks every step, no delay), so
 // with margin = skin no grain outside the list can enter the column before the next build.
 // Every grain is listed when that bound does not hold (other neighbour settings), with
-// buoyancy (it acts on every grain) and with SEDTRANS_FIX_PLAIN=1.
+// buoyancy (it acts on every grain) and with shortcuts off.
 void FixRansColumn::build_list() {
   const int nlocal = atom->nlocal;
-  const bool all = plain_ || buoyancy_ || neighbor->every != 1 || neighbor->delay != 0 || !neighbor->dist_check;
+  const bool all = !shortcuts_ || buoyancy_ || neighbor->every != 1 || neighbor->delay != 0 || !neighbor->dist_check;
   const double floor = all ? -INFINITY : zlo_ - neighbor->skin;
   double **x = atom->x, *radius = atom->radius;
   const int *mask = atom->mask;
-  double **held = held_ ? held_->array_atom : NULL;
   double **hold = hold_store_ ? hold_store_->array_atom : NULL;
-  const int stride = hold_stride();
   list_.clear();
   listed_.assign(nlocal, 0);
   for (int i = 0; i < nlocal; ++i) {
@@ -662,15 +584,11 @@ void FixRansColumn::build_list() {
       listed_[i] = 1;
       continue;
     }
-    if (held) {
-      held[i][0] = held[i][1] = 0.0;  // recomputed when it enters the column
-      held[i][2] = kNeverHeld;
-    }
     // out of the column until the next build: no held force (it gets none until the next
     // evaluation, as a grain out of the column at the last one); written only where it is
     // not zero already (most of the deep bed), a read being cheaper than a write
-    if (hold && std::any_of(hold[i], hold[i] + stride, [](double h) { return h != 0.0; }))
-      std::fill(hold[i], hold[i] + stride, 0.0);
+    if (hold && std::any_of(hold[i], hold[i] + kHoldValues, [](double h) { return h != 0.0; }))
+      std::fill(hold[i], hold[i] + kHoldValues, 0.0);
   }
   list_nlocal_ = nlocal;
   list_lastcall_ = neighbor->lastcall;
@@ -684,15 +602,15 @@ bool FixRansColumn::atoms_changed() const {
 
 // The list, rebuilt if the atoms may have changed since it was made (build_list).
 void FixRansColumn::refresh_list() {
-  if (plain_ || atoms_changed()) build_list();
+  if (!shortcuts_ || atoms_changed()) build_list();
 }
 
 // Whether the budget's sums are kept this step: wherever the global vector can be read
-// (LAMMPS reads a fix's vector only on multiples of its global_freq, the solve interval;
-// thermo also on the last step of a run), on the budget file's steps, and in setup.
+// (LAMMPS reads a fix's vector only on multiples of its global_freq, budget N; thermo also
+// on the last step of a run), and in setup.
 bool FixRansColumn::sums_due(bigint step) const {
-  return plain_ || step % update_every_ == 0 || (budget_every_ > 0 && step % budget_every_ == 0) ||
-         step == update->laststep || step == output->next_thermo || update->setupflag;
+  return !shortcuts_ || step % budget_every_ == 0 || step == update->laststep || step == output->next_thermo ||
+         update->setupflag;
 }
 
 // Stops the run on a non-finite fluid force on local grain i (u: the fluid velocity at it).
@@ -714,8 +632,9 @@ void FixRansColumn::non_finite(int i, double u) {
 // force the grains carried before (contacts, walls) are kept (compute_vector).
 // With feed_sample the same pass also adds every grain to the fluid's open sample (Eqs.
 // 8-11), with the drag it has just evaluated and its derivative in u: what sample() would
-// add, with the fluid velocity at the centre from the same table (fresh, not held).
-void FixRansColumn::apply_forces(bool fresh, bool feed_sample) {
+// add, with the fluid velocity at the centre from the same table.  With hold N > 1 each
+// grain's force is also kept, for the steps up to the next evaluation (apply_held).
+void FixRansColumn::apply_forces(bool feed_sample) {
   double **x = atom->x, **v = atom->v, **f = atom->f, *radius = atom->radius;
   const int *mask = atom->mask;
   const bigint step = update->ntimestep;
@@ -725,47 +644,32 @@ void FixRansColumn::apply_forces(bool fresh, bool feed_sample) {
   // to the next evaluation apply again (apply_held)
   const bool store = hold_every_ > 1;
   const bool sums = due || store;
-  const int stride = hold_stride();
   double **hold = store ? hold_store_->array_atom : NULL;
   double drag_sum = 0.0, arch_sum = 0.0, held_sum = 0.0;
   const double before_sum = due ? force_before() : 0.0;
-  // forces N: the fluid at each grain (its velocity u there and the Archimedes force, the
-  // costly part: cell lookups, interpolation, the sphere's integral) is recomputed every N
-  // steps and on every solve, and held in between; the drag is evaluated every step with the
-  // grain's own velocity, so it responds at once (no explicit lag on the drag relaxation)
-  // (follow DZ: also as soon as the grain has moved DZ in z since, so that a flying grain is
-  // recomputed every step and a grain of the bed at rest only on solves)
-  double **held = held_ ? held_->array_atom : NULL;
-  const bool recompute_all = !held || fresh || step % forces_every_ == 0;
-  if (feed_sample && held) fail("internal: a fed sample needs fresh fluid at every grain, not held");
   if (feed_sample) finish_sample();
-  const double follow = follow_ > 0.0 ? follow_ : INFINITY;
   const double zlo = zlo_, zhi = column_->grid().zhi();
   const double bx = -params_.rho * gravity_[0], by = -params_.rho * gravity_[1], bz = -params_.rho * gravity_[2];
   const rans_column::DragLaw drag(params_);
   // In blocks of the list, each step a loop of its own so that successive grains overlap:
-  // the grains of the block in the column, then the fluid at those that need it in one
-  // pass (Column::fluid_on_grains: its cell lookups are chains of dependent loads), the
-  // squared slip speeds, the drag coefficients of the block at once (DragLaw::coefficients:
-  // two grains per instruction, the square roots of successive grains overlapping), then
-  // the forces.  The same arithmetic as grain by grain, bit for bit.
+  // the grains of the block in the column, then the fluid at them in one pass
+  // (Column::fluid_on_grains: its cell lookups are chains of dependent loads), the squared
+  // slip speeds, the drag coefficients of the block at once (DragLaw::coefficients: two
+  // grains per instruction, the square roots of successive grains overlapping), then the
+  // forces.  The same arithmetic as grain by grain, bit for bit.
   constexpr int kBlock = 256;
-  int idx[kBlock], need[kBlock];
+  int idx[kBlock];
   double ub[kBlock], archb[kBlock], dia[kBlock], slip2[kBlock], coef[kBlock], slope[kBlock], slip[kBlock];
-  double zb[kBlock], rb[kBlock], zq[kBlock], rq[kBlock], uq[kBlock], aq[kBlock];
+  double zb[kBlock], rb[kBlock];
   const int nlist = static_cast<int>(list_.size());
   for (int k0 = 0; k0 < nlist; k0 += kBlock) {
     const int kend = std::min(nlist, k0 + kBlock);
-    int m = 0, nq = 0;
+    int m = 0;
     for (int k = k0; k < kend; ++k) {
       const int i = list_[k];
       const double r = radius[i], z = x[i][2];
       if (z + r <= zlo && !buoyancy_) {  // below the column: the fluid is at rest there
-        if (held) {
-          held[i][0] = held[i][1] = 0.0;
-          held[i][2] = kNeverHeld;  // recomputed when it enters the column
-        }
-        if (store) std::fill(hold[i], hold[i] + stride, 0.0);  // not evaluated: no force
+        if (store) std::fill(hold[i], hold[i] + kHoldValues, 0.0);  // not evaluated: no force
         continue;
       }
       if (z > zhi) {
@@ -779,49 +683,16 @@ void FixRansColumn::apply_forces(bool fresh, bool feed_sample) {
       zb[m] = z;
       rb[m] = r;
       dia[m] = 2.0 * r;
-      if (recompute_all || std::fabs(z - held[i][2]) > follow) {
-        need[nq++] = m;
-      } else {
-        ub[m] = held[i][0];
-        archb[m] = held[i][1];
-        if (check_hold_ && z + r > zlo) {  // diagnostic: the held fluid against the exact one
-          double ue = 0.0, ae = 0.0;
-          column_->fluid_on_grain(z, r, ue, ae);
-          hold_error_[0] = std::fmax(hold_error_[0], std::fabs(ub[m] - ue));
-          hold_error_[1] = std::fmax(hold_error_[1], std::fabs(archb[m] - ae));
-          hold_error_[2] += 1.0;
-        }
-      }
       ++m;
     }
-    // the fluid at the grains that need it (Eqs. 5, 14; arch: the sphere's integral, 0 with
-    // archimedes off), in one pass
-    if (nq == m) {
-      column_->fluid_on_grains(m, zb, rb, ub, archb);
-    } else if (nq > 0) {
-      for (int q = 0; q < nq; ++q) {
-        zq[q] = zb[need[q]];
-        rq[q] = rb[need[q]];
-      }
-      column_->fluid_on_grains(nq, zq, rq, uq, aq);
-      for (int q = 0; q < nq; ++q) {
-        ub[need[q]] = uq[q];
-        archb[need[q]] = aq[q];
-      }
-    }
-    if (held)
-      for (int q = 0; q < nq; ++q) {
-        double *h = held[idx[need[q]]];
-        h[0] = ub[need[q]];
-        h[1] = archb[need[q]];
-        h[2] = zb[need[q]];
-      }
+    // the fluid at the grains (Eqs. 5, 14; arch: the sphere's integral, 0 with archimedes off)
+    column_->fluid_on_grains(m, zb, rb, ub, archb);
     for (int j = 0; j < m; ++j) {
       const double *vi = v[idx[j]];
       const double sx = ub[j] - vi[0], sy = -vi[1], sz = -vi[2];
       slip2[j] = sx * sx + sy * sy + sz * sz;
     }
-    if (feed_sample || (store && hold_linear_))
+    if (feed_sample)
       drag.coefficients(m, dia, slip2, coef, slope, slip);
     else
       drag.coefficients(m, dia, slip2, coef);
@@ -872,21 +743,6 @@ void FixRansColumn::apply_forces(bool fresh, bool feed_sample) {
             h[0] = fx;
             h[1] = fy;
             h[2] = fz;
-            if (hold_linear_ && z > zlo) {
-              // the drag c(|w|) w, w = (u - v_x, -v_y, -v_z), has the derivative in v
-              // -(c I + slope w w^T / |w|^2) (Eqs. 3-4; slope = |w| dc/d|w|): kept as c and
-              // g = sqrt(slope) w / |w| for apply_held
-              h[3] = vi[0];
-              h[4] = vi[1];
-              h[5] = vi[2];
-              h[6] = coef[j];
-              const double w = slip[j], gs = w > 0.0 ? std::sqrt(slope[j]) / w : 0.0;
-              h[7] = gs * (u - vi[0]);
-              h[8] = gs * -vi[1];
-              h[9] = gs * -vi[2];
-            } else if (hold_linear_) {
-              std::fill(h + 3, h + stride, 0.0);  // no drag, no change
-            }
           }
         }
       }
@@ -934,13 +790,10 @@ double FixRansColumn::force_before() {
 }
 
 // hold N > 1, a step between two evaluations: each grain of the list gets the force of the
-// last evaluation again (holdlinear: with the drag's first-order change for the grain's
-// velocity change since, F = F_0 - c dv - g (g . dv)); on the budget's steps the fluid's
-// sums are that evaluation's (plus the drag's change) and the force before is this step's,
-// summed before the fluid force is added.
+// last evaluation again; on the budget's steps the fluid's sums are that evaluation's and the
+// force before is this step's, summed before the fluid force is added.
 void FixRansColumn::apply_held() {
-  const bool due = sums_due(update->ntimestep);
-  if (due) {
+  if (sums_due(update->ntimestep)) {
     local_sums_[0] = hold_sums_[0];
     local_sums_[1] = hold_sums_[1];
     local_sums_[2] = force_before();
@@ -948,78 +801,17 @@ void FixRansColumn::apply_held() {
     sums_step_ = update->ntimestep;
     summed_step_ = -1;
   }
-  double **f = atom->f, **hold = hold_store_->array_atom;
-  if (check_hold_) check_held();
   if (list_.empty()) return;
-  if (!hold_linear_) {
-    // both arrays are contiguous, three values per atom (LAMMPS 2d arrays): indexed from
-    // their first rows, with no row pointer to load per grain (the fix's own time -10% at
-    // hold 15, the same arithmetic)
-    double *fa = f[0];
-    const double *ha = hold[0];
-    for (const int i : list_) {
-      double *fi = fa + 3 * static_cast<size_t>(i);
-      const double *h = ha + 3 * static_cast<size_t>(i);
-      fi[0] += h[0];
-      fi[1] += h[1];
-      fi[2] += h[2];
-    }
-    return;
-  }
-  double **v = atom->v;
-  const int *mask = atom->mask;
-  double change = 0.0, held_change = 0.0;  // x drag change over the list, and over the grains held at rest
+  // both arrays are contiguous, three values per atom (LAMMPS 2d arrays): indexed from their
+  // first rows, with no row pointer to load per grain
+  double *fa = atom->f[0];
+  const double *ha = hold_store_->array_atom[0];
   for (const int i : list_) {
-    double F[3];
-    const double cx = held_linear_force(hold[i], v[i], F);
-    f[i][0] += F[0];
-    f[i][1] += F[1];
-    f[i][2] += F[2];
-    if (due) {
-      change += cx;
-      if (!(mask[i] & moving_bit_)) held_change += cx;
-    }
-  }
-  if (due) {
-    local_sums_[0] += change;
-    local_sums_[3] += held_change;
-  }
-}
-
-// SEDTRANS_CHECK_HOLD=1 with hold N > 1, a step between two evaluations: the x fluid force
-// each grain of the list is about to receive (the held one, linearised or not) against the
-// exact every-step force at the same state (the fluid at the grain and its drag, Eqs. 3-5,
-// 14), summed (hold_bias_, reported by post_run): the scheme's force bias along its own
-// trajectory, free of the scatter of comparing two runs.
-void FixRansColumn::check_held() {
-  double **x = atom->x, **v = atom->v, *radius = atom->radius;
-  const double zlo = zlo_;
-  const rans_column::DragLaw drag(params_);
-  double **hold = hold_store_->array_atom;
-  for (const int i : list_) {
-    const double *h = hold[i];
-    const double r = radius[i], z = x[i][2];
-    double F[3] = {h[0], 0.0, 0.0};
-    if (hold_linear_) held_linear_force(h, v[i], F);
-    const double applied = F[0];
-    double exact = 0.0;
-    if (z + r > zlo) {
-      double u = 0.0, arch = 0.0;
-      column_->fluid_on_grain(z, r, u, arch);
-      exact = arch;
-      if (z > zlo) {
-        const double sx = u - v[i][0];
-        exact += drag.coefficient(2.0 * r, std::sqrt(sx * sx + v[i][1] * v[i][1] + v[i][2] * v[i][2])) * sx;
-      }
-    }
-    if (buoyancy_) exact += 4.0 / 3.0 * kPi * r * r * r * -params_.rho * gravity_[0];
-    const double e = applied - exact;
-    const bool moving = v[i][0] * v[i][0] + v[i][1] * v[i][1] + v[i][2] * v[i][2] > 0.01;
-    for (int m = 0; m < (moving ? 2 : 1); ++m) {
-      hold_bias_[3 * m] += e;
-      hold_bias_[3 * m + 1] += exact;
-      hold_bias_[3 * m + 2] += std::fabs(e);
-    }
+    double *fi = fa + 3 * static_cast<size_t>(i);
+    const double *h = ha + kHoldValues * static_cast<size_t>(i);
+    fi[0] += h[0];
+    fi[1] += h[1];
+    fi[2] += h[2];
   }
 }
 
@@ -1040,7 +832,7 @@ double FixRansColumn::compute_vector(int i) {
     if (sums_step_ != update->ntimestep) {
       char buf[256];
       snprintf(buf, sizeof(buf), "fix rans/column: its momentum budget (global vector) was read on step " BIGINT_FORMAT
-               ", which is not a multiple of update = %d (nor of budget N)", update->ntimestep, update_every_);
+               ", which is not a multiple of budget = %d", update->ntimestep, budget_every_);
       error->all(FLERR, buf);
     }
     MPI_Allreduce(local_sums_, global_sums_, kSums, MPI_DOUBLE, MPI_SUM, world);
@@ -1058,17 +850,6 @@ double FixRansColumn::compute_vector(int i) {
     case 6: return global_sums_[3];
     default: return 0.0;
   }
-}
-
-void FixRansColumn::write_budget() {
-  double values[kBudget];
-  for (int i = 0; i < kBudget; ++i) values[i] = compute_vector(i);
-  if (!budget_out_) return;
-  const double time = update->atime + (update->ntimestep - update->atimestep) * update->dt;
-  fprintf(budget_out_, BIGINT_FORMAT " %.17g", update->ntimestep, time);
-  for (int i = 0; i < kBudget; ++i) fprintf(budget_out_, " %.17g", values[i]);
-  fputc('\n', budget_out_);
-  fflush(budget_out_);
 }
 
 void FixRansColumn::write_profile() {

@@ -41,7 +41,6 @@ class FixRansColumn : public Fix {
   static const int kBudget = 7;
 
  private:
-  class FixPropertyAtom *add_property(const char *what, int values, const char *last, char *&id_out);
   void parse(int narg, char **arg);
   double keyword_number(int narg, char **arg, int iarg, const char *name);
   void build_column(const rans_column::Grid &grid);
@@ -57,12 +56,10 @@ class FixRansColumn : public Fix {
   void solve_fluid();
   void refresh_table();
   void non_finite(int i, double u);
-  void apply_forces(bool fresh = false, bool feed_sample = false);
+  void apply_forces(bool feed_sample);
   double force_before();
   void apply_held();
-  void check_held();
   void write_profile();
-  void write_budget();
   double area() const;
   void fail(const char *what);
 
@@ -70,44 +67,37 @@ class FixRansColumn : public Fix {
   rans_column::Column *column_;
   // grid keywords (negative = derive the default in the constructor)
   double zlo_, zhi_, dz_, dz_fraction_, fine_, stretch_, dzmax_;
-  int update_every_, sample_every_, forces_every_;
-  // follow DZ: a held grain's fluid is recomputed once the grain has moved DZ in z (0: off)
-  double follow_;
+  int update_every_, sample_every_;
   // hold N: the whole fluid force on each grain is evaluated every N steps (and in setup)
-  // and applied again at the steps in between (holdlinear: see below)
+  // and applied again, unchanged, at the steps in between
   int hold_every_;
-  // holdlinear on: between two evaluations each grain's drag is the evaluation's plus its
-  // derivative in the grain velocity times the velocity change since (first order in the
-  // change), instead of the evaluation's unchanged
-  bool hold_linear_ = rans_column::fix_defaults::holdlinear != 0.0;
-  // offset on (with hold N > 1): the samples are taken by the evaluations N steps before the
-  // multiples of sample (steps = sample - N mod sample), so that the last one before a solve
-  // is N steps old and none needs a pass of its own, and each is summed over the ranks
-  // while the run goes on (MPI_Iallreduce, completed before the column next reads it:
-  // finish_sample); off: on the multiples of sample, the one at a solve in a pass of its own
-  bool offset_ = rans_column::fix_defaults::offset != 0.0;
+  // the samples offset, on exactly when hold > 1 and sample > hold: the samples are taken by
+  // the evaluations N steps before the multiples of sample (steps = sample - N mod sample), so
+  // that the last one before a solve is N steps old and none needs a pass of its own, and each
+  // is summed over the ranks while the run goes on (MPI_Iallreduce, completed before the column
+  // next reads it: finish_sample); off: on the multiples of sample, the one at a solve in a
+  // pass of its own
+  bool offset_ = false;
   int sample_phase() const { return offset_ ? sample_every_ - hold_every_ : 0; }
   MPI_Request sample_request_ = MPI_REQUEST_NULL;
   bool sample_pending_ = false;
   double sample_area_ = 0.0;
-  // per-grain fluid held between recomputations (forces N > 1): u at the grain, x Archimedes,
-  // and the height it was computed at
-  class FixPropertyAtom *held_;
-  char *held_id_;
   double window_;
   // moving GROUP: the grains the integrator moves (default: the fix group); the budget's
   // force before (vector 6) sums over these, its vector 7 the fluid force on the others
   int moving_bit_ = 0;
   bool buoyancy_;
+  // shortcuts off: the per-step work without its exact shortcuts (every grain visited, the
+  // budget's sums every step, samples in their own pass), for checking that they change no number
+  bool shortcuts_ = true;
   double gravity_[3];
   class FixGravity *gravity_fix_ = NULL;
   int gravity_fixes_ = 0;
   char *output_name_;
   int output_every_;
   FILE *out_;
-  char *budget_name_;
+  // budget N: the steps the budget's sums are kept on (the fix's global_freq; default update)
   int budget_every_;
-  FILE *budget_out_;
   // per-step sums over the local grains (drag, Archimedes, x force before this fix on the
   // moving grains, fluid x force on the others), reduced over ranks on demand
   static const int kSums = 4;
@@ -115,14 +105,12 @@ class FixRansColumn : public Fix {
   bigint summed_step_;
   std::vector<double> table_;  // node rows x kColumns, refreshed after each solve
   bigint sums_step_ = -1;  // the step local_sums_ were last kept on (sums_due)
-  // hold N > 1: per grain (hold_stride() values, a per-atom property with ID
-  // rans_column_hold_ID, so that they survive neighbour-list builds and follow the grains
-  // between ranks) the force applied to the grain at the last evaluation (x, y, z), and
-  // with holdlinear its velocity then (x, y, z), the drag coefficient c and g = sqrt(slope)
-  // (slip direction) (the drag's derivative in the grain velocity is -(c I + g g^T)); whether
-  // they are valid (from setup on), and the evaluation's drag, Archimedes and held sums (the
-  // budget's, between evaluations; only their sum over the ranks is read)
-  int hold_stride() const { return hold_linear_ ? 10 : 3; }
+  // hold N > 1: per grain (a per-atom property with ID rans_column_hold_ID, so that they
+  // survive neighbour-list builds and follow the grains between ranks) the force applied to
+  // the grain at the last evaluation (x, y, z); whether they are valid (from setup on), and
+  // the evaluation's drag, Archimedes and held sums (the budget's, between evaluations; only
+  // their sum over the ranks is read)
+  static const int kHoldValues = 3;
   class FixPropertyAtom *hold_store_ = NULL;
   char *hold_id_ = NULL;
   bool hold_valid_ = false;
@@ -133,19 +121,11 @@ class FixRansColumn : public Fix {
   std::vector<char> listed_;
   int list_nlocal_ = -1;
   bigint list_lastcall_ = -1;
-  bool plain_ = false;  // SEDTRANS_FIX_PLAIN=1: no list, sums every step, samples on their own
   // wall time spent in post_force since the end of setup, and when setup ended (MPI_Wtime):
   // post_run reports the fix's own share of the run (bench cost reads it from the log)
   double own_time_ = 0.0, run_start_ = 0.0;
-  // parts of own_time_ (post_run): samples in their own pass, solves, the fix's files
+  // parts of own_time_ (post_run): samples in their own pass, solves, the profile file
   double part_time_[3] = {0.0, 0.0, 0.0};
-  // SEDTRANS_CHECK_HOLD=1: largest |held - exact| of u and of the Archimedes force, count
-  bool check_hold_ = false;
-  double hold_error_[3];
-  // ... and with hold N > 1, on the steps between evaluations, sums over the grains of the x
-  // fluid force applied minus the exact (every-step) one at the same state, of the exact
-  // one, of |applied - exact|, and the same three over the moving grains (|v| > 0.1)
-  double hold_bias_[6] = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
 };
 
 }  // namespace LAMMPS_NS

@@ -3,6 +3,7 @@
 
 #include <cstring>
 #include <exception>
+#include <string>
 #include <vector>
 
 #include "rans_column_solver.h"
@@ -42,12 +43,12 @@ void copy_out(const std::vector<double> &v, double *out) {
 }
 
 struct FixDefault {
-  const char *name;
+  const char *name, *keyword;
   double value;
   const char *doc;
 };
 const FixDefault kFixDefaults[] = {
-#define RANS_COLUMN_FIX_ENTRY(name, value, doc) {#name, value, doc},
+#define RANS_COLUMN_FIX_ENTRY(name, keyword, value, doc) {#name, keyword, value, doc},
     RANS_COLUMN_FIX_DEFAULTS(RANS_COLUMN_FIX_ENTRY)
 #undef RANS_COLUMN_FIX_ENTRY
 };
@@ -93,8 +94,21 @@ void rc_default_params(double *p) {
 
 int rc_fix_default_count(void) { return kFixDefaultCount; }
 const char *rc_fix_default_name(int i) { return (i >= 0 && i < kFixDefaultCount) ? kFixDefaults[i].name : ""; }
+const char *rc_fix_default_keyword(int i) {
+  return (i >= 0 && i < kFixDefaultCount) ? kFixDefaults[i].keyword : "";
+}
 double rc_fix_default_value(int i) { return (i >= 0 && i < kFixDefaultCount) ? kFixDefaults[i].value : 0.0; }
 const char *rc_fix_default_doc(int i) { return (i >= 0 && i < kFixDefaultCount) ? kFixDefaults[i].doc : ""; }
+
+int rc_check_fix_options(int update, int sample, int hold, double window, char *message, int length) {
+  const std::string problem = rans_column::check_fix_options(update, sample, hold, window);
+  set_error(message, length, problem.c_str());
+  return problem.empty() ? 0 : 1;
+}
+
+int rc_state_part_count(void) { return static_cast<int>(Column::state_parts().size()); }
+const char *rc_state_part_name(int i) { return i >= 0 && i < rc_state_part_count() ? Column::state_parts()[i].name : ""; }
+const char *rc_state_part_doc(int i) { return i >= 0 && i < rc_state_part_count() ? Column::state_parts()[i].doc : ""; }
 
 rc_column *rc_create(const double *p, const rc_grid *g, char *err, int errlen) {
   try {

@@ -34,8 +34,18 @@ void rc_default_params(double *p);
 /* Defaults of the fix's numerical keywords (RANS_COLUMN_FIX_DEFAULTS). */
 int rc_fix_default_count(void);
 const char *rc_fix_default_name(int i);
+const char *rc_fix_default_keyword(int i);  /* the fix's keyword ("" if none) */
 double rc_fix_default_value(int i);
 const char *rc_fix_default_doc(int i);
+/* The rules between the fix's keywords update, sample, hold and window
+   (rans_column::check_fix_options, the one place they are written): 0 when they hold
+   (message set to ""), 1 otherwise with a message naming the keyword, its value and the
+   rule written to message (NUL-terminated, truncated to length bytes). */
+int rc_check_fix_options(int update, int sample, int hold, double window, char *message, int length);
+/* The parts of the fluid state a restart file keeps, in their order (Column::state_parts). */
+int rc_state_part_count(void);
+const char *rc_state_part_name(int i);
+const char *rc_state_part_doc(int i);
 
 rc_column *rc_create(const double *p, const rc_grid *g, char *err, int errlen);
 /* The same, on explicit node heights (strictly increasing). */

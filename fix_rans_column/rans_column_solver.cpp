@@ -72,6 +72,24 @@ void validate(const Params &p) {
   }
 }
 
+std::string check_fix_options(int update, int sample, int hold, double window) {
+  const struct {
+    const char *keyword;
+    int value;
+  } counts[] = {{"update", update}, {"sample", sample}, {"hold", hold}};
+  for (const auto &c : counts)
+    if (c.value < 1) return std::string(c.keyword) + " = " + std::to_string(c.value) + " is out of range: must be >= 1";
+  if (update % sample != 0)
+    return "update = " + std::to_string(update) + " must be a multiple of sample = " + std::to_string(sample) +
+           " (every block between two solves holds the same samples)";
+  if (sample % hold != 0)
+    return "sample = " + std::to_string(sample) + " must be a multiple of hold = " + std::to_string(hold) +
+           " (the samples are taken by the evaluations of the force)";
+  if (!(window >= 1.0))
+    return "window = " + format_number(window) + " is out of range: must be >= 1 (a block's weight is 1/window)";
+  return "";
+}
+
 SolverError::SolverError(const std::string &q, double z, double v, const std::string &why)
     : std::runtime_error(q + " = " + format_number(v) + " at z = " + format_number(z) + ": " + why),
       quantity(q), height(z), value(v) {}
@@ -638,20 +656,69 @@ std::vector<double> Column::node_fx() const {
   return to_nodes(g_, [&](int k, int i) { return beta_[k] * u_[i] - gamma_[k]; });
 }
 
+// The state after its layout version and the grid (node count, then heights), in the order
+// of the restart file: member, name, what it is.  pack_state, unpack_state and state_parts
+// (the restart list of fix_rans_column/README.md) all come from this list.
+#define RANS_COLUMN_STATE(X)                                                                              \
+  X(have_average_, "have_average", "whether the running cell averages hold data (0 before the first block)") \
+  X(nsamples_, "samples", "number of samples in the open block")                                          \
+  X(solves_, "solves", "number of fluid solves so far (a restarted fix with solves > 0 does not re-solve at setup)") \
+  X(phi_, "phi", "running cell averages: volume fraction phi_k (Eq. 10), per cell")                       \
+  X(beta_, "beta", "running cell averages: beta_k, the drag's derivative in u per volume, per cell")     \
+  X(gamma_, "gamma", "running cell averages: gamma_k, per cell (F_x = beta_k ubar_k - gamma_k, Eqs. 8-9)") \
+  X(b_phi_, "block_phi", "the open block's sum of closed samples: volume fraction, per cell")           \
+  X(b_beta_, "block_beta", "the open block's sum of closed samples: beta, per cell")                    \
+  X(b_gamma_, "block_gamma", "the open block's sum of closed samples: gamma, per cell")                 \
+  X(u_, "u", "fluid velocity u at the nodes (the profile of the last solve)")                            \
+  X(dudz_, "dudz", "du/dz at the nodes")                                                                  \
+  X(ell_, "ell", "mixing length l at the nodes (Eq. 20 or 21)")                                           \
+  X(ellc_, "ell_centres", "mixing length at the cell centres (the finite-volume faces)")                 \
+  X(tauf_, "tau_f", "fluid-borne shear stress tau_f at the nodes (Eq. 19)")                               \
+  X(taup_, "tau_p", "grain-borne shear stress tau_p at the nodes (Eq. 18b)")                              \
+  X(bed_mode_, "bed_mode", "bottom condition of the last solve: 1 bed (Eqs. 22-26), 0 smooth wall")      \
+  X(lambda_b_, "lambda_b", "penetration length of the bed asymptote (Eq. 23)")                            \
+  X(u_inf_, "u_inf", "the bed asymptote's velocity gamma/beta at zlo")
+
+namespace {
+void put(std::vector<double> &b, double v) { b.push_back(v); }
+void put(std::vector<double> &b, const std::vector<double> &v) { b.insert(b.end(), v.begin(), v.end()); }
+template <class Next>
+void get(Next &next, double &v) {
+  v = next();
+}
+template <class Next>
+void get(Next &next, int &v) {
+  v = static_cast<int>(next());
+}
+template <class Next>
+void get(Next &next, bool &v) {
+  v = next() != 0.0;
+}
+template <class Next>
+void get(Next &next, std::vector<double> &v) {
+  for (double &x : v) x = next();
+}
+}  // namespace
+
+const std::vector<Column::StatePart> &Column::state_parts() {
+  static const std::vector<StatePart> parts = {
+      {"version", "layout version of the state"},
+      {"grid", "number of grid nodes, then their heights z_0 .. z_N"},
+#define RANS_COLUMN_STATE_PART(member, name, doc) {name, doc},
+      RANS_COLUMN_STATE(RANS_COLUMN_STATE_PART)
+#undef RANS_COLUMN_STATE_PART
+  };
+  return parts;
+}
+
 std::vector<double> Column::pack_state() const {
   std::vector<double> b;
   b.push_back(kStateVersion);
   b.push_back(g_.nodes());
   b.insert(b.end(), g_.nodes_z().begin(), g_.nodes_z().end());
-  b.push_back(have_average_ ? 1.0 : 0.0);
-  b.push_back(nsamples_);
-  b.push_back(solves_);
-  for (const auto *v : {&phi_, &beta_, &gamma_, &b_phi_, &b_beta_, &b_gamma_, &u_, &dudz_, &ell_, &ellc_,
-                        &tauf_, &taup_})
-    b.insert(b.end(), v->begin(), v->end());
-  b.push_back(bed_mode_ ? 1.0 : 0.0);
-  b.push_back(lambda_b_);
-  b.push_back(u_inf_);
+#define RANS_COLUMN_PACK(member, name, doc) put(b, member);
+  RANS_COLUMN_STATE(RANS_COLUMN_PACK)
+#undef RANS_COLUMN_PACK
   return b;
 }
 
@@ -678,15 +745,9 @@ void Column::unpack_state(const std::vector<double> &b) {
     if (std::fabs(zz - g_.z(i)) > 1e-12 * (std::fabs(g_.zhi()) + std::fabs(g_.zlo()) + 1.0))
       throw std::invalid_argument("restart grid node " + std::to_string(i) + " differs from this fix's grid");
   }
-  have_average_ = next() != 0.0;
-  nsamples_ = static_cast<int>(next());
-  solves_ = static_cast<int>(next());
-  for (auto *v : {&phi_, &beta_, &gamma_, &b_phi_, &b_beta_, &b_gamma_, &u_, &dudz_, &ell_, &ellc_, &tauf_,
-                  &taup_})
-    for (auto &x : *v) x = next();
-  bed_mode_ = next() != 0.0;
-  lambda_b_ = next();
-  u_inf_ = next();
+#define RANS_COLUMN_UNPACK(member, name, doc) get(next, member);
+  RANS_COLUMN_STATE(RANS_COLUMN_UNPACK)
+#undef RANS_COLUMN_UNPACK
   if (n != b.size()) throw std::invalid_argument("restart state has trailing data");
   if (solves_ > 0) prepare_forces();
 }

@@ -93,35 +93,37 @@ const std::vector<RealParam> &real_params();
 // first parameter outside its range (the one place the ranges are checked).
 void validate(const Params &p);
 
-// Defaults of the fix's numerical keywords, declared once with their reasons (see
-// fix_rans_column/README.md); reach Python through the C API.
+// Defaults of the fix's numerical keywords, declared once with their reasons: field, fix
+// keyword (empty: not a keyword of its own), default, what it is and why.  They reach Python
+// through the C API and fix_rans_column/README.md lists them (a test compares the two).
 #define RANS_COLUMN_FIX_DEFAULTS(X)                                                                      \
-  X(dz_fraction, 0.2, "dz = this x min(lambda_b d_mean, nu/u_*) (Sec. II.D.2c): 0.2 keeps the RK4 error " \
-                      "of the mixing length ~1e-6 of its maximum (1.2e-6 at the paper's size against 32 steps per cell)")                             \
-  X(phi_bed_ref, 0.6, "phi_b of lambda_b in the default dz: the paper's phi_b = 0.6 (Eq. 23)")           \
-  X(stretch, 1.05, "cell growth above the fine zone: the paper's exponential steps (Sec. II.D.2c)")     \
-  X(fine_margin, 2.0, "fine zone: top of the highest grain at creation + this many mean diameters")     \
-  X(update, 100, "steps between fluid solves: ~0.06 sqrt(d/g) at dt = t_c/50, far below a grain's drag " \
-                 "relaxation time (>~ 1 sqrt(d/g)); the drag is implicit in u")                          \
-  X(sample, 10, "steps between drag samples: 10 per solve")                                             \
-  X(forces, 1, "steps between recomputations of the per-grain fluid forces (held in between): every step") \
-  X(follow, 0.0, "with forces N > 1, also recompute a grain's fluid once it has moved this far in z (d) " \
-                 "since its last computation; 0: off")                                              \
-  X(hold, 1, "steps the whole fluid force on a grain (drag included) is held between two evaluations; " \
-               "1: evaluated every step")                                                             \
-  X(holdlinear, 0, "with hold N > 1, the held drag follows the grain's velocity to first order (the drag " \
-                   "linearised in the grain velocity at each evaluation, Eqs. 3-4); 0: held unchanged (it biased the flux " \
-                   "less: -0.19% against +0.07% in paper-size windows); no effect at hold 1") \
-  X(offset, 0, "with hold N > 1: samples N steps before the multiples of sample, all taken by the " \
-               "evaluations and summed over the ranks while the run goes on (the newest sample of a solve N " \
-               "steps old); 0: on the multiples of sample, the one at a solve in a pass of its own") \
-  X(window, 1.0, "blocks in the running average of the cell data: the latest block only")
+  X(dz_fraction, "dzfraction", 0.2, "dz = this x min(lambda_b d_mean, nu/u_*) (Sec. II.D.2c): 0.2 keeps " \
+    "the RK4 error of the mixing length ~1e-6 of its maximum (1.2e-6 at the paper's size against 32 "    \
+    "steps per cell)")                                                                                   \
+  X(phi_bed_ref, "", 0.6, "phi_b of lambda_b in the default dz: the paper's phi_b = 0.6 (Eq. 23)")       \
+  X(stretch, "stretch", 1.05, "cell growth above the fine zone: the paper's exponential steps (Sec. II.D.2c)") \
+  X(fine_margin, "", 2.0, "fine zone: top of the highest grain at creation + this many mean diameters") \
+  X(update, "update", 100, "steps between fluid solves: ~0.06 sqrt(d/g) at dt = t_c/50, far below a "  \
+    "grain's drag relaxation time (>~ 1 sqrt(d/g)); the drag is implicit in u")                          \
+  X(sample, "sample", 10, "steps between drag samples: 10 per solve")                                   \
+  X(hold, "hold", 1, "steps the whole fluid force on a grain (drag included) is held between two "      \
+    "evaluations; 1: evaluated every step, the paper's scheme")                                          \
+  X(window, "window", 1.0, "blocks in the running average of the cell data: the latest block only")
 
 namespace fix_defaults {
-#define RANS_COLUMN_DEFAULT(name, value, doc) constexpr double name = value;
+#define RANS_COLUMN_DEFAULT(name, keyword, value, doc) constexpr double name = value;
 RANS_COLUMN_FIX_DEFAULTS(RANS_COLUMN_DEFAULT)
 #undef RANS_COLUMN_DEFAULT
 }  // namespace fix_defaults
+
+// The rules between the fix's sampling keywords, written once: update, sample and hold whole
+// numbers >= 1, update a multiple of sample (every block between two solves holds the same
+// samples), sample a multiple of hold (the samples are taken by the force evaluations), and
+// window >= 1 (a block's weight 1/window in the running average).  Returns "" when they hold,
+// else a message naming the keyword, its value and the rule, e.g. "update = 15 must be a
+// multiple of sample = 10 (...)".  The fix's parse and, through rc_check_fix_options, Python
+// call it.
+std::string check_fix_options(int update, int sample, int hold, double window);
 
 // Raised for any non-finite or unphysical value; names height and quantity.
 class SolverError : public std::runtime_error {
@@ -348,6 +350,12 @@ class Column {
   std::vector<double> pack_state() const;
   void unpack_state(const std::vector<double> &buf);
   static Grid state_grid(const std::vector<double> &buf);
+  // What pack_state writes, part by part in its order: name and what it is (the restart
+  // file's list in fix_rans_column/README.md; both come from one table in the .cpp).
+  struct StatePart {
+    const char *name, *doc;
+  };
+  static const std::vector<StatePart> &state_parts();
 
  private:
   void prepare_bottom();

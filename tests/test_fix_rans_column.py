@@ -81,7 +81,7 @@ def test_held_fluid_force_keeps_the_settling_velocity(tmp_path, galileo):
     assert -vz_end == pytest.approx(w, rel=1e-3)
 
 
-def _settling_history(tmp_path, galileo, hold, linear, every=20):
+def _settling_history(tmp_path, galileo, hold, every=20):
     """vz of a grain settling from rest over 3 t_d, recorded every ``every`` steps (the
     evaluations of holds 10 and 20 included), and the terminal velocity."""
     s = 2.65
@@ -89,36 +89,30 @@ def _settling_history(tmp_path, galileo, hold, linear, every=20):
     w = analysis.terminal_velocity(s, nu)
     t_run, dt = 3.0 * w / (1.0 - 1.0 / s), 1e-3
     height = w * t_run + 6.0
-    run_dir = tmp_path / f"hold{hold}_{linear}"
+    run_dir = tmp_path / f"hold{hold}"
     run_dir.mkdir()
     _run(run_dir, "settling.in", {"rho_f": units.GRAIN_DENSITY / s, "nu": nu, "dt": dt, "hold": hold,
-                                  "holdlinear": linear, "sample": 20, "steps": int(t_run / dt) // every * every,
+                                  "sample": 20, "steps": int(t_run / dt) // every * every,
                                   "every": every, "z0": height - 3.0, "height": height})
     _, rec = rawio.read_ave_time(run_dir / "settling_velocity.txt")
     return rec[:, 1], w
 
 
 @pytest.mark.parametrize("galileo", [1.0, 10.0])
-def test_linear_hold_is_second_order_in_the_hold(tmp_path, galileo):
+def test_held_force_is_first_order_in_the_hold(tmp_path, galileo):
     """A grain accelerating from rest (a transient of the slip), at holds of 10 and 20
     steps (0.09 and 0.19 t_d at Galileo 1, 0.014 and 0.028 at Galileo 10), against the
-    every-step run.  Held unchanged (``holdlinear off``) the drag is forward Euler with
-    step N dt: the largest velocity error is first order in N (doubling N doubles it;
-    measured x2.2, x2.1; the default).  With the held drag linearised in the grain velocity
-    (``on``) the first-order term is gone: the error is second order (x4.9, x3.8
-    measured; at N = 10 it is 6e-5 w and 9e-6 w, against 1.6e-2 w and 2.3e-3 w held
-    unchanged)."""
-    ref, w = _settling_history(tmp_path, galileo, 1, "off")
+    every-step run.  The force held unchanged makes the drag forward Euler with step N dt:
+    the largest velocity error is first order in N (doubling N doubles it; measured x2.2 and
+    x2.1), and the transient is there to be missed (1.6e-2 w and 2.3e-3 w at N = 10)."""
+    ref, w = _settling_history(tmp_path, galileo, 1)
     err = {}
-    for linear in ("off", "on"):
-        for hold in (10, 20):
-            v, _ = _settling_history(tmp_path, galileo, hold, linear)
-            assert v.shape == ref.shape
-            err[linear, hold] = np.max(np.abs(v - ref)) / w
-    assert 1.7 < err["off", 20] / err["off", 10] < 2.7          # first order
-    assert 3.0 < err["on", 20] / err["on", 10] < 6.5            # second order
-    assert err["on", 10] < err["off", 10] / 100.0
-    assert err["off", 10] > 1e-3                                # the transient is there to be missed
+    for hold in (10, 20):
+        v, _ = _settling_history(tmp_path, galileo, hold)
+        assert v.shape == ref.shape
+        err[hold] = np.max(np.abs(v - ref)) / w
+    assert 1.7 < err[20] / err[10] < 2.7
+    assert err[10] > 1e-3
 
 
 # ---------------------------------------------------------------------------
@@ -219,11 +213,22 @@ def test_roughness_length_has_smooth_and_rough_regimes(tiny_bed, tmp_path_factor
 # ---------------------------------------------------------------------------
 # momentum conservation on a frozen bed: fluid -> grains, grain -> grain
 
-def _frozen(tmp_path, bed, scene, **values):
+#: the fix's global vector (its momentum budget), as the deck's fix ave/time names it
+BUDGET = [f"f_fluid[{k}]" for k in range(1, 8)]
+
+
+def _budget(path):
+    """The budget file of static_bed.in read by name: rows of step and the vector's values 1-7
+    (row[k] is value k)."""
+    steps, cols = rawio.read_ave_time_columns(path, BUDGET)
+    return np.column_stack([steps, *(cols[n] for n in BUDGET)])
+
+
+def _frozen(tmp_path, bed, scene, nprocs=1, **values):
     vals = {"restart_in": str(bed.restart), "zlo": bed.surface - scene.column_depth, "zhi": scene.box_height,
             "profile_every": 1000, **values}
-    _run(tmp_path, "static_bed.in", vals)
-    budget = np.loadtxt(tmp_path / "static_bed_budget.txt", skiprows=1) if values.get("fluid", 1) else None
+    _run(tmp_path, "static_bed.in", vals, nprocs=nprocs)
+    budget = _budget(tmp_path / "static_bed_budget.txt") if values.get("fluid", 1) else None
     _, allfx = rawio.read_ave_time_columns(tmp_path / "static_bed_allfx.txt", ["c_allfx", "c_basefx"])
     return budget, allfx
 
@@ -234,7 +239,7 @@ def test_frozen_bed_receives_exactly_what_the_fluid_loses(tmp_path, tiny_bed, ar
     solves the drag linearisation has converged (a Newton iteration on the drag law) and
     the grains receive A (rho_f u_*^2 - tau_f(zlo)) of the column's own profile."""
     budget, allfx = _frozen(tmp_path, tiny_bed, TINY, steps=2000, pairs=0, archimedes=archimedes)
-    step, drag_g, arch_g, drag_c, arch_c, loss = budget[-1, 0], *budget[-1, 2:7]
+    step, drag_g, arch_g, drag_c, arch_c, loss = budget[-1, :6]
     assert step == 2000
     assert allfx["c_allfx"][-1] == pytest.approx(loss, rel=1e-6)
     assert drag_g + arch_g == pytest.approx(drag_c + arch_c, rel=1e-6)
@@ -248,45 +253,41 @@ def test_frozen_bed_receives_exactly_what_the_fluid_loses(tmp_path, tiny_bed, ar
 def test_held_fluid_force_is_what_the_fluid_loses(tmp_path, tiny_bed):
     """``hold 10`` on the frozen bed, pairs excluded: the x force summed over every atom,
     averaged over every step of each budget interval, is the force the fix reports (drag +
-    Archimedes, vector 1 + 2, read on a step between evaluations as well as on one) and
-    the column's loss A (rho_f u_*^2 - tau_f(zlo))."""
+    Archimedes, vector 1 + 2, read on a step between evaluations, with ``budget 95``, as well
+    as on one) and the column's loss A (rho_f u_*^2 - tau_f(zlo))."""
     budget, _ = _frozen(tmp_path, tiny_bed, TINY, steps=2000, pairs=0, hold=10, budget_every=95)
     assert budget[-1, 0] == 1995 and budget[-2, 0] == 1900  # between two evaluations, and on one
     for row in budget[-2:]:
-        assert row[2] + row[3] == pytest.approx(row[4] + row[5], rel=1e-6)
-        assert row[4] + row[5] == pytest.approx(row[6], rel=1e-9)
-    _, allfx = _frozen(tmp_path, tiny_bed, TINY, steps=2000, pairs=0, hold=10, allfx_every=1, allfx_repeat=100)
-    step_g = np.loadtxt(tmp_path / "static_bed_budget.txt", skiprows=1)[-1]
-    assert step_g[0] == 2000
-    assert allfx["c_allfx"][-1] == pytest.approx(step_g[2] + step_g[3], rel=1e-9)
-    assert step_g[6] == pytest.approx(TINY.fluid_density * TINY.shear_velocity**2 * TINY.area, rel=1e-5)
+        assert row[1] + row[2] == pytest.approx(row[3] + row[4], rel=1e-6)
+        assert row[3] + row[4] == pytest.approx(row[5], rel=1e-9)
+    budget, allfx = _frozen(tmp_path, tiny_bed, TINY, steps=2000, pairs=0, hold=10, allfx_every=1, allfx_repeat=100)
+    last = budget[-1]
+    assert last[0] == 2000
+    assert allfx["c_allfx"][-1] == pytest.approx(last[1] + last[2], rel=1e-9)
+    assert last[5] == pytest.approx(TINY.fluid_density * TINY.shear_velocity**2 * TINY.area, rel=1e-5)
     assert np.all(allfx["c_basefx"] == 0.0)
 
 
-@pytest.mark.parametrize("linear", ["on", "off"])
-def test_held_fluid_force_on_moving_grains_is_what_the_fix_reports(tmp_path, tiny_bed, linear):
+def test_held_fluid_force_on_moving_grains_is_what_the_fix_reports(tmp_path, tiny_bed):
     """``hold 10`` on grains that move: the bed's grains, pairs excluded and gravity off, are
-    set moving by the fluid alone (nve/sphere), so that their velocity, and with
-    ``holdlinear on`` their drag, changes between two evaluations.  The x force summed
-    over every atom by LIGGGHTS (compute reduce) is, at each step recorded, the fluid force
-    the fix reports (vector 1 + 2, its own sums): on a step between two evaluations (1995)
-    and on one (2000), to round-off.  The column's side (vectors 3 + 4 against 5) is its
-    own profile's to the solver tolerance."""
-    budget, allfx = _frozen(tmp_path, tiny_bed, TINY, steps=2000, pairs=0, hold=10, holdlinear=linear,
-                            integrate=1, gravity=0.0, budget_every=5, allfx_every=5)
+    set moving by the fluid alone (nve/sphere), so that their velocity changes between two
+    evaluations.  The x force summed over every atom by LIGGGHTS (compute reduce) is, at
+    each step recorded, the fluid force the fix reports (vector 1 + 2, its own sums): on a
+    step between two evaluations (1995) and on one (2000), to round-off.  The column's side
+    (vectors 3 + 4 against 5) is its own profile's to the solver tolerance."""
+    budget, allfx = _frozen(tmp_path, tiny_bed, TINY, steps=2000, pairs=0, hold=10, integrate=1, gravity=0.0,
+                            budget_every=5, allfx_every=5)
     steps = budget[:, 0]
     assert steps[-1] == 2000 and len(allfx["c_allfx"]) == len(steps)
-    reported = budget[:, 2] + budget[:, 3]
+    reported = budget[:, 1] + budget[:, 2]
     np.testing.assert_allclose(allfx["c_allfx"], reported, rtol=1e-10, atol=0.0)
     for row in budget[-2:]:
-        assert row[4] + row[5] == pytest.approx(row[6], rel=1e-9)
-    # the grains did move: from an evaluation (1990) to the step halfway to the next (1995)
-    # the force is the same held unchanged, and follows the grains' velocities linearised
-    held, later = reported[steps == 1990][0], reported[steps == 1995][0]
-    if linear == "off":
-        assert later == held
-    else:
-        assert abs(later - held) > 1e-9 * abs(held)
+        assert row[3] + row[4] == pytest.approx(row[5], rel=1e-9)
+    # from an evaluation (1990) to the step halfway to the next (1995) the force is held
+    # unchanged; the grains did move: the evaluations' forces differ
+    held, later, next_ = (reported[steps == k][0] for k in (1990, 1995, 2000))
+    assert later == held
+    assert abs(next_ - held) > 1e-9 * abs(held)
 
 
 def test_held_fluid_force_is_kept_through_neighbour_list_builds(tmp_path, tiny_bed):
@@ -296,19 +297,15 @@ def test_held_fluid_force_is_kept_through_neighbour_list_builds(tmp_path, tiny_b
     with them, and grains change rank.  The x force summed over every atom by LIGGGHTS
     (compute reduce, every step) stays that of the last evaluation (a multiple of 10) at
     every step up to the next one, to round-off (the sum's order changes), and is what the
-    fix reports (vector 1 + 2).  An evaluation forced by a rebuild would change it at once:
-    the grains' velocities, and so their drag, change by ~1e-3 over a hold."""
-    vals = {"restart_in": str(tiny_bed.restart), "zlo": tiny_bed.surface - TINY.column_depth,
-            "zhi": TINY.box_height, "profile_every": 1000, "steps": 3000, "pairs": 0, "hold": 10,
-            "integrate": 1, "gravity": 0.0, "budget_every": 1, "allfx_every": 1}
-    _run(tmp_path, "static_bed.in", vals, nprocs=2)
+    fix reports (vector 1 + 2, ``budget 1``).  An evaluation forced by a rebuild would change
+    it at once: the grains' velocities, and so their drag, change by ~1e-3 over a hold."""
+    budget, allfx = _frozen(tmp_path, tiny_bed, TINY, steps=3000, pairs=0, hold=10, integrate=1, gravity=0.0,
+                            budget_every=1, allfx_every=1, nprocs=2)
     builds = int(re.search(r"Neighbor list builds = (\d+)", (tmp_path / "log.static_bed").read_text()).group(1))
     assert builds >= 5
-    budget = np.loadtxt(tmp_path / "static_bed_budget.txt", skiprows=1)
-    _, allfx = rawio.read_ave_time_columns(tmp_path / "static_bed_allfx.txt", ["c_allfx", "c_basefx"])
     steps, total = budget[:, 0].astype(int), allfx["c_allfx"]
     assert len(total) == len(steps) and steps[-1] == 3000
-    np.testing.assert_allclose(total, budget[:, 2] + budget[:, 3], rtol=1e-10, atol=0.0)
+    np.testing.assert_allclose(total, budget[:, 1] + budget[:, 2], rtol=1e-10, atol=0.0)
     evaluated = dict(zip(steps[steps % 10 == 0], total[steps % 10 == 0]))
     held = steps % 10 != 0
     last = np.array([evaluated[k - k % 10] for k in steps[held]])
@@ -318,120 +315,59 @@ def test_held_fluid_force_is_kept_through_neighbour_list_builds(tmp_path, tiny_b
     assert np.median(changes) > 1e-6
 
 
-def _held_force_check(log_text):
-    """The numbers of the fix's SEDTRANS_CHECK_HOLD report on the held force: sum(applied -
-    exact), sum(exact), sum|applied - exact|, then the same over the moving grains."""
-    line = re.search(r"held force \(holdlinear (on|off)\), steps between evaluations: (.*)", log_text).group(2)
-    line = line.replace("(|v| > 0.1)", "")
-    return [float(v) for v in re.findall(r"[-+]?\d+\.?\d*(?:[eE][-+]?\d+)?", line)]
+#: a bed-load segment of static_bed.in: the tiny bed sheared at Shields 0.3 with contacts and
+#: time integration, buoyancy off and the buoyant weight as gravity (as transport.in has it),
+#: so that the fix's grain list leaves the deep bed out
+MOVING = {"integrate": 1, "buoyancy": "off", "gravity": 0.5, "steps": 1800, "update": 90, "budget_every": 30,
+          "profile_every": 90}
 
 
-def test_the_held_drag_linearised_is_closer_to_the_every_step_drag(tmp_path, tiny_bed, monkeypatch):
-    """SEDTRANS_CHECK_HOLD=1 with ``hold 10``: on the steps between evaluations the fix also
-    computes the exact every-step force at the same state and sums the difference.  On
-    grains set moving by the fluid (pairs excluded, gravity off, as above) the linearised
-    drag is much closer to it than the drag held unchanged: sum |applied - exact| at least
-    ten times smaller (measured 1e3 times: 3.7e-6 of the force against 3.9e-3; their
-    velocities change smoothly, so the error is second order), and the diagnostic compares
-    what it should (held unchanged, the error is that of the accelerating grains, of the
-    sign of the drag's decrease)."""
-    monkeypatch.setenv("SEDTRANS_CHECK_HOLD", "1")
-    sums = {}
-    for linear in ("off", "on"):
-        run_dir = tmp_path / linear
-        run_dir.mkdir()
-        _frozen(run_dir, tiny_bed, TINY, steps=1000, pairs=0, hold=10, holdlinear=linear, integrate=1, gravity=0.0)
-        sums[linear] = _held_force_check((run_dir / "log.static_bed").read_text())
-    off, on = sums["off"], sums["on"]
-    assert off[1] > 0 and on[1] == pytest.approx(off[1], rel=0.05)   # the same flow pushing the grains
-    assert off[0] > 0                    # accelerating grains: the held drag is the larger one of before
-    assert on[2] < off[2] / 10.0
-    assert abs(on[0]) < abs(off[0]) / 10.0
+def _samples_in_own_pass(log_text):
+    """The fix's report of the time its samples took in a pass of their own (post_run)."""
+    return float(re.search(r"own time by part: .*?samples ([0-9.eE+-]+) s", log_text).group(1))
 
 
-def test_fluid_held_on_grains_that_do_not_move_is_the_fluid_of_every_step(tmp_path, tiny_bed):
-    """``forces 100 follow 1e-3`` (the fluid at a grain held between solves unless the grain
-    moves): on grains that do not move, the held fluid is the one recomputed at every step,
-    so the forces and both sides of the budget are the same to round-off at every record."""
-    (tmp_path / "every").mkdir()
-    (tmp_path / "held").mkdir()
-    every, _ = _frozen(tmp_path / "every", tiny_bed, TINY, steps=600, pairs=0)
-    held, _ = _frozen(tmp_path / "held", tiny_bed, TINY, steps=600, pairs=0, forces=100, follow=1e-3)
-    assert every.shape == held.shape and every.shape[0] >= 6
-    np.testing.assert_allclose(held[:, 2:7], every[:, 2:7], rtol=1e-12, atol=0.0)
-    assert np.all(every[:, 2] > 0)  # there is a drag to compare
+@pytest.mark.parametrize("hold,sample,offset", [(10, 30, True), (10, 10, False), (1, 30, False), (15, 30, True)])
+def test_samples_offset_is_on_exactly_when_hold_exceeds_one_and_is_below_sample(tmp_path, tiny_bed, hold,
+                                                                                 sample, offset):
+    """The samples offset is automatic: with hold N > 1 and sample > N the samples are taken
+    N steps before the multiples of sample, by the evaluations, so that none falls on a solve
+    and none needs a pass of its own (the fix's timer of such passes reads exactly 0); without
+    it the sample on each solve step (multiples of update = 90) is taken in a pass of its own."""
+    _frozen(tmp_path, tiny_bed, TINY, **MOVING, hold=hold, sample=sample)
+    own_pass = _samples_in_own_pass((tmp_path / "log.static_bed").read_text())
+    assert (own_pass == 0.0) == offset
 
 
-def test_held_fluid_of_moving_grains_stays_within_its_bound(tmp_path, tiny_bed, monkeypatch):
-    """``follow DZ`` in transport, on 2 ranks (grains change rank and are re-sorted): every
-    held fluid velocity is within |du/dz| DZ <= (u_*^2/nu) DZ of the exact one at the grain's
-    current height (the fix's own check, SEDTRANS_CHECK_HOLD=1, over every held grain-step)."""
-    from sedtrans.deckvalues import transport_values
-    from sedtrans.run import intervals
-    from sedtrans.scene import RunControl
-    follow = 1e-3
-    scene = dataclasses.replace(TINY, fluid_follow=follow)
-    vals = transport_values(scene, tiny_bed, intervals(scene, RunControl()), tiny_bed.restart, 3000)
-    vals.update(with_records=0)
-    monkeypatch.setenv("SEDTRANS_CHECK_HOLD", "1")
-    _run(tmp_path, "transport.in", vals, nprocs=2)
-    log = (tmp_path / "log.transport").read_text()
-    m = re.search(r"held fluid: max \|u - u_exact\| = (\S+), max \|arch - exact\| = (\S+) over (\d+) held", log)
-    assert m, "the fix did not report its check of the held fluid"
-    du, held = float(m.group(1)), int(m.group(3))
-    bound = scene.shear_velocity**2 / scene.viscosity * follow
-    assert held > 100000       # most grain-steps were held (the bed)
-    # some grains moved while held; none beyond the bound, with 1.5 for the cubic between
-    # nodes, whose slope can exceed the nodal ones (measured: 0.0028 against 0.0030)
-    assert 0.0 < du <= 1.5 * bound
-
-
-def test_the_fix_shortcuts_change_no_number(tmp_path, tiny_bed, monkeypatch):
+def test_the_fix_shortcuts_change_no_number(tmp_path, tiny_bed):
     """The fix visits only the grains the column can reach (a list rebuilt with the neighbour
     lists, with the skin as margin), keeps the budget's sums only on the steps they can be
     read on, and takes the fluid's samples between solves in its force pass: exact
-    shortcuts.  On 2 ranks (grains change rank and are re-sorted), a transport segment with
-    its records gives the same fluid profiles, budget and time series, bit for bit, as with
-    SEDTRANS_FIX_PLAIN=1 (every grain every step, sums every step, samples in their own
-    pass).  (The fed sample takes u from the same cubic through locate_near instead of
-    locate, which can differ only by round-off at a cell boundary; it did not in any run.)"""
-    from sedtrans.deckvalues import transport_values
-    from sedtrans.run import intervals
-    from sedtrans.scene import RunControl
-    every_step = dataclasses.replace(TINY, fluid_hold=1)  # the paper's scheme (the default holds)
-    iv = intervals(every_step, RunControl())
-    vals = transport_values(every_step, tiny_bed, iv, tiny_bed.restart, 1500)
+    shortcuts.  On 2 ranks (grains change rank and are re-sorted), a bed-load segment gives
+    the same fluid profiles, budget, x force on all atoms and restart file (every grain's
+    position and velocity), bit for bit, as with ``shortcuts off`` (every grain every step,
+    sums every step, samples in their own pass): at every step (hold 1), with the force held
+    (hold 10) and with the samples offset (hold 10, sample 30: every sample taken by an
+    evaluation and summed over the ranks without waiting)."""
+    files = ("static_bed_profile.txt", "static_bed_budget.txt", "static_bed_allfx.txt", "static_bed.restart")
+    schedules = {"every_step": {"hold": 1}, "hold": {"hold": 10}, "offset": {"hold": 10, "sample": 30}}
     out = {}
-    # "follow": the keyword follow given with forces 1 holds nothing (follow only acts with
-    # forces N > 1), so it too must be the same run, samples fed by the force pass
-    # "hold": the held fluid force both ways
-    # "offset": every sample taken by an evaluation 10 steps before the multiples of 30, summed
-    # over the ranks without waiting, against the same samples each in a pass of its own
-    offset = {"fluid_hold": 10, "fluid_sample": 30, "fluid_sample_offset": "on"}
-    assert vals["fluid_update"] % 30 == 0
-    for name, plain, extra in (("fast", None, {}), ("follow", None, {"fluid_forces": 1, "fluid_follow": 1e-3}),
-                               ("hold", None, {"fluid_hold": 10}), ("plain", "1", {}),
-                               ("hold_plain", "1", {"fluid_hold": 10}), ("offset", None, offset),
-                               ("offset_plain", "1", offset)):
-        if plain:
-            monkeypatch.setenv("SEDTRANS_FIX_PLAIN", plain)
-        else:
-            monkeypatch.delenv("SEDTRANS_FIX_PLAIN", raising=False)
-        where = tmp_path / name
-        where.mkdir()
-        _run(where, "transport.in", {**vals, **extra}, nprocs=2)
-        assert ("without its exact shortcuts" in (where / "log.transport").read_text()) == bool(plain)
-        out[name] = {f: np.loadtxt(where / f"seg_{f}.txt", skiprows=1) for f in ("fluid", "budget", "timeseries")}
-    assert out["fast"]["budget"].shape[0] >= 1500 // iv.timeseries
-    assert np.any(out["fast"]["timeseries"][:, 1] != 0.0)  # the grains move: a flux to compare
-    for f in ("fluid", "budget", "timeseries"):
-        np.testing.assert_array_equal(out["fast"][f], out["plain"][f], err_msg=f)
-        np.testing.assert_array_equal(out["follow"][f], out["plain"][f], err_msg=f)
-        np.testing.assert_array_equal(out["hold"][f], out["hold_plain"][f], err_msg=f)
-        np.testing.assert_array_equal(out["offset"][f], out["offset_plain"][f], err_msg=f)
-    assert not np.array_equal(out["hold"]["timeseries"], out["fast"]["timeseries"])  # a hold is another scheme
-    # and the offset another schedule of the samples
-    assert not np.array_equal(out["offset"]["fluid"], out["hold"]["fluid"])
+    for name, schedule in schedules.items():
+        for shortcuts in ("on", "off"):
+            where = tmp_path / f"{name}_{shortcuts}"
+            where.mkdir()
+            _frozen(where, tiny_bed, TINY, **MOVING, **schedule, shortcuts=shortcuts, nprocs=2)
+            log = (where / "log.static_bed").read_text()
+            assert ("without its exact shortcuts" in log) == (shortcuts == "off")
+            out[name, shortcuts] = {f: (where / f).read_bytes() for f in files}
+    for name in schedules:
+        for f in files:
+            assert out[name, "on"][f] == out[name, "off"][f], f"{name}: {f}"
+    budget = _budget(tmp_path / "every_step_on" / "static_bed_budget.txt")
+    assert np.count_nonzero(budget[:, 6]) > len(budget) // 2  # a sheared bed: x contact forces on its grains
+    # a hold is another scheme, and the offset another schedule of the samples
+    assert out["hold", "on"]["static_bed.restart"] != out["every_step", "on"]["static_bed.restart"]
+    assert out["offset", "on"]["static_bed_profile.txt"] != out["hold", "on"]["static_bed_profile.txt"]
 
 
 def _contact_sum_after_restart(tmp_path, scene):
@@ -473,17 +409,17 @@ def test_one_and_two_ranks_give_the_same_profile(tmp_path, tiny_bed):
         np.testing.assert_allclose(two[k], one[k], rtol=1e-10, atol=1e-11 * np.max(np.abs(one[k])))
 
 
-@pytest.mark.parametrize("schedule", [{}, {"hold": 5, "offset": "on"}], ids=["every-step", "offset"])
+@pytest.mark.parametrize("schedule", [{}, {"hold": 5}], ids=["every-step", "offset"])
 def test_restarted_run_continues_with_the_same_fluid(tmp_path, tiny_bed, schedule):
     """2N steps in one go against N steps, restart file, N more, on the bed at rest, where
     the DEM is trivially the same (a moving bed is not: LIGGGHTS recomputes velocity-dependent
     forces at every setup, so two runs of N steps differ from one of 2N even without restart).
     N = 150 with a fluid solve every 20 steps, so the restart falls in the middle of an
     averaging block; at d u_*/nu = 300 the drag linearisation is still far from converged
-    after 15 updates, so a lost or stale state would show.  With the offset (hold 5, 2 ranks)
-    the samples fall 5 steps before the multiples of 10, each summed over the ranks without
-    waiting: the restart file then holds the sample of step 145, completed before it is
-    written, in the open block."""
+    after 15 updates, so a lost or stale state would show.  With hold 5 (sample 10: the
+    samples offset, on 2 ranks) the samples fall 5 steps before the multiples of 10, each
+    summed over the ranks without waiting: the restart file then holds the sample of step
+    145, completed before it is written, in the open block."""
     zlo = tiny_bed.surface - TINY.column_depth
     common = {"zlo": zlo, "zhi": TINY.box_height, "update": 20, "ustar": 1.5, "nu": 0.005, **schedule}
     nprocs = 2 if schedule else 1
@@ -525,9 +461,14 @@ def test_restarted_run_continues_with_the_same_fluid(tmp_path, tiny_bed, schedul
     (("buoyancy off", "buoyancy off window 0.5"), "window = 0.5 is out of range: must be >= 1"),
     (("buoyancy off", "buoyancy off hold 3"), "sample = 10 must be a multiple of hold = 3"),
     (("buoyancy off", "buoyancy off hold 0"), "hold = 0 is out of range"),
-    (("buoyancy off", "buoyancy off hold 5 forces 5"), "hold = 5 cannot be combined with forces = 5"),
-    (("buoyancy off", "buoyancy off hold 10 offset on"), "offset on needs hold > 1 and sample > hold"),
-    (("buoyancy off", "buoyancy off offset yes"), "keyword offset takes on or off, got 'yes'"),
+    (("buoyancy off", "buoyancy off hold 2.5"), "hold = 2.5 is not a whole number"),
+    (("buoyancy off", "buoyancy off forces 5"), "keyword forces was retired: the fluid at each grain is computed"),
+    (("buoyancy off", "buoyancy off follow 1e-3"), "keyword follow was retired: the fluid at each grain is"),
+    (("buoyancy off", "buoyancy off hold 5 holdlinear on"), "keyword holdlinear was retired: a held force is held"),
+    (("buoyancy off", "buoyancy off hold 5 offset on"), "keyword offset was retired: the samples offset is automatic"),
+    (("buoyancy off", "buoyancy off budget budget.txt 10"), "keyword budget takes N, the steps between"),
+    (("buoyancy off", "buoyancy off budget 0"), "budget = 0 is out of range: must be >= 1"),
+    (("buoyancy off", "buoyancy off shortcuts maybe"), "keyword shortcuts takes on or off, got 'maybe'"),
     (("buoyancy off", "buoyancy off Rc 0"), "Rc = 0 is out of range: must be > 0"),
     (("buoyancy off", "buoyancy off kappa -0.4"), "kappa = -0.4 is out of range: must be > 0"),
     (("buoyancy off", "buoyancy off cdinf -1"), "cdinf = -1 is out of range: must be >= 0"),
@@ -588,3 +529,122 @@ def test_unphysical_volume_fraction_stops_the_run_and_keeps_the_solver_input(tmp
     assert f"solver input written to {failure.name}" in msg
     with pytest.raises(ColumnError, match="volume fraction >= 1"):
         replay_failure(failure).solve()
+
+
+# ---------------------------------------------------------------------------
+# the fix's option rules, written once in the solver library (rans_column::check_fix_options)
+
+@pytest.fixture(scope="module")
+def solver_lib():
+    """The solver library's C API, bare (ctypes), as any caller sees it."""
+    import ctypes
+    from sedtrans.paths import solver_library
+    lib = ctypes.CDLL(str(solver_library()))
+    lib.rc_check_fix_options.argtypes = [ctypes.c_int] * 3 + [ctypes.c_double, ctypes.c_char_p, ctypes.c_int]
+    lib.rc_check_fix_options.restype = ctypes.c_int
+    for name in ("rc_state_part_name", "rc_state_part_doc", "rc_fix_default_name", "rc_fix_default_keyword",
+                 "rc_param_keyword"):
+        getattr(lib, name).argtypes, getattr(lib, name).restype = [ctypes.c_int], ctypes.c_char_p
+    lib.rc_fix_default_value.argtypes, lib.rc_fix_default_value.restype = [ctypes.c_int], ctypes.c_double
+    return lib
+
+
+def _rules(lib, update, sample, hold, window, length=512):
+    import ctypes
+    buf = ctypes.create_string_buffer(b"x" * (length + 8))  # bytes past length must stay untouched
+    code = lib.rc_check_fix_options(update, sample, hold, window, buf, length)
+    return code, buf.value.decode(), buf.raw[length:length + 8]
+
+
+@pytest.mark.parametrize("update,sample,hold,window", [(100, 10, 1, 1.0), (90, 30, 15, 1.0), (90, 90, 90, 2.5),
+                                                        (1, 1, 1, 1.0)])
+def test_valid_fix_options_pass_the_rules(solver_lib, update, sample, hold, window):
+    assert _rules(solver_lib, update, sample, hold, window)[:2] == (0, "")
+
+
+@pytest.mark.parametrize("update,sample,hold,window,message", [
+    (0, 10, 1, 1.0, "update = 0 is out of range: must be >= 1"),
+    (100, -3, 1, 1.0, "sample = -3 is out of range: must be >= 1"),
+    (100, 10, 0, 1.0, "hold = 0 is out of range: must be >= 1"),
+    (100, 7, 1, 1.0, "update = 100 must be a multiple of sample = 7 (every block between two solves holds the "
+                     "same samples)"),
+    (90, 30, 20, 1.0, "sample = 30 must be a multiple of hold = 20 (the samples are taken by the evaluations of "
+                      "the force)"),
+    (100, 10, 1, 0.5, "window = 0.5 is out of range: must be >= 1 (a block's weight is 1/window)"),
+    (100, 10, 1, float("nan"), "window = nan is out of range: must be >= 1"),
+])
+def test_each_fix_option_rule_names_keyword_value_and_rule(solver_lib, update, sample, hold, window, message):
+    code, text, _ = _rules(solver_lib, update, sample, hold, window)
+    assert code == 1 and text.startswith(message)
+
+
+def test_fix_option_message_is_truncated_to_its_buffer(solver_lib):
+    code, text, past = _rules(solver_lib, 100, 7, 1, 1.0, length=16)
+    assert code == 1 and text == "update = 100 mu"  # 15 characters and the NUL
+    assert past == b"x" * 8
+
+
+def test_fix_reports_the_rules_of_the_solver_library(tmp_path, solver_lib):
+    """The fix's parse stops on the message of the library's rules, word for word."""
+    _, expected, _ = _rules(solver_lib, 90, 30, 20, 1.0)
+    text = decks.render("smooth_wall.in", {"height": 100.0})
+    (tmp_path / "bad.in").write_text(text.replace("buoyancy off", "buoyancy off update 90 sample 30 hold 20", 1))
+    with pytest.raises(engine.LiggghtsError) as info:
+        engine.run_deck("bad.in", tmp_path)
+    assert f"fix rans/column: {expected}" in str(info.value)
+
+
+# ---------------------------------------------------------------------------
+# the fix's page (fix_rans_column/README.md) against the code's tables
+
+def _readme_section(title):
+    from sedtrans.paths import repo_root
+    text = (repo_root() / "fix_rans_column" / "README.md").read_text()
+    start = text.index(title)
+    return text[start:text.index("\n## ", start + len(title))] if "\n## " in text[start + len(title):] else text[start:]
+
+
+def test_readme_default_lists_every_keyword_default_of_the_tables(solver_lib):
+    """Every keyword of RANS_COLUMN_REAL_PARAMS with a default and of RANS_COLUMN_FIX_DEFAULTS
+    appears in the page's Default section as ``keyword = value``."""
+    import ctypes
+    default = " ".join(_readme_section("## Default").split())
+    expected = {}
+    for i in range(solver_lib.rc_fix_default_count()):
+        keyword = solver_lib.rc_fix_default_keyword(i).decode()
+        if keyword:
+            expected[keyword] = solver_lib.rc_fix_default_value(i)
+    n = solver_lib.rc_param_count()
+    values = (ctypes.c_double * n)()
+    solver_lib.rc_default_params(values)
+    for i in range(n):
+        keyword = solver_lib.rc_param_keyword(i).decode()
+        # one-word keywords with a default (mixing and archimedes are switches: named in words)
+        if keyword and " " not in keyword and not solver_lib.rc_param_required(i) and \
+                keyword not in ("mixing", "archimedes"):
+            expected[keyword] = values[i]
+    assert {"update", "sample", "hold", "window", "dzfraction", "stretch", "kappa", "Rc", "cdinf", "Ruc"} <= set(expected)
+    for keyword, value in expected.items():
+        assert f"{keyword} = {value:g}" in default, keyword
+
+
+def test_readme_restart_list_is_what_the_fix_writes(solver_lib):
+    """The Restart list of the page is the fluid state the restart file keeps, part by part
+    in its order, with the solver's own words (Column::state_parts, which pack_state writes)."""
+    section = _readme_section("**Restart.**")
+    listed = re.findall(r"^\* `([^`]+)`: (.*)$", section, flags=re.M)
+    parts = [(solver_lib.rc_state_part_name(i).decode(), solver_lib.rc_state_part_doc(i).decode())
+             for i in range(solver_lib.rc_state_part_count())]
+    assert len(parts) > 10 and listed == parts
+
+
+def test_readme_restart_section_names_every_keyword():
+    """Every keyword of the Syntax section is named in the Restart paragraph (from the new fix
+    command, or overridden by the stored grid), and none of the retired ones is documented."""
+    syntax = _readme_section("## Syntax")
+    keywords = set(re.findall(r"^ *\* `([a-zA-Z]+)[ `]", syntax, flags=re.M))
+    assert {"density", "update", "sample", "hold", "window", "moving", "budget", "shortcuts", "output"} <= keywords
+    assert not keywords & {"forces", "follow", "holdlinear", "offset"}
+    restart = _readme_section("**Restart.**")
+    for keyword in keywords:
+        assert f"`{keyword}`" in restart, keyword
