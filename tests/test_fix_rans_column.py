@@ -315,11 +315,12 @@ def test_held_fluid_force_is_kept_through_neighbour_list_builds(tmp_path, tiny_b
     assert np.median(changes) > 1e-6
 
 
-#: a bed-load segment of static_bed.in: the tiny bed sheared at Shields 0.3 with contacts and
-#: time integration, buoyancy off and the buoyant weight as gravity (as transport.in has it),
-#: so that the fix's grain list leaves the deep bed out
-MOVING = {"integrate": 1, "buoyancy": "off", "gravity": 0.5, "steps": 1800, "update": 90, "budget_every": 30,
-          "profile_every": 90}
+#: a bed-load segment of static_bed.in: the tiny bed sheared with contacts and time integration
+#: (u_* = 1, i.e. Shields 2 on the buoyant weight, so that grains hop and the neighbour lists
+#: are rebuilt), buoyancy off and the buoyant weight as gravity (as transport.in has it), so
+#: that the fix's grain list leaves the deep bed out
+MOVING = {"integrate": 1, "buoyancy": "off", "gravity": 0.5, "ustar": 1.0, "steps": 2700, "update": 90,
+          "budget_every": 30, "profile_every": 90}
 
 
 def _samples_in_own_pass(log_text):
@@ -358,7 +359,8 @@ def test_the_fix_shortcuts_change_no_number(tmp_path, tiny_bed):
             where.mkdir()
             _frozen(where, tiny_bed, TINY, **MOVING, **schedule, shortcuts=shortcuts, nprocs=2)
             log = (where / "log.static_bed").read_text()
-            assert ("without its exact shortcuts" in log) == (shortcuts == "off")
+            assert ("fix rans/column: shortcuts off, ran without its exact shortcuts" in log) == (shortcuts == "off")
+            assert int(re.search(r"Neighbor list builds = (\d+)", log).group(1)) >= 3  # grains re-sorted
             out[name, shortcuts] = {f: (where / f).read_bytes() for f in files}
     for name in schedules:
         for f in files:
