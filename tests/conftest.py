@@ -37,7 +37,8 @@ def deck_dir(tmp_path, repo):
 #: Seed 4: a 12 d box has a dozen surface grains.  At the default t_c/15 the seed-1 bed armours
 #: within 4 sqrt(d/g) at Theta = 0.3 and stays locked when continued at t_c/25 or t_c/50 too;
 #: the seed-2 flux still rises at t = 14; seeds 3-5 are steady from t ~ 5 (q_sat 0.32, 0.35, 0.20).
-TINY = Scene(density_ratio=2.0, shields=0.3, length=12.0, bed_depth=6.0, column_depth=4.0, seed=4)
+TINY = Scene.from_dict({"density_ratio": 2.0, "shields": 0.3, "length": 12.0, "bed_depth": 6.0, "column_depth": 4.0,
+                        "seed": 4})
 QUICK = RunControl(max_time=14.0, average_time=6.0, min_transient=2.0, segment_time=4.0, block_time=0.5,
                    snapshot_interval=1.0, profile_interval=0.5, min_average_time=0.0)
 

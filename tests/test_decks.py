@@ -66,3 +66,38 @@ def test_contact_constants_live_in_contacts_in_only():
     assert scene.friction == CONTACT_DEFAULTS["mu"] == 0.5
     text = decks.render("transport.in", contact_values(scene))
     assert "variable        kn          index 20000.0" in text
+
+
+def _command(text: str, start: str) -> str:
+    """The LIGGGHTS command starting with ``start``, its continuation lines (``&``) joined."""
+    lines = text.splitlines()
+    i = next(k for k, line in enumerate(lines) if line.startswith(start))
+    words = []
+    while True:
+        words.append(lines[i].rstrip().rstrip("&"))
+        if not lines[i].rstrip().endswith("&"):
+            return " ".join(" ".join(words).split())
+        i += 1
+
+
+@pytest.mark.parametrize("values,update,sample,hold", [({}, 90, 30, 15), ({"fluid_hold": 1}, 90, 10, 1),
+                                                      ({"density_ratio": 2000.0, "shields": 0.1}, 90, 30, 15)])
+def test_the_transport_deck_takes_the_resolved_numerics_and_no_retired_keyword(values, update, sample, hold):
+    """What fix rans/column gets: the scene's solve, sample and hold intervals (the samples
+    offset is the fix's own affair), and none of the retired keywords."""
+    from types import SimpleNamespace
+    from sedtrans import records
+    from sedtrans.deckvalues import transport_values
+    from sedtrans.scene import Scene
+    scene = Scene.from_dict({"density_ratio": 2.0, "shields": 0.3, **values})
+    bed = SimpleNamespace(surface=10.0, info={"base_top": 1.2})
+    iv = records.Intervals(dt=1e-3, timeseries=update, profile=5 * update, snapshot=25 * update, segment=250 * update)
+    vals = transport_values(scene, bed, iv, "bed.restart", 900)
+    assert (vals["fluid_update"], vals["fluid_sample"], vals["fluid_hold"]) == (update, sample, hold)
+    assert vals["skin"] == scene.resolved.skin and vals["dt"] == 1e-3
+    fix = _command(decks.render("transport.in", vals), "fix             fluid grains rans/column")
+    assert "update ${fluid_update} sample ${fluid_sample} window ${fluid_window} dzfraction ${dz_fraction} " \
+           "hold ${fluid_hold} moving mobile" in fix
+    assert not {"forces", "follow", "holdlinear", "offset"} & set(fix.split())
+    assert not {"fluid_forces", "fluid_follow", "fluid_hold_linear", "fluid_sample_offset"} & \
+        set(decks.template_parameters("transport.in"))

@@ -87,15 +87,15 @@ def test_flux_density_integrates_to_the_saturated_flux(tiny_result):
     samples equals the integral to the files' precision (it was 1-13% short before issue 7).
     That window starts up to one profile interval after t_steady (0.57 sqrt(d/g) here)."""
     from sedtrans.records import intervals
-    iv = intervals(TINY.timestep, TINY.update_every, QUICK)
-    assert iv.timeseries == TINY.update_every  # one flux record per bin sample
+    iv = intervals(TINY.resolved.timestep, TINY.resolved.update_every, QUICK)
+    assert iv.timeseries == TINY.resolved.update_every  # one flux record per bin sample
     r = read_result(tiny_result)
     g = r.grain_profiles
     width = g["z"][1] - g["z"][0]
     s = r.summary
     t, q = r.timeseries["t"], r.timeseries["q"]
     # the profile records whose whole interval lies in [t_steady, t_end], and their samples
-    prof = iv.profile * TINY.timestep
+    prof = iv.profile * TINY.resolved.timestep
     first = math.ceil((s["t_steady"] + prof) / prof - 1e-9) * prof - prof
     last = math.floor(s["t_end"] / prof + 1e-9) * prof
     same = (t > first + 1e-9) & (t <= last + 1e-9)
@@ -184,7 +184,7 @@ def test_segments_of_an_older_recording_are_not_joined(tiny_result, tmp_path):
 
 
 def test_run_directory_of_another_scene_is_refused(tiny_result, cache):
-    other = Scene(density_ratio=2.0, shields=0.4, length=12.0, bed_depth=6.0, column_depth=4.0)
+    other = TINY.replace(shields=0.4, seed=1)
     with pytest.raises(RuntimeError, match="holds a run of another scene"):
         run_scene(other, QUICK, tiny_result.parent, progress=False, cache=cache)
 
@@ -286,6 +286,12 @@ def test_one_and_two_ranks_give_statistically_indistinguishable_flux(tmp_path, t
      "width = 1.3 is out of range: must be >= 2 x the largest grain diameter"),
     (["--density-ratio", "2", "--shields", "0.3", "--param", "colour=red"], "unknown parameter colour = 'red'"),
     (["--density-ratio", "2", "--shields", "0.3", "--max-time", "-5"], "max_time = -5.0 is out of range"),
+    (["--density-ratio", "2", "--shields", "0.3", "--param", "fluid_forces_every=10"],
+     "fluid_forces_every = 10: the parameter fluid_forces_every was retired (it held the fluid at each grain"),
+    (["--density-ratio", "2", "--shields", "0.3", "--param", "fluid_sample_offset=false"],
+     "the parameter fluid_sample_offset was retired (the fix offsets the samples by itself"),
+    (["--density-ratio", "2", "--shields", "0.3", "--param", "fluid_sample=7"],
+     "fluid_sample = 7 is out of range (fix rans/column: update = 90 must be a multiple of sample = 7"),
 ])
 def test_bad_parameter_gives_one_clear_line_and_exit_status_2(tmp_path, args, message):
     proc = _cli(["run", *args, "--out", str(tmp_path / "x")])
@@ -392,10 +398,9 @@ def default_runs(tiny_result, tmp_path_factory, cache):
 def _paired_differences_agree(default_runs, changed: dict, where, cache) -> list:
     """q_sat of the tiny scene with ``changed`` against the defaults, bed by bed: the mean
     paired difference within three standard errors of the differences."""
-    from dataclasses import replace
     diffs, results = [], []
     for seed, base in default_runs.items():
-        r = read_result(run_scene(replace(TINY, seed=seed, **changed), QUICK, where / f"s{seed}", progress=False,
+        r = read_result(run_scene(TINY.replace(seed=seed, **changed), QUICK, where / f"s{seed}", progress=False,
                                   cache=cache))
         diffs.append(r.summary["q_sat"] - base.summary["q_sat"])
         results.append(r)
@@ -458,38 +463,41 @@ def test_a_run_cannot_start_from_a_run_on_another_bed(tiny_result, tmp_path, cac
 def test_a_run_can_go_on_at_another_time_step(tiny_result, tmp_path, cache):
     """The same grains at another time step (a state reached at one dt, continued at
     another): accepted, started from the other run's last state, at its own dt."""
-    from dataclasses import replace
-    finer = replace(TINY, steps_per_contact=2 * TINY.steps_per_contact)
+    finer = TINY.replace(steps_per_contact=2 * TINY.numerics.steps_per_contact)
     path = run_scene(finer, QUICK, tmp_path / "finer", progress=False, cache=cache, start_from=tiny_result.parent)
     r, first = read_result(path), read_result(tiny_result)
     assert r.attrs["timestep"] == pytest.approx(first.attrs["timestep"] / 2, rel=1e-12)
     assert r.timeseries["sum_u"][0] == pytest.approx(first.timeseries["sum_u"][-1], rel=1e-12)
 
 
-@pytest.mark.parametrize("hold", [{"fluid_forces_every": 10}, {"fluid_follow": 1e-3}], ids=["every10", "follow"])
-def test_fluid_forces_held_between_recomputations_keep_flux_and_budget(tiny_result, tmp_path, cache, hold):
-    """The fluid at each grain recomputed every 10 steps (0.006 sqrt(d/g), far below a grain's
-    drag relaxation time), or on solves and once the grain has moved 1e-3 d, and held in
-    between: on the tiny scene, the same flux within its statistical errors, and both sides
-    of the fluid budget still agree."""
-    from dataclasses import replace
-    r = read_result(run_scene(replace(TINY, **hold), QUICK, tmp_path / "held", progress=False,
-                              cache=cache))
+def test_the_default_hold_keeps_the_flux_and_budget_of_every_step(tiny_result, tmp_path, cache):
+    """The default hold (the whole fluid force evaluated every 15 steps, 0.064 t_d, sampled
+    every 30 steps, 15 steps before the multiples) against the paper's every-step scheme
+    (fluid_hold 1) on the tiny scene: the same flux within the statistical errors, and both
+    sides of the fluid budget agree in each."""
+    assert (TINY.resolved.hold_every, TINY.resolved.sample_every) == (15, 30)
+    every_step = TINY.replace(fluid_hold=1)
+    assert (every_step.resolved.hold_every, every_step.resolved.sample_every) == (1, 10)
+    r = read_result(run_scene(every_step, QUICK, tmp_path / "every", progress=False, cache=cache))
     a, b = read_result(tiny_result).summary, r.summary
     assert abs(a["q_sat"] - b["q_sat"]) < 3 * math.hypot(a["q_sat_err"], b["q_sat_err"])
-    assert abs(b["fluid_force_mismatch"]) < 3 * b["fluid_force_mismatch_err"] + 1e-3 * TINY.shields
+    for s in (a, b):
+        assert abs(s["fluid_force_mismatch"]) < 3 * s["fluid_force_mismatch_err"] + 1e-3 * TINY.shields
 
 
-def test_with_every_skip_off_the_flux_is_the_landed_one(default_runs, tmp_path, cache):
-    """Every skip of the benchmark off at once (``bench.LANDED``: t_c/50, the fluid at each
-    grain recomputed every step, the landed skin, no frozen bed, a poured bed): on four beds
-    the same flux as the defaults (the mean paired difference within three standard errors
-    of the differences; each bed is settled at its run's time step, so the pairs share the
-    grains and the initial packing, not the settled positions), and the fluid budget still
-    closes."""
-    from sedtrans.bench import LANDED
-    assert LANDED["steps_per_contact"] == 50.0 and LANDED["fluid_forces_every"] is None
-    for b in _paired_differences_agree(default_runs, LANDED, tmp_path, cache):
+#: Every skip of the defaults off at once: t_c/50, the fix's own solve and sample intervals,
+#: the fluid force every step, a thin skin, no frozen bed, a poured bed.
+EVERY_SKIP_OFF = {"steps_per_contact": 50.0, "frozen_depth": None, "column_depth": 5.0, "fluid_update": 100,
+                  "fluid_sample": 10, "grid_fraction": None, "fluid_window": None, "neighbor_skin": 0.3,
+                  "fluid_hold": 1, "bed_unit": None}
+
+
+def test_with_every_skip_off_the_flux_is_the_same(default_runs, tmp_path, cache):
+    """Every skip off at once (:data:`EVERY_SKIP_OFF`): on four beds the same flux as the
+    defaults (the mean paired difference within three standard errors of the differences;
+    each bed is settled at its run's time step, so the pairs share the grains and the
+    initial packing, not the settled positions), and the fluid budget still closes."""
+    for b in _paired_differences_agree(default_runs, EVERY_SKIP_OFF, tmp_path, cache):
         s = b.summary
         assert abs(s["fluid_force_mismatch"]) < 3 * s["fluid_force_mismatch_err"] + 1e-3 * TINY.shields
 
@@ -501,9 +509,9 @@ def test_a_long_bed_built_from_copies_is_statistically_the_same(tmp_path):
     seeds: 0.556 and 0.574 here); both at rest."""
     from dataclasses import replace
     from sedtrans.bed import prepare_bed
-    poured_scene = replace(TINY, length=48.0, bed_unit=None)
+    poured_scene = TINY.replace(length=48.0, bed_unit=None)
     poured = prepare_bed(poured_scene, cache=tmp_path)
-    copied = prepare_bed(replace(poured_scene, bed_unit=24.0), cache=tmp_path)
+    copied = prepare_bed(poured_scene.replace(bed_unit=24.0), cache=tmp_path)
     assert copied.info["copies"] == 2 and poured.info["copies"] == 1
     unit = prepare_bed(replace(poured_scene, length=24.0, height=poured_scene.box_height), cache=tmp_path)
     assert copied.info["n_mobile"] == 2 * unit.info["n_mobile"]

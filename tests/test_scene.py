@@ -2,13 +2,14 @@
 from __future__ import annotations
 
 import dataclasses
+import re
 import warnings
 
 import numpy as np
 
 import pytest
 
-from sedtrans.scene import RunControl, Scene, SceneError
+from sedtrans.scene import Numerics, RunControl, Scene, SceneError
 
 
 def test_defaults_are_the_papers():
@@ -27,7 +28,7 @@ def test_air_scene_gets_the_papers_box_height():
 def test_timestep_resolves_the_contact():
     s = Scene(density_ratio=2.0, shields=0.3)
     # 15 steps per contact: a binary collision keeps its restitution to 0.4% (test_collision)
-    assert s.contact_time / s.timestep == pytest.approx(15.0)
+    assert s.contact_time / s.resolved.timestep == pytest.approx(15.0)
 
 
 @pytest.mark.parametrize("field,value,words", [
@@ -51,12 +52,18 @@ def test_timestep_resolves_the_contact():
     ("column_depth", 0.5, "[1,"),
     ("height", 15.0, "hop allowance"),
     ("steps_per_contact", 5.0, ">= 10"),
+    ("bed_unit", 10.0, ">= 20 largest diameters"),
+    ("frozen_depth", 0.5, "[1, bed depth"),
+    ("grid_fraction", 1.5, "(0, 1]"),
+    ("neighbor_skin", 3.0, "[0.05, 2]"),
     ("fluid_update", 0, ">= 1"),
-    ("fluid_sample", 7, "dividing fluid_update"),
+    ("fluid_update", 2.5, "a whole number"),
+    ("fluid_sample", 7, "must be a multiple of sample = 7"),
+    ("fluid_window", float("inf"), "finite"),
     ("seed", 0, ">= 1"),
 ])
 def test_bad_scene_value_is_named_with_its_range(field, value, words):
-    s = dataclasses.replace(Scene(density_ratio=2.0, shields=0.3, length=40.0), **{field: value})
+    s = Scene(density_ratio=2.0, shields=0.3, length=40.0).replace(**{field: value})
     with pytest.raises(SceneError) as info:
         s.validate()
     assert info.value.name == field
@@ -111,172 +118,124 @@ def test_bed_key_ignores_the_fluid():
     assert a.bed_key() != dataclasses.replace(a, seed=2).bed_key()
 
 
-def test_the_fluid_hold_gives_the_fix_its_forces_interval():
-    """fluid_follow holds the fluid at a grain between solves, so the fix's ``forces``
-    interval is the solve interval; off (the default), every step; fluid_forces_every wins."""
-    s = dataclasses.replace(Scene(density_ratio=2.0, shields=0.3), fluid_follow=1e-3)
-    assert Scene(density_ratio=2.0, shields=0.3).fluid_follow is None
-    assert s.forces_every == s.update_every == 90  # six contact times at t_c/15
-    assert dataclasses.replace(s, fluid_follow=None).forces_every == 1
-    assert dataclasses.replace(s, fluid_forces_every=10).forces_every == 10
-    assert dataclasses.replace(s, fluid_follow=None, fluid_update=40, fluid_sample=10).forces_every == 1
-    for bad in (0.0, -1e-3, 0.5, float("nan")):
-        with pytest.raises(SceneError, match=r"^fluid_follow = "):
-            dataclasses.replace(s, fluid_follow=bad).validate()
+@pytest.mark.parametrize("name,value", [("fluid_forces_every", 10), ("fluid_follow", 1e-3), ("fluid_hold_order", 1),
+                                        ("fluid_sample_offset", True), ("fluid_forces_every", None)])
+def test_a_retired_parameter_is_refused_with_its_reason(name, value):
+    """The held-fluid knobs the measurements ruled out are gone from every entry: the flat
+    table (``--param``, sweep files), the constructor and replace name it, say it was
+    retired and why; reading it off a scene says so too."""
+    from sedtrans.scene import RETIRED
+    scene = Scene(density_ratio=2.0, shields=0.3)
+    calls = (lambda: Scene.from_dict({"density_ratio": 2.0, "shields": 0.3, name: value}),
+             lambda: Scene(density_ratio=2.0, shields=0.3, **{name: value}),
+             lambda: scene.replace(**{name: value}),
+             lambda: dataclasses.replace(scene, **{name: value}))
+    for call in calls:
+        with pytest.raises(SceneError) as info:
+            call()
+        assert info.value.name == name
+        assert str(info.value).startswith(f"{name} = {value!r}: the parameter {name} was retired ({RETIRED[name]})")
+    with pytest.raises(AttributeError, match=rf"Scene.{name} was retired: "):
+        getattr(scene, name)
 
 
 def test_a_held_fluid_force_is_sampled_on_its_evaluations_and_stays_short_against_the_drag():
     """fluid_hold N: the samples (and so the solves) fall on the evaluations of the force, so
     the default sample interval becomes the largest multiple of N dividing the solve
-    interval; N dt must stay within FORCE_HOLD_FRACTION of the smallest grain's t_d; the
-    other holds exclude it."""
+    interval; N dt must stay within FORCE_HOLD_FRACTION of the smallest grain's t_d."""
     from sedtrans.scene import FORCE_HOLD_FRACTION
-    s = Scene(density_ratio=2.0, shields=0.3, fluid_hold=1)
-    assert s.hold_every == 1 and s.sample_every == 10
-    assert dataclasses.replace(s, fluid_hold=10).sample_every == 10
-    assert dataclasses.replace(s, fluid_hold=9).sample_every == 9    # update 90
-    assert dataclasses.replace(s, fluid_hold=18).sample_every == 18
-    dataclasses.replace(s, fluid_hold=10).validate()
-    with pytest.raises(SceneError, match=r"^fluid_sample = 10 .*multiple of fluid_hold = 4"):
-        dataclasses.replace(s, fluid_hold=4, fluid_sample=10).validate()
+    s = Scene(density_ratio=2.0, shields=0.3).replace(fluid_hold=1)
+    assert (s.resolved.hold_every, s.resolved.sample_every) == (1, 10)
+    for hold, sample in ((10, 10), (9, 9), (18, 18)):   # update 90
+        assert s.replace(fluid_hold=hold).validate().resolved.sample_every == sample
+    with pytest.raises(SceneError, match=r"^fluid_sample = 10 is out of range \(fix rans/column: sample = 10 must be "
+                                         r"a multiple of hold = 4"):
+        s.replace(fluid_hold=4, fluid_sample=10).validate()
+    # no multiple of 4 divides the solve interval: the sample interval falls back to it, and the
+    # rule names the hold given
+    with pytest.raises(SceneError, match=r"^fluid_hold = 4 .*sample = 90 must be a multiple of hold = 4"):
+        s.replace(fluid_hold=4).validate()
     # bed load: t_d = 0.49 sqrt(d/g) at dt = 0.0021: at most 23 steps
-    limit = int(FORCE_HOLD_FRACTION * s.drag_relaxation_time / s.timestep)
+    limit = int(FORCE_HOLD_FRACTION * s.drag_relaxation_time / s.resolved.timestep)
     assert limit == 23
     with pytest.raises(SceneError, match=r"^fluid_hold = 30 .*a hold of 30 steps.*at most 23 steps"):
-        dataclasses.replace(s, fluid_hold=30, fluid_update=90).validate()
-    with pytest.raises(SceneError, match=r"^fluid_hold = 10 .*choose one"):
-        dataclasses.replace(s, fluid_hold=10, fluid_follow=1e-3).validate()
-    for bad in (0, -3, 2.5):
-        with pytest.raises(SceneError, match=rf"^fluid_hold = {bad} "):
-            dataclasses.replace(s, fluid_hold=bad).validate()
+        s.replace(fluid_hold=30, fluid_update=90).validate()
+    for bad, words in ((0, "hold = 0 is out of range: must be >= 1"), (-3, "hold = -3 is out of range: must be >= 1"),
+                       (2.5, "must be None or a whole number")):
+        with pytest.raises(SceneError, match=rf"^fluid_hold = {bad} .*{re.escape(words)}"):
+            s.replace(fluid_hold=bad).validate()
     # the rule is the hold's: without one (hold 1) only the time step's own rule applies
-    # (HOLD_FRACTION), so a fast-relaxing grain at the default dt is not refused by it (the
-    # stress map's Re0.1 case, refused from bc3f2fb (session 21) to this fix: dt = 0.30 t_d)
+    # (HOLD_FRACTION), so a fast-relaxing grain at the default dt is not refused by it
     fast = Scene(density_ratio=2.0, shields=0.3, reynolds=0.1)
-    assert fast.timestep > FORCE_HOLD_FRACTION * fast.drag_relaxation_time
+    assert fast.resolved.timestep > FORCE_HOLD_FRACTION * fast.drag_relaxation_time
+    assert fast.resolved.hold_every == 1
     fast.validate()
     with pytest.raises(SceneError, match=r"^fluid_hold = 2 .*a hold of 2 steps"):
-        dataclasses.replace(fast, fluid_hold=2).validate()
+        fast.replace(fluid_hold=2).validate()
 
 
-def test_the_scene_identity_follows_its_hold():
-    """fluid_hold came after runs and sweeps existed, and the default hold after that: a
-    scene whose fluid force is evaluated every step (fluid_hold 1, or the default where t_d
-    allows no hold, or with fluid_follow) keeps the key it had before either (these keys are
-    those of 35fd325), so its run directory and sweep rows are found again.  The default
-    hold is another scene (a run at the defaults made before it is not resumed with it), and
-    so is a hold given."""
-    every_step = Scene(density_ratio=2.0, shields=0.3, fluid_hold=1)
-    assert every_step.key() == "b428d9e2fa751210"
-    assert Scene(density_ratio=2000.0, shields=0.1, fluid_follow=1e-3, length=200.0).key() == "32e29d0a26fd50ea"
-    default = Scene(density_ratio=2.0, shields=0.3)
-    assert (default.hold_every, default.sample_every) == (15, 30)
-    assert default.key() != every_step.key()
-    assert Scene(density_ratio=2.0, shields=0.3, fluid_hold=15, fluid_sample=30).key() != default.key()
-    assert Scene(density_ratio=2.0, shields=0.3, fluid_hold=10).key() not in (default.key(), every_step.key())
-    light = Scene(density_ratio=1.1, shields=0.3, reynolds=0.5)
-    assert light.hold_every == 1 and light.key() == dataclasses.replace(light, fluid_hold=1).key()
-
-
-def test_the_default_hold_takes_its_samples_offset():
-    """fluid_sample_offset: on with the default hold wherever the sample interval is longer
-    than the hold (the samples then fall hold steps before its multiples, all on
-    evaluations), off with a hold given (which keeps the scheme and the identity it had) and
-    at every step; given, it is checked and named in the identity, and the deck gets it."""
-    from types import SimpleNamespace
-    from sedtrans import records
-    from sedtrans.deckvalues import transport_values
-    default = Scene(density_ratio=2.0, shields=0.3)
-    assert default.sample_offset
-    assert dataclasses.replace(default, fluid_sample_offset=False).key() != default.key()
-    assert dataclasses.replace(default, fluid_sample_offset=True).key() == default.key()
-    given = Scene(density_ratio=2.0, shields=0.3, fluid_hold=15, fluid_sample=30)
-    assert not given.sample_offset
-    assert dataclasses.replace(given, fluid_sample_offset=False).key() == given.key()
-    offset = dataclasses.replace(given, fluid_sample_offset=True).validate()
-    assert offset.sample_offset and offset.key() not in (given.key(), default.key())
-    assert not Scene(density_ratio=2.0, shields=0.3, fluid_hold=1).sample_offset
-    assert not Scene(density_ratio=2.0, shields=0.3, fluid_sample=10).sample_offset  # hold 10 = sample
-    assert not Scene(density_ratio=1.1, shields=0.3, reynolds=0.5).sample_offset    # every step
-    with pytest.raises(SceneError, match=r"^fluid_sample_offset = True .*fluid_hold = 1, fluid_sample = 10"):
-        Scene(density_ratio=2.0, shields=0.3, fluid_hold=1, fluid_sample_offset=True).validate()
-    with pytest.raises(SceneError, match=r"^fluid_sample_offset = 'yes' .*must be None, True or False"):
-        Scene(density_ratio=2.0, shields=0.3, fluid_sample_offset="yes").validate()
-    # --param fluid_sample_offset=false (the command line's text) is the boolean
-    from sedtrans.cli import _value
-    assert _value("false") is False and _value("True") is True and _value("none") is None
-    bed = SimpleNamespace(surface=10.0, info={"base_top": 1.0})
-    iv = records.Intervals(dt=1e-3, timeseries=160, profile=1600, snapshot=3200, segment=32000)
-    assert transport_values(default, bed, iv, "bed.restart", 100)["fluid_sample_offset"] == "on"
-    assert transport_values(given, bed, iv, "bed.restart", 100)["fluid_sample_offset"] == "off"
+@pytest.mark.parametrize("values,field,rule", [
+    ({"fluid_update": 0}, "fluid_update", "update = 0 is out of range: must be >= 1"),
+    ({"fluid_sample": 7}, "fluid_sample", "update = 90 must be a multiple of sample = 7"),
+    ({"fluid_update": 95, "fluid_sample": 10}, "fluid_update", "update = 95 must be a multiple of sample = 10"),
+    ({"fluid_hold": 3, "fluid_sample": 10}, "fluid_sample", "sample = 10 must be a multiple of hold = 3"),
+    ({"fluid_window": 0.5}, "fluid_window", "window = 0.5 is out of range: must be >= 1"),
+])
+def test_the_fix_option_rules_are_the_solvers_and_name_the_scene_field(values, field, rule):
+    """The rules between the fix's options are checked once, by the solver library
+    (``rc_check_fix_options``, which the fix applies to its keywords too); the scene names
+    its own field for the keyword the rule names, with the solver's message."""
+    from sedtrans import column
+    scene = Scene(density_ratio=2.0, shields=0.3).replace(**values)
+    r = scene.resolved
+    assert rule in column.check_fix_options(r.update_every, r.sample_every, r.hold_every, r.window)
+    with pytest.raises(SceneError) as info:
+        scene.validate()
+    assert info.value.name == field and info.value.value == values.get(field)
+    assert str(info.value).startswith(f"{field} = {values.get(field)!r} is out of range (fix rans/column: {rule}")
+    assert column.check_fix_options(90, 30, 15, 1.0) == ""   # the default scene's
 
 
 def test_the_default_hold_follows_the_drag_relaxation_time():
     """The default hold (AUTO_HOLD_FRACTION, AUTO_HOLD_MAX): the largest N <= 15 with
     N dt <= 0.065 t_d dividing the solve interval (and a given sample interval), the samples
-    then on the evaluations, up to every 30 steps; every step where t_d is too short or the
-    fluid at the grains is held otherwise.  Every default passes validate."""
+    then on the evaluations, up to every 30 steps; every step where t_d is too short.  Every
+    default passes validate."""
+    from sedtrans import numerics
     cases = [({"density_ratio": 2.0, "shields": 0.3}, 15, 30),        # t_d = 235 dt
              ({"density_ratio": 2000.0, "shields": 0.1}, 15, 30),     # t_d = 5200 dt: capped
              ({"density_ratio": 2.65, "shields": 0.3, "reynolds": 1.0}, 2, 30),   # t_d = 33 dt
              ({"density_ratio": 1.1, "shields": 0.3, "reynolds": 0.5}, 1, 10),    # t_d = 29 dt
              ({"density_ratio": 2.0, "shields": 0.3, "fluid_sample": 10}, 10, 10),
              ({"density_ratio": 2.0, "shields": 0.3, "fluid_update": 400}, 10, 20),
-             ({"density_ratio": 2.0, "shields": 0.3, "steps_per_contact": 50.0}, 10, 20),  # update 100
-             ({"density_ratio": 2.0, "shields": 0.3, "fluid_follow": 1e-3}, 1, 10),
-             ({"density_ratio": 2.0, "shields": 0.3, "fluid_forces_every": 10}, 1, 10)]
+             ({"density_ratio": 2.0, "shields": 0.3, "steps_per_contact": 50.0}, 10, 20)]  # update 100
     for kw, hold, sample in cases:
         with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # the light scenes' solve-interval warning
-            scene = Scene(**kw).validate()
-        assert (scene.hold_every, scene.sample_every) == (hold, sample), kw
-        assert scene.hold_every == 1 or scene.hold_every * scene.timestep <= 0.065 * scene.drag_relaxation_time
+            warnings.simplefilter("ignore", UserWarning)  # the light scenes' solve-interval warning
+            scene = Scene.from_dict(kw).validate()
+        r = scene.resolved
+        assert (r.hold_every, r.sample_every) == (hold, sample), kw
+        assert numerics.auto_hold(scene) == hold
+        assert r.hold_every == 1 or r.hold_every * r.timestep <= numerics.AUTO_HOLD_FRACTION * scene.drag_relaxation_time
     # a scene with no t_d has no default hold, and an identity, until validate names its bad value
     for bad in ({"density_ratio": 0.5}, {"density_ratio": 1.0}, {"reynolds": 0.0}):
         scene = Scene(**{"density_ratio": 2.0, "shields": 0.3, **bad})
-        assert scene.hold_every == 1 and len(scene.key()) == 16
+        assert scene.resolved.hold_every == 1 and len(scene.key()) == 16
         with pytest.raises(SceneError, match=rf"^{next(iter(bad))} = "):
             scene.validate()
-
-
-def test_a_held_scene_names_its_hold_order():
-    """fluid_hold_order came after held runs existed: the zero-order hold (the default, the
-    only scheme of 3a31cf2) keeps the keys it had then (these), given or not, so its runs
-    are found again; a run held to first order is another scene; at hold 1 the order is no
-    part of the scene (the key of before)."""
-    held = Scene(density_ratio=2.0, shields=0.3, fluid_hold=10)
-    assert held.hold_order == 0
-    zero, first = held.key(), dataclasses.replace(held, fluid_hold_order=1).key()
-    assert zero == dataclasses.replace(held, fluid_hold_order=0).key() == "955d564f403ff13c"
-    assert first != zero
-    assert Scene(density_ratio=2.0, shields=0.3, fluid_hold=5, length=200.0).key() == "889552d4f052ff69"
-    assert Scene(density_ratio=2.0, shields=0.3, fluid_hold=1).key() == "b428d9e2fa751210"
-    with pytest.raises(SceneError, match=r"^fluid_hold_order = 0 .*without fluid_hold > 1"):
-        Scene(density_ratio=2.0, shields=0.3, fluid_hold=1, fluid_hold_order=0).validate()
-    for bad in (2, -1, 0.5):
-        with pytest.raises(SceneError, match=rf"^fluid_hold_order = {bad} .*must be None, 0 or 1"):
-            dataclasses.replace(held, fluid_hold_order=bad).validate()
-    # what the deck gets (inputs/transport.in, fix keyword holdlinear)
-    from types import SimpleNamespace
-    from sedtrans import records
-    from sedtrans.deckvalues import transport_values
-    bed = SimpleNamespace(surface=10.0, info={"base_top": 1.0})
-    iv = records.Intervals(dt=1e-3, timeseries=160, profile=1600, snapshot=3200, segment=32000)
-    for scene, hold, linear in ((held, 10, "off"), (dataclasses.replace(held, fluid_hold_order=1), 10, "on"),
-                                (Scene(density_ratio=2.0, shields=0.3, fluid_hold=1), 1, "off"),
-                                (Scene(density_ratio=2.0, shields=0.3), 15, "off")):
-        vals = transport_values(scene, bed, iv, "bed.restart", 100)
-        assert (vals["fluid_hold"], vals["fluid_hold_linear"]) == (hold, linear)
 
 
 def test_a_whole_number_and_its_float_are_one_scene():
     # --param steps_per_contact=50 parses as an int: the same scene as 50.0, with the same
     # run identity and bed cache key (their JSON differs), so that resuming, start_from and
     # the bed cache recognise it
-    a = Scene(density_ratio=2, shields=0.3, seed=np.int64(3), steps_per_contact=50, length=np.float32(200))
-    b = Scene(density_ratio=2.0, shields=0.3, seed=3, steps_per_contact=50.0, length=200.0)
-    assert a.key() == b.key() and a.bed_key() == b.bed_key()
-    assert type(a.steps_per_contact) is float and type(a.length) is float and type(a.seed) is int
+    a = Scene(density_ratio=2, shields=0.3, seed=np.int64(3), length=np.float32(200),
+              numerics=Numerics(steps_per_contact=50, fluid_hold=np.int64(1)))
+    b = Scene.from_dict({"density_ratio": 2.0, "shields": 0.3, "seed": 3, "steps_per_contact": 50.0, "length": 200.0,
+                         "fluid_hold": 1.0})
+    assert a == b and a.key() == b.key() and a.bed_key() == b.bed_key()
+    assert type(a.numerics.steps_per_contact) is float and type(a.length) is float and type(a.seed) is int
+    assert type(b.numerics.fluid_hold) is int
     assert Scene.from_dict({**b.to_dict(), "steps_per_contact": 50}).key() == b.key()
     assert RunControl(nprocs=2.0, max_time=400).to_dict() == RunControl(nprocs=2, max_time=400.0).to_dict()
     # a value that is not whole stays as given, for validate to name
@@ -291,8 +250,58 @@ def test_fluid_solves_span_whole_contact_times(steps, update, sample):
     (a resting bed's jitter at the contact frequency then averages out in every block), the
     sample interval the largest divisor of it up to 10 (without a hold); a non-integer or a
     longer contact keeps 100.  Given values are kept."""
-    s = Scene(density_ratio=2.0, shields=0.3, steps_per_contact=steps, fluid_hold=1)
+    s = Scene(density_ratio=2.0, shields=0.3, numerics=Numerics(steps_per_contact=steps, fluid_hold=1)).resolved
     assert (s.update_every, s.sample_every) == (update, sample)
     assert s.update_every % s.sample_every == 0
-    given = Scene(density_ratio=2.0, shields=0.3, steps_per_contact=steps, fluid_update=40, fluid_sample=4)
+    given = Scene.from_dict({"density_ratio": 2.0, "shields": 0.3, "steps_per_contact": steps, "fluid_update": 40,
+                             "fluid_sample": 4}).resolved
     assert (given.update_every, given.sample_every) == (40, 4)
+
+
+#: The scene's parameters before the numerics had a class of their own (the retired ones aside):
+#: every one is still a name of the flat table (``--param``, sweep files, result files).
+NAMES_BEFORE = ("density_ratio", "shields", "reynolds", "stiffness", "damping", "friction", "tangential_stiffness",
+                "tangential_damping", "polydispersity", "geometry", "length", "width", "height", "bed_depth",
+                "bed_grains", "bed_unit", "column_depth", "steps_per_contact", "frozen_depth", "grid_fraction",
+                "fluid_window", "fluid_hold", "neighbor_skin", "fluid_update", "fluid_sample", "seed")
+
+
+def test_the_flat_table_keeps_every_name_and_goes_both_ways():
+    scene = Scene(density_ratio=2.0, shields=0.3, length=120.0, numerics=Numerics(fluid_hold=1, frozen_depth=3.0))
+    table = scene.to_dict()
+    assert set(table) == set(NAMES_BEFORE)
+    assert Scene.from_dict(table) == scene
+    assert Scene.from_dict({**dataclasses.asdict(scene)}) == scene       # numerics nested: taken too
+    assert scene.replace(seed=2, fluid_update=45) == Scene.from_dict({**table, "seed": 2, "fluid_update": 45})
+    numerical = {f.name for f in dataclasses.fields(Numerics)}
+    assert numerical == {"steps_per_contact", "column_depth", "grid_fraction", "fluid_update", "fluid_sample",
+                         "fluid_hold", "fluid_window", "neighbor_skin", "frozen_depth", "bed_unit"}
+    assert all(v is None for k, v in dataclasses.asdict(Numerics()).items()
+               if k not in ("steps_per_contact", "column_depth"))   # every other one chosen from the scene
+
+
+def test_a_moved_name_still_works_with_a_deprecation_warning_naming_its_new_place():
+    new = Scene(density_ratio=2.0, shields=0.3, numerics=Numerics(fluid_hold=1, steps_per_contact=50.0))
+    with pytest.warns(DeprecationWarning, match=r"Scene\(fluid_hold=\.\.\., steps_per_contact=\.\.\.\) is "
+                                                r"deprecated: .* fields of Scene.numerics now"):
+        old = Scene(density_ratio=2.0, shields=0.3, fluid_hold=1, steps_per_contact=50.0)
+    assert old == new
+    with pytest.warns(DeprecationWarning, match=r"Scene\(frozen_depth=\.\.\.\) is deprecated"):
+        assert dataclasses.replace(new, frozen_depth=3.0) == new.replace(frozen_depth=3.0)
+    for name, where, value in (("fluid_hold", "scene.numerics.fluid_hold", 1),
+                               ("steps_per_contact", "scene.numerics.steps_per_contact", 50.0),
+                               ("timestep", "scene.resolved.timestep", new.resolved.timestep),
+                               ("update_every", "scene.resolved.update_every", 100),
+                               ("sample_every", "scene.resolved.sample_every", 10),
+                               ("hold_every", "scene.resolved.hold_every", 1),
+                               ("skin", "scene.resolved.skin", 0.3),
+                               ("auto_hold", "sedtrans.numerics.auto_hold(scene)", 10)):
+        with pytest.warns(DeprecationWarning, match=rf"Scene.{name} is deprecated: read {re.escape(where)}"):
+            assert getattr(new, name) == value
+    import sedtrans.numerics
+    import sedtrans.scene
+    with pytest.warns(DeprecationWarning, match="sedtrans.scene.AUTO_HOLD_MAX is deprecated: it is "
+                                                "sedtrans.numerics.AUTO_HOLD_MAX"):
+        assert sedtrans.scene.AUTO_HOLD_MAX == sedtrans.numerics.AUTO_HOLD_MAX == 15
+    with pytest.raises(AttributeError, match="has no attribute 'colour'"):
+        new.colour

@@ -308,13 +308,13 @@ def test_a_job_killed_by_the_scheduler_is_recorded_then_resubmitted_and_resumed(
 
 
 def test_time_limit_grows_with_the_scene_and_has_a_floor():
-    small = Scene(density_ratio=2.0, shields=0.3, length=12.0, bed_depth=6.0, column_depth=4.0)
+    small = Scene.from_dict({"density_ratio": 2.0, "shields": 0.3, **FIXED})
     paper = Scene(density_ratio=2.0, shields=0.3)
     quick, full = RunControl(**CONTROL), RunControl()
     assert slurm.time_limit(small, quick) == slurm.MIN_MINUTES
     # the paper's box (~11,000 grains, 1000 sqrt(d/g) at t_c/15): most of an hour, from the
     # cost model by hand
-    steps = (full.max_time + 8 * full.settle_time) / paper.timestep
+    steps = (full.max_time + 8 * full.settle_time) / paper.resolved.timestep
     segments = math.ceil(full.max_time / full.segment_time) + 8
     by_hand = (slurm.SAFETY * steps * (slurm.STEP_SECONDS + slurm.GRAIN_STEP_SECONDS * paper.n_grains)
                + slurm.JOB_START_SECONDS + segments * slurm.SEGMENT_START_SECONDS) / 60

@@ -10,7 +10,7 @@ import pytest
 
 from sedtrans import engine
 from sedtrans.scene import SceneError
-from sedtrans.sweep import expand, load_spec, run_sweep, scene_dir
+from sedtrans.sweep import chains, expand, load_spec, run_sweep, scene_dir
 
 FIXED = {"density_ratio": 2.0, "length": 12.0, "bed_depth": 6.0, "column_depth": 4.0, "seed": 4}  # conftest.TINY
 COMPLETED = {"steady", "not_steady"}
@@ -80,15 +80,41 @@ max_time = 400.0
     assert spec.control.max_time == 400.0
 
 
+def test_numerical_parameters_are_named_in_sweep_files_and_grids_as_before(tmp_path):
+    """The numerics (their own class in Python) keep their flat names in a sweep file and a
+    grid; a walk along one of them still needs one bed."""
+    toml = tmp_path / "sweep.toml"
+    toml.write_text("""
+[scene]
+density_ratio = 2.0
+shields = 0.3
+steps_per_contact = 25.0
+frozen_depth = 3.0
+[grid]
+fluid_hold = [1, 5]
+""")
+    scenes = expand(load_spec(toml))
+    assert [s.resolved.hold_every for s in scenes] == [1, 5]
+    assert {(s.numerics.steps_per_contact, s.numerics.frozen_depth) for s in scenes} == {(25.0, 3.0)}
+    assert len({s.bed_key() for s in scenes}) == 1 and len({s.key() for s in scenes}) == 2
+    plan = chains(load_spec(toml, walk={"parameter": "fluid_hold", "direction": "up"}))
+    assert [[e.scene.numerics.fluid_hold for e in chain] for chain in plan] == [[1, 5]]
+    with pytest.raises(SceneError, match="walk parameter 'steps_per_contact' changes the bed"):
+        chains(load_spec(toml, grid={"steps_per_contact": [25.0, 50.0]},
+                         walk={"parameter": "steps_per_contact"}))
+
+
 @pytest.mark.parametrize("kwargs,message", [
     ({"grid": {"shields": []}}, "non-empty list"),
     ({"grid": {"shields": [0.1, -0.2]}}, "shields = -0.2 is out of range"),
     ({"grid": {"shield": [0.1]}}, "unknown parameter shield"),
     ({"control": {"max_tme": 3.0}}, "unknown parameter max_tme"),
+    ({"grid": {"fluid_follow": [1e-3]}}, "fluid_follow = 0.001: the parameter fluid_follow was retired"),
+    ({"fixed": {**FIXED, "fluid_hold_order": 1}}, "the parameter fluid_hold_order was retired"),
 ])
 def test_bad_sweep_is_refused_before_anything_runs(tmp_path, kwargs, message):
     with pytest.raises(SceneError, match=message):
-        expand(load_spec(fixed=FIXED, **kwargs))
+        expand(load_spec(**{"fixed": FIXED, **kwargs}))
 
 
 # ---------------------------------------------------------------------------

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import curve_fit
 
-from .column import ColumnParams
+from . import column
 from .packing import surface_height  # noqa: F401  (part of this module's interface)
 
 __all__ = [
@@ -372,13 +372,40 @@ __all__ += [
     "exchange_decay_averaged",
     "exchange_fit",
     "exchange_time",
+    "failed_fit",
+    "CD_INF",
+    "KAPPA",
+    "CLEAR_FRACTION",
+    "CLEAR_MIN_HEIGHT",
+    "LOG_MIN_START",
+    "LOG_DECADE",
+    "LOG_MIN_WALL_UNITS",
+    "LOG_SLOPE_TOLERANCE",
+    "FOCAL_SIGNIFICANCE",
+    "FOCAL_MIN_R2",
+    "CROSSING_MAX_SPREAD",
+    "MIN_ENSEMBLE",
 ]
 
-#: C_d^∞ of Eq. 4 used by the simple models (Eqs. 34-51 neglect the Reynolds dependence
-#: of the drag): the column solver's (the paper's 0.5).
-CD_INF = ColumnParams.cd_inf
-#: von Kármán's constant of Eqs. 20 and 47: the column solver's (the paper's 0.4).
-KAPPA = ColumnParams.kappa
+#: The solver's constants the models use, as module constants read from the solver when
+#: first asked for (the library loads on first use): ``CD_INF``, C_d^∞ of Eq. 4 used by the
+#: simple models (Eqs. 34-51 neglect the Reynolds dependence of the drag; the paper's 0.5),
+#: and ``KAPPA``, von Kármán's constant of Eqs. 20 and 47 (the paper's 0.4).  A function's
+#: ``cd_inf`` or ``kappa`` left None is the solver's.
+_SOLVER_CONSTANTS = {"CD_INF": "cd_inf", "KAPPA": "kappa"}
+
+
+def __getattr__(name: str):
+    if name in _SOLVER_CONSTANTS:
+        return getattr(column.ColumnParams, _SOLVER_CONSTANTS[name])
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def _solver_value(name: str, given: float | None) -> float:
+    """``given``, or the column solver's default of parameter ``name`` (``cd_inf``, ``kappa``)."""
+    return getattr(column.ColumnParams, name) if given is None else given
+
+
 #: A log region is one where u grows as (u_*/κ_fit) ln z with κ_fit within this relative
 #: distance of κ (the turbulent stress carries ρ_f u_*² there, Eq. 19 with ℓ = κ z).
 LOG_SLOPE_TOLERANCE = 0.1
@@ -592,24 +619,26 @@ def power_law_fit(x, y, yerr=None) -> Fit:
 
 # ---- the simple models of Sec. IV --------------------------------------------
 
-def threshold_velocity(mu_s: float, density_ratio: float, cd_inf: float = CD_INF) -> float:
+def threshold_velocity(mu_s: float, density_ratio: float, cd_inf: float | None = None) -> float:
     """Fluid velocity at the transport threshold, Eq. 36, in √(gd).
 
     Notes
     -----
     u_d = √(4 μ_s (ρ_p/ρ_f − 1) g d / (3 C_d^∞)).
     """
+    cd_inf = _solver_value("cd_inf", cd_inf)
     return math.sqrt(4.0 * mu_s * (density_ratio - 1.0) / (3.0 * cd_inf))
 
 
 def bed_load_grain_velocity(shields, shields_threshold: float, mu_d: float, mu_s: float, density_ratio: float,
-                            cd_inf: float = CD_INF):
+                            cd_inf: float | None = None):
     """Mean grain velocity of the bed-load model, Eq. 38, in √(gd).
 
     Notes
     -----
     ū^p = u_d (√(Θ/Θ_d) − √(μ_d/μ_s)), u_d of Eq. 36.
     """
+    cd_inf = _solver_value("cd_inf", cd_inf)
     ud = threshold_velocity(mu_s, density_ratio, cd_inf)
     return ud * (np.sqrt(np.asarray(shields, float) / shields_threshold) - math.sqrt(mu_d / mu_s))
 
@@ -625,7 +654,7 @@ def moving_grain_density(shields, shields_threshold: float, mu_d: float):
 
 
 def bed_load_flux(shields, shields_threshold: float, mu_d: float, mu_s: float, phi_bed: float,
-                  cd_inf: float = CD_INF):
+                  cd_inf: float | None = None):
     """Saturated flux of the bed-load model, Eq. 40, in d √((s−1) g d) (Fig. 5); 0 below threshold.
 
     Notes
@@ -633,6 +662,7 @@ def bed_load_flux(shields, shields_threshold: float, mu_d: float, mu_s: float, p
     q_sat = u_d d (Θ − Θ_d)(√(Θ/Θ_d) − √(μ_d/μ_s)) / (φ_b μ_d), with u_d/√((s−1)gd) =
     √(4 μ_s / (3 C_d^∞)) (Eq. 36), so the density ratio drops out in this unit.
     """
+    cd_inf = _solver_value("cd_inf", cd_inf)
     th = np.asarray(shields, float)
     ud = math.sqrt(4.0 * mu_s / (3.0 * cd_inf))
     q = ud / (phi_bed * mu_d) * (th - shields_threshold) * (np.sqrt(th / shields_threshold) - math.sqrt(mu_d / mu_s))
@@ -650,13 +680,14 @@ def saltation_flux(shields, shields_threshold: float, amplitude: float):
     return amplitude * np.clip(np.asarray(shields, float) - shields_threshold, 0.0, None)
 
 
-def saturation_time(mu_d: float, mu_s: float, density_ratio: float, cd_inf: float = CD_INF) -> float:
+def saturation_time(mu_d: float, mu_s: float, density_ratio: float, cd_inf: float | None = None) -> float:
     """Saturation time of the bed-load model, Eq. 51, in √(d/g).
 
     Notes
     -----
     T_sat = √(μ_s/μ_d) 2 ρ_p d / (3 C_d^∞ ρ_f u_d), u_d of Eq. 36.
     """
+    cd_inf = _solver_value("cd_inf", cd_inf)
     ud = threshold_velocity(mu_s, density_ratio, cd_inf)
     return math.sqrt(mu_s / mu_d) * 2.0 * density_ratio / (3.0 * cd_inf * ud)
 
@@ -749,7 +780,7 @@ def fit_rescaled_flux(shields, q, q_err=None, exponent: float = 1.5, max_shields
                {"shields_threshold": te, "amplitude": math.sqrt(cov[1, 1])}, n, chi2)
 
 
-def fit_bed_load_flux(shields, q, q_err=None, phi_bed: float = 0.57, cd_inf: float = CD_INF,
+def fit_bed_load_flux(shields, q, q_err=None, phi_bed: float = 0.57, cd_inf: float | None = None,
                       max_shields: float | None = None) -> Fit:
     """Θ_d, μ_d and μ_s of the bed-load model from the saturated flux, Eq. 40.
 
@@ -759,8 +790,8 @@ def fit_bed_load_flux(shields, q, q_err=None, phi_bed: float = 0.57, cd_inf: flo
         Θ, q_sat and its error (d √((s−1) g d)); runs without transport do not enter.
     phi_bed : float
         φ_b of Eq. 40 (the runs' ``phi_bed``).
-    cd_inf : float
-        C_d^∞ of Eq. 36.
+    cd_inf : float or None
+        C_d^∞ of Eq. 36 (None: the column solver's, the paper's 0.5).
 
     Returns
     -------
@@ -776,6 +807,7 @@ def fit_bed_load_flux(shields, q, q_err=None, phi_bed: float = 0.57, cd_inf: flo
     0 < Θ_d < max Θ, A > 0, 0 ≤ r < 1), i.e. Eq. 40 with A = √(4μ_s/3C_d^∞)/(φ_b μ_d)
     and r = √(μ_d/μ_s), whence μ_d = 1/(A c r)², μ_s = 1/(A c r²)² with c = φ_b √(3C_d^∞/4).
     """
+    cd_inf = _solver_value("cd_inf", cd_inf)
     form = "q_sat = A (Theta - Theta_d)(sqrt(Theta/Theta_d) - r) (Eq. 40)"
     names = ("shields_threshold", "mu_d", "mu_s", "mu_ratio", "amplitude", "velocity_ratio")
     th, qq, e = _moving(shields, q, q_err, max_shields)
@@ -871,7 +903,7 @@ def fit_moving_grains(shields, n, n_err=None, max_shields: float | None = None) 
 
 
 def fit_grain_velocity(shields, u_bar, u_err, shields_threshold: float, density_ratio: float,
-                       cd_inf: float = CD_INF) -> Fit:
+                       cd_inf: float | None = None) -> Fit:
     """u_d and μ_s/μ_d from the mean grain velocity, Eq. 38: ū linear in √(Θ/Θ_d) (Fig. 13).
 
     Parameters
@@ -896,6 +928,7 @@ def fit_grain_velocity(shields, u_bar, u_err, shields_threshold: float, density_
     μ_s/μ_d = (slope/intercept)², and μ_s = 3 C_d^∞ u_d² / (4 (s − 1)) from Eq. 36.
     In saltation ū is nearly constant (Eq. 45): the slope is then ≈ 0.
     """
+    cd_inf = _solver_value("cd_inf", cd_inf)
     form = "u_bar = u_d (sqrt(Theta/Theta_d) - sqrt(mu_d/mu_s)) (Eq. 38)"
     names = ("threshold_velocity", "slope", "intercept", "velocity_at_threshold", "mu_ratio", "mu_s_eq36")
     if not (shields_threshold > 0):
@@ -925,7 +958,7 @@ def fit_grain_velocity(shields, u_bar, u_err, shields_threshold: float, density_
 
 
 def friction_coefficients(shields, n, n_err, u_bar, u_err, density_ratio: float,
-                          shields_threshold: float | None = None, cd_inf: float = CD_INF) -> Fit:
+                          shields_threshold: float | None = None, cd_inf: float | None = None) -> Fit:
     """μ_d (Eq. 39) and μ_s (Eq. 38) of the bed-load model from n and ū (Figs. 12-13).
 
     Parameters
@@ -945,6 +978,7 @@ def friction_coefficients(shields, n, n_err, u_bar, u_err, density_ratio: float,
     -----
     The paper: μ_d ≈ 1 in both regimes, μ_s ≈ 6 μ_d (Sec. IV.C.2).
     """
+    cd_inf = _solver_value("cd_inf", cd_inf)
     form = "mu_d from n (Eq. 39), mu_s/mu_d from u_bar (Eq. 38)"
     nfit = fit_moving_grains(shields, n, n_err)
     th_d = nfit["shields_threshold"] if shields_threshold is None else shields_threshold
@@ -1036,7 +1070,7 @@ def transport_layer_scaling(density_ratio, lam, lam_err=None, min_density_ratio:
 
 # ---- roughness and the focal point (Figs. 2, 10, 11) ---------------------------
 
-def log_layer_fit(z, u, ustar: float, zmin: float, zmax: float, kappa: float = KAPPA) -> Fit:
+def log_layer_fit(z, u, ustar: float, zmin: float, zmax: float, kappa: float | None = None) -> Fit:
     """z0 of the log law u = (u_*/κ) ln(z/z0) over [zmin, zmax], checking that it is one.
 
     Returns
@@ -1051,6 +1085,7 @@ def log_layer_fit(z, u, ustar: float, zmin: float, zmax: float, kappa: float = K
     -----
     z0 = exp⟨ln z − κ u / u_*⟩ over the range (Sec. II.D, Fig. 2).
     """
+    kappa = _solver_value("kappa", kappa)
     form = "u = (u_*/kappa) ln(z/z0)"
     z, u = np.asarray(z, float), np.asarray(u, float)
     m = (z >= zmin) & (z <= zmax) & (z > 0) & np.isfinite(u)
@@ -1071,7 +1106,7 @@ def log_layer_fit(z, u, ustar: float, zmin: float, zmax: float, kappa: float = K
                {"z0": z0 * float(resid.std(ddof=1)) / math.sqrt(m.sum()), "kappa_fit": math.nan}, int(m.sum()))
 
 
-def profile_roughness(z, u, tau_p, ustar: float, rho_f: float, kappa: float = KAPPA,
+def profile_roughness(z, u, tau_p, ustar: float, rho_f: float, kappa: float | None = None,
                       nu: float | None = None) -> Fit:
     """z0 of a run's time-averaged profile over the log region above the grains (Figs. 2, 11).
 
@@ -1082,6 +1117,7 @@ def profile_roughness(z, u, tau_p, ustar: float, rho_f: float, kappa: float = KA
     region (e.g. a column that ends in the buffer layer).  ``tau_p`` in the units of
     ρ_f u_*².
     """
+    kappa = _solver_value("kappa", kappa)
     z, u, tau_p = (np.asarray(a, float) for a in (z, u, tau_p))
     T = rho_f * ustar**2
     if not T > 0:
@@ -1094,7 +1130,7 @@ def profile_roughness(z, u, tau_p, ustar: float, rho_f: float, kappa: float = KA
     return log_layer_fit(z, u, ustar, start, min(LOG_DECADE * start, z[-1]), kappa)
 
 
-def focal_point(ustar, z0, z0_err=None, kappa: float = KAPPA) -> Fit:
+def focal_point(ustar, z0, z0_err=None, kappa: float | None = None) -> Fit:
     """The focal point (U_f, H_f) of Eq. 47 from the roughness z0 against u_* (Fig. 11).
 
     Parameters
@@ -1116,6 +1152,7 @@ def focal_point(ustar, z0, z0_err=None, kappa: float = KAPPA) -> Fit:
     -----
     z0 = H_f exp(−κ U_f/u_*): a weighted line ln z0 = ln H_f − κ U_f (1/u_*).
     """
+    kappa = _solver_value("kappa", kappa)
     form = "z0 = H_f exp(-kappa U_f / u_*) (Eq. 47)"
     names = ("velocity", "height")
     cols = [ustar, z0] + ([] if z0_err is None else [z0_err])

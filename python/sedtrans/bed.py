@@ -8,12 +8,10 @@ concurrent preparation never leaves a half-made bed in the cache.
 """
 from __future__ import annotations
 
-import dataclasses
 import fcntl
 import hashlib
 import json
 import math
-import os
 import shutil
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,12 +21,12 @@ import numpy as np
 from . import decks, engine, units
 from .deckvalues import bed_values
 from .packing import bed_packing, surface_height, volume_fraction_profile
-from .paths import inputs_dir
+from .paths import cache_dir, inputs_dir
 from .rawio import load_dump
 from .scene import Scene
 
 __all__ = ["BedError", "Bed", "cache_dir", "initial_packing", "write_data_file", "prepare_bed",
-           "bed_recipe"]
+           "bed_recipe", "SETTLED_KE", "LAYOUT_VERSION", "REPLICA_SETTLE"]
 
 #: Mean kinetic energy per grain (m g d) below which a bed counts as settled:
 #: an rms speed of about 1.4e-3 sqrt(gd), far below any transport velocity.
@@ -54,12 +52,6 @@ def bed_recipe() -> str:
 
 class BedError(RuntimeError):
     pass
-
-
-def cache_dir() -> Path:
-    """``$SEDTRANS_CACHE`` or ``~/.cache/sedtrans``."""
-    env = os.environ.get("SEDTRANS_CACHE")
-    return (Path(env) if env else Path.home() / ".cache" / "sedtrans").resolve()
 
 
 # ---------------------------------------------------------------------------
@@ -216,15 +208,15 @@ REPLICA_SETTLE = 5.0
 
 
 def _copies(scene: Scene) -> int:
-    if scene.bed_unit is None or scene.length <= scene.bed_unit * (1 + 1e-9):
+    unit = scene.resolved.bed_unit
+    if unit is None or scene.length <= unit * (1 + 1e-9):
         return 1
-    return int(math.ceil(scene.length / scene.bed_unit - 1e-9))
+    return int(math.ceil(scene.length / unit - 1e-9))
 
 
 def _unit_scene(scene: Scene, copies: int) -> Scene:
     grains = None if scene.bed_grains is None else max(1, round(scene.bed_grains / copies))
-    return dataclasses.replace(scene, length=scene.length / copies, bed_grains=grains, bed_unit=None,
-                               height=scene.box_height)
+    return scene.replace(length=scene.length / copies, bed_grains=grains, bed_unit=None, height=scene.box_height)
 
 
 def _replicated(dump: dict, length: float, copies: int) -> dict:
@@ -269,7 +261,7 @@ def prepare_bed(scene: Scene, *, settle_time: float = 30.0, max_chunks: int = 8,
         else:
             grains = initial_packing(scene)
         write_data_file(work / "bed_initial.data", scene, grains)
-        steps = int(math.ceil(settle_time / scene.timestep))
+        steps = int(math.ceil(settle_time / scene.resolved.timestep))
         header = "Bed preparation for sedtrans\n" + json.dumps(scene.bed_dict(), sort_keys=True)
         values = bed_values(scene, steps)
         decks.write_deck(work / "bed_prepare.in", "bed_prepare.in", values, header)
@@ -292,7 +284,7 @@ def prepare_bed(scene: Scene, *, settle_time: float = 30.0, max_chunks: int = 8,
                            f"{info['ke_per_grain']:.3g} m g d > {SETTLED_KE:g} (log in {work})")
         settle_time = chunks * settle_time
         info.update({"key": key, "scene": scene.bed_dict(), "settle_time": settle_time, "steps": steps,
-                     "timestep": scene.timestep, "copies": copies})
+                     "timestep": scene.resolved.timestep, "copies": copies})
         (work / "bed.json").write_text(json.dumps(info, indent=1, sort_keys=True))
         (work / "bed_initial.data").unlink()
         work.rename(final)

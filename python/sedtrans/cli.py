@@ -25,6 +25,8 @@ from pathlib import Path
 from . import __version__, engine, schema
 from .scene import RunControl, SceneError
 
+__all__ = ["main", "DEMO_SCENE", "DEMO_CONTROL", "PHYSICAL_OPTIONS", "SUMMARY_ORDER"]
+
 DEMO_SCENE = {"density_ratio": 2.0, "shields": 0.3, "length": 120.0, "bed_depth": 8.0}
 DEMO_CONTROL = {"max_time": 160.0, "average_time": 100.0, "min_transient": 20.0, "segment_time": 20.0,
                 "block_time": 5.0, "snapshot_interval": 5.0, "min_average_time": 0.0}
@@ -45,7 +47,7 @@ SUMMARY_ORDER = {**dict(list(SUMMARY_ORDER.items())[:1]), "q_sat_mass": "rho_p p
 def _value(text: str):
     if text.lower() == "none":
         return None
-    if text.lower() in ("true", "false"):  # e.g. --param fluid_sample_offset=false
+    if text.lower() in ("true", "false"):
         return text.lower() == "true"
     for kind in (int, float):
         try:

@@ -1,25 +1,38 @@
 """The fluid column of ``fix rans/column``, called from Python.
 
-This module loads ``build/librans_column.so`` (the very solver compiled into
-LIGGGHTS) through ctypes, so analysis code computes clear-fluid and static-bed
-reference profiles with the same numerics as a run.  Equation numbers refer to
-Durán, Andreotti & Claudin, Phys. Fluids 24, 103306 (2012).
+This module loads the solver library (``build/librans_column.so``, the very solver
+compiled into LIGGGHTS) through ctypes, so analysis code computes clear-fluid and
+static-bed reference profiles with the same numerics as a run.  The library is
+loaded on first use, not at import: a scene can be described without a build.
+Without ``build/librans_column.so`` (and without ``$SEDTRANS_LIBRANS``) the first
+use compiles the solver's two sources with the system C++ compiler into the user
+cache (:func:`sedtrans.paths.cache_dir`), keyed by a hash of the sources and flags.
+Equation numbers refer to Durán, Andreotti & Claudin, Phys. Fluids 24, 103306 (2012).
 """
 from __future__ import annotations
 
 import ctypes
+import functools
+import hashlib
+import os
+import re
+import shutil
+import subprocess
+import sys
 from dataclasses import dataclass, field, make_dataclass
 from pathlib import Path
 
 import numpy as np
 
-from .paths import solver_library
+from .paths import cache_dir, repo_root, solver_library, solver_sources
 
 __all__ = [
     "ColumnParams",
     "ColumnGrid",
     "Column",
     "ColumnError",
+    "FIX_DEFAULTS",
+    "check_fix_options",
     "drag_coefficient",
     "drag_coefficients",
     "drag_linearised",
@@ -34,7 +47,7 @@ _DOUBLE_P = ctypes.POINTER(ctypes.c_double)
 
 
 class ColumnError(RuntimeError):
-    """The column solver refused its input or failed to converge."""
+    """The column solver refused its input or failed to converge, or its library is missing."""
 
 
 class _Grid(ctypes.Structure):
@@ -46,10 +59,57 @@ def library_path() -> Path:
     return solver_library()
 
 
-def _open_library():
+def _solver_flags() -> list[str]:
+    """The compiler flags of the solver library: the Makefile's ``SOLVER_CXXFLAGS`` (declared there once)."""
+    makefile = repo_root() / "Makefile"
+    m = re.search(r"^SOLVER_CXXFLAGS\s*:?=(.*)$", makefile.read_text(), re.M) if makefile.is_file() else None
+    if m is None:
+        raise ColumnError(f"cannot compile the column solver: no SOLVER_CXXFLAGS in {makefile}")
+    return m.group(1).split()
+
+
+def _compiled_library() -> Path:
+    """The solver library compiled from ``fix_rans_column/`` into the user cache, once per
+    version of its sources, flags and compiler (an atomic rename: concurrent first uses agree)."""
+    sources = solver_sources()
+    missing = [str(p) for p in sources if not p.is_file()]
+    if missing:
+        raise ColumnError(f"column solver library not found at {solver_library()}, and its sources are missing "
+                          f"({missing[0]}): run `make` in a full checkout")
+    compiler = os.environ.get("CXX") or shutil.which("c++") or shutil.which("g++")
+    if not compiler or not shutil.which(compiler):
+        raise ColumnError(f"column solver library not found at {solver_library()}, and no C++ compiler to build it "
+                          f"(looked for $CXX, c++ and g++): run `make` at the repository root, or install a C++17 "
+                          f"compiler (Debian: apt-get install g++)")
+    flags = _solver_flags()
+    h = hashlib.sha256(" ".join([compiler, *flags]).encode())
+    for p in sources:
+        h.update(p.read_bytes())
+    target = cache_dir() / "solver" / f"librans_column-{h.hexdigest()[:16]}.so"
+    if target.exists():
+        return target
+    target.parent.mkdir(parents=True, exist_ok=True)
+    tmp = target.with_name(f"{target.name}.{os.getpid()}.tmp")
+    cpp = [str(p) for p in sources if p.suffix == ".cpp"]
+    print(f"sedtrans: no {solver_library()}: compiling the column solver into {target}", file=sys.stderr)
+    proc = subprocess.run([compiler, *flags, "-shared", "-o", str(tmp), *cpp], capture_output=True, text=True)
+    if proc.returncode != 0:
+        tmp.unlink(missing_ok=True)
+        raise ColumnError(f"compiling the column solver with {compiler} failed (status {proc.returncode}):\n"
+                          + "\n".join(proc.stderr.strip().splitlines()[-20:]))
+    os.replace(tmp, target)
+    return target
+
+
+@functools.cache
+def _load():
+    """The solver library, opened once: ``$SEDTRANS_LIBRANS`` or ``build/librans_column.so``,
+    else compiled into the cache (:func:`_compiled_library`)."""
     path = library_path()
     if not path.exists():
-        raise ColumnError(f"column solver library not found at {path}: run `make` at the repository root")
+        if os.environ.get("SEDTRANS_LIBRANS"):
+            raise ColumnError(f"column solver library not found at {path} (set by $SEDTRANS_LIBRANS)")
+        path = _compiled_library()
     lib = ctypes.CDLL(str(path))
     P, G, H = _DOUBLE_P, ctypes.POINTER(_Grid), ctypes.c_void_p
     err = (ctypes.c_char_p, ctypes.c_int)
@@ -65,6 +125,7 @@ def _open_library():
         "rc_fix_default_name": (S, [I]),
         "rc_fix_default_value": (ctypes.c_double, [I]),
         "rc_fix_default_doc": (S, [I]),
+        "rc_check_fix_options": (I, [I, I, I, ctypes.c_double, *err]),
         "rc_create": (H, [P, G, *err]),
         "rc_create_nodes": (H, [P, ctypes.c_int, _DOUBLE_P, *err]),
         "rc_destroy": (None, [H]),
@@ -92,31 +153,47 @@ def _open_library():
         "rc_drag_linearised": (None, [P] + [ctypes.c_double] * 5 + [_DOUBLE_P, _DOUBLE_P]),
     }
     for name, (res, args) in sig.items():
-        fn = getattr(lib, name)
-        fn.restype, fn.argtypes = res, args
+        fn = getattr(lib, name, None)  # a missing function is named by _function when used
+        if fn is not None:
+            fn.restype, fn.argtypes = res, args
     return lib
 
 
-_lib = _open_library()
+def _function(name: str):
+    """A function of the solver library, or a ColumnError naming it when the library is older."""
+    fn = getattr(_load(), name, None)
+    if fn is None:
+        raise ColumnError(f"the column solver library {library_path()} has no {name}: it is older than this "
+                          "package (run `make` to rebuild it)")
+    return fn
 
 
-def _load():
-    return _lib
-
-
+@functools.cache
 def _param_table():
     """(name, fix keyword, default, required, doc) of every column parameter, from the solver."""
-    n = _lib.rc_param_count()
+    lib = _load()
+    n = lib.rc_param_count()
     defaults = np.empty(n)
-    _lib.rc_default_params(_ptr(defaults))
-    return [(_lib.rc_param_name(i).decode(), _lib.rc_param_keyword(i).decode(), float(defaults[i]),
-             bool(_lib.rc_param_required(i)), _lib.rc_param_doc(i).decode()) for i in range(n)]
+    lib.rc_default_params(_ptr(defaults))
+    return tuple((lib.rc_param_name(i).decode(), lib.rc_param_keyword(i).decode(), float(defaults[i]),
+                  bool(lib.rc_param_required(i)), lib.rc_param_doc(i).decode()) for i in range(n))
 
 
-#: The fix's numerical defaults (``update``, ``sample``, ``stretch``, ...), from the solver
-#: (RANS_COLUMN_FIX_DEFAULTS in rans_column_solver.h, with their reasons).
-FIX_DEFAULTS = {_lib.rc_fix_default_name(i).decode(): _lib.rc_fix_default_value(i)
-                for i in range(_lib.rc_fix_default_count())}
+@functools.cache
+def _fix_defaults() -> dict:
+    lib = _load()
+    return {lib.rc_fix_default_name(i).decode(): lib.rc_fix_default_value(i) for i in range(lib.rc_fix_default_count())}
+
+
+def check_fix_options(update: int, sample: int, hold: int, window: float) -> str:
+    """The fix's rules between its options ``update``, ``sample``, ``hold`` and ``window``,
+    by the solver's one copy of them (``rc_check_fix_options``, which ``fix rans/column``
+    applies to its keywords too): ``""`` when they hold, else the message, which names the
+    keyword, its value and the rule."""
+    err = ctypes.create_string_buffer(512)
+    if _function("rc_check_fix_options")(int(update), int(sample), int(hold), float(window), err, 512):
+        return err.value.decode()
+    return ""
 
 
 def _ptr(a: np.ndarray):
@@ -130,16 +207,18 @@ def _params_c(self) -> np.ndarray:
     """The parameters as the C API's array (in the solver's order)."""
     if self.mixing not in _MIXING:
         raise ColumnError(f"mixing must be 'differential' or 'vandriest', got {self.mixing!r}")
-    out = np.empty(len(_PARAMS))
-    for i, (name, *_rest) in enumerate(_PARAMS):
+    table = _param_table()
+    out = np.empty(len(table))
+    for i, (name, *_rest) in enumerate(table):
         value = getattr(self, name)
         out[i] = float(_MIXING.index(value) if name == "mixing" else value)
     return out
 
 
-def _make_params_class():
+@functools.cache
+def _params_class():
     fields_, doc = [], []
-    for name, keyword, default, required, text in _PARAMS:
+    for name, keyword, default, required, text in _param_table():
         if name == "mixing":
             fields_.append((name, str, field(default=_MIXING[int(default)])))
         elif name == "archimedes":
@@ -158,24 +237,38 @@ def _make_params_class():
     return cls
 
 
-_PARAMS = _param_table()
-ColumnParams = _make_params_class()
+_LAZY = {
+    #: The column parameters (a frozen dataclass made from the solver's parameter list).
+    "ColumnParams": _params_class,
+    #: The fix's numerical defaults (``update``, ``sample``, ``stretch``, ...), from the solver
+    #: (RANS_COLUMN_FIX_DEFAULTS in rans_column_solver.h, with their reasons).
+    "FIX_DEFAULTS": _fix_defaults,
+}
+
+
+def __getattr__(name: str):
+    """``ColumnParams`` and ``FIX_DEFAULTS`` come from the solver library, loaded when first asked for."""
+    if name in _LAZY:
+        return _LAZY[name]()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 @dataclass(frozen=True)
 class ColumnGrid:
     """Grid of Sec. II.D.2c: spacing ``dz`` up to ``zlo + fine``, then growing by
-    ``stretch`` per cell up to ``dzmax``, ending at ``zhi``."""
+    ``stretch`` per cell (``None``: the fix's default, :data:`FIX_DEFAULTS`) up to
+    ``dzmax``, ending at ``zhi``."""
 
     zlo: float
     zhi: float
     dz: float
     fine: float = 0.0
-    stretch: float = FIX_DEFAULTS["stretch"]
+    stretch: float | None = None
     dzmax: float = float("inf")
 
     def _c(self) -> _Grid:
-        return _Grid(*(float(getattr(self, n)) for n, _ in _Grid._fields_))
+        stretch = _fix_defaults()["stretch"] if self.stretch is None else self.stretch
+        return _Grid(*(float(stretch if n == "stretch" else getattr(self, n)) for n, _ in _Grid._fields_))
 
 
 def drag_coefficient(params: ColumnParams, diameter, slip_speed):
@@ -373,13 +466,13 @@ def replay_failure(path) -> Column:
         words = fh.readline().lstrip("#").split()
     kv = dict(zip(words[::2], words[1::2]))
     values = {}
-    for name, *_rest in _PARAMS:  # the fix writes the solver's list, by name
+    for name, *_rest in _param_table():  # the fix writes the solver's list, by name
         if name not in kv:
             raise ColumnError(f"{path}: the header lacks parameter {name}")
         values[name] = float(kv[name])
     values["mixing"] = _MIXING[int(values["mixing"])]
     values["archimedes"] = values["archimedes"] != 0
-    params = ColumnParams(**values)
+    params = _params_class()(**values)
     data = np.loadtxt(path, skiprows=2)
     nodes = np.append(data[:, 0], data[-1, 1])
     col = Column.from_nodes(params, nodes)

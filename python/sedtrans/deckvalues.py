@@ -9,7 +9,6 @@ from __future__ import annotations
 from pathlib import Path
 
 from . import records
-from .column import FIX_DEFAULTS
 from .scene import Scene
 
 __all__ = ["contact_values", "bed_values", "fluid_values", "fluid_extent", "transport_values", "ABOVE_CUT"]
@@ -29,7 +28,7 @@ def contact_values(scene: Scene) -> dict:
 
 def bed_values(scene: Scene, steps: int) -> dict:
     """Values of inputs/bed_prepare.in."""
-    return {"dt": scene.timestep, "steps": steps, "ybound": "f" if scene.planar else "p",
+    return {"dt": scene.resolved.timestep, "steps": steps, "ybound": "f" if scene.planar else "p",
             **contact_values(scene)}
 
 
@@ -41,7 +40,7 @@ def fluid_values(scene: Scene) -> dict:
 def fluid_extent(scene: Scene, bed) -> tuple[float, float]:
     """The fluid column: from ``column_depth`` below the settled surface (at least half a
     diameter above the fixed base) to the top of the box."""
-    zlo = max(bed.surface - scene.column_depth, bed.info["base_top"] + 0.5)
+    zlo = max(bed.surface - scene.resolved.column_depth, bed.info["base_top"] + 0.5)
     return zlo, scene.box_height
 
 
@@ -50,20 +49,16 @@ def transport_values(scene: Scene, bed, iv: records.Intervals, restart_in: Path,
     """Values of inputs/transport.in for one segment of ``steps`` steps from ``restart_in``.
 
     ``surface``: the bed surface now (default: the settled bed's), below which the deep bed
-    is frozen (``Scene.frozen_depth``).
+    is frozen (``frozen_depth`` of :class:`sedtrans.numerics.Numerics`).
     """
+    r = scene.resolved
     zlo, zhi = fluid_extent(scene, bed)
     surface = bed.surface if surface is None else surface
-    zfreeze = surface - scene.frozen_depth if scene.frozen_depth is not None else -1.0e9
+    zfreeze = surface - r.frozen_depth if r.frozen_depth is not None else -1.0e9
     return {"restart_in": str(restart_in), "restart_out": "segment.restart", "prefix": "seg_",
             "dt": iv.dt, "steps": steps, **fluid_values(scene), "zlo": zlo, "zhi": zhi,
             "zcut": bed.surface - ABOVE_CUT, "zfreeze": zfreeze,
-            "fluid_update": scene.update_every, "fluid_sample": scene.sample_every,
-            "gp_sample": scene.update_every, "skin": scene.skin,
-            "dz_fraction": FIX_DEFAULTS["dz_fraction"] if scene.grid_fraction is None else scene.grid_fraction,
-            "fluid_window": FIX_DEFAULTS["window"] if scene.fluid_window is None else scene.fluid_window,
-            "fluid_forces": scene.forces_every, "fluid_follow": scene.fluid_follow or 0.0,
-            "fluid_hold": scene.hold_every, "fluid_hold_linear": "on" if scene.hold_order == 1 else "off",
-            "fluid_sample_offset": "on" if scene.sample_offset else "off",
+            "fluid_update": r.update_every, "fluid_sample": r.sample_every, "fluid_hold": r.hold_every,
+            "gp_sample": r.update_every, "skin": r.skin, "dz_fraction": r.grid_fraction, "fluid_window": r.window,
             "ts_every": iv.timeseries, "profile_every": iv.profile, "snap_every": iv.snapshot,
             "thermo_every": iv.timeseries, **contact_values(scene), **records.deck_values()}

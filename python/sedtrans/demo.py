@@ -5,6 +5,8 @@ import sys
 
 from . import cli
 
+__all__ = ["main"]
+
 
 def main() -> int:
     return cli.main(["demo"])

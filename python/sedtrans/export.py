@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from .results import Result
-from .scene import Scene
+from .scene import RETIRED, Scene
 
 __all__ = ["FORMATS", "box_of", "write_lammps_dump", "write_vtk_series", "export"]
 
@@ -33,8 +33,10 @@ FORMATS = ("ovito", "vtk")
 
 
 def _scene(result: Result) -> Scene:
+    """The scene of a result, for its box; a result made before a parameter was retired
+    still names it, which the box does not depend on."""
     values = {k: (None if isinstance(v, str) and v == "None" else
-                  v.item() if hasattr(v, "item") else v) for k, v in result.scene.items()}
+                  v.item() if hasattr(v, "item") else v) for k, v in result.scene.items() if k not in RETIRED}
     return Scene.from_dict(values)
 
 

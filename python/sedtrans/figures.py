@@ -18,7 +18,7 @@ import numpy as np
 from . import analysis, laws, paper
 
 __all__ = ["fig1", "fig2", "fig3_4", "fig5", "fig6", "fig7", "fig8", "fig9", "fig10", "fig11", "fig12", "fig13",
-           "fig14", "FIGURES", "save_all"]
+           "fig14", "FIGURES", "save_all", "RATIOS"]
 
 #: √(Θ/Θ_d) of the profiles drawn in Figs. 7, 9, 10 (the paper shows about four).
 RATIOS = (1.2, 1.5, 2.0, 3.0)

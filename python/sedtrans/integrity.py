@@ -23,7 +23,8 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["CorruptFileError", "OutputWriteError", "read_json", "check_state", "load_npz", "open_h5",
-           "reading", "check_result_file", "check_sweep_file", "check_restart", "file_digest", "writing"]
+           "reading", "check_result_file", "check_sweep_file", "check_restart", "file_digest", "writing",
+           "RESULT_GROUPS", "RESULT_ATTRS"]
 
 
 class CorruptFileError(RuntimeError):

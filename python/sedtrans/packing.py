@@ -7,7 +7,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .column import Column, ColumnGrid, ColumnParams
+from . import column
+from .column import Column, ColumnGrid
 
 __all__ = ["volume_fraction_profile", "surface_height", "bed_packing", "BASE_CLEARANCE", "SURFACE_CLEARANCE"]
 
@@ -24,7 +25,7 @@ def volume_fraction_profile(z, radius, area, zlo, zhi, dz=0.02):
     The very routine of ``fix rans/column`` (through the C API).
     Returns the cell centres and φ.
     """
-    col = Column(ColumnParams(rho=1.0, nu=1.0, ustar=0.0), ColumnGrid(zlo, zhi, dz, zhi - zlo, 1.0))
+    col = Column(column.ColumnParams(rho=1.0, nu=1.0, ustar=0.0), ColumnGrid(zlo, zhi, dz, zhi - zlo, 1.0))
     col.add_grains(np.asarray(z, float), np.asarray(radius, float), 0.0, 0.0)
     col.end_sample(area)
     col.end_block(1.0)

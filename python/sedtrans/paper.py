@@ -25,15 +25,16 @@ from pathlib import Path
 
 import numpy as np
 
-from . import analysis
-from .column import ColumnGrid, ColumnParams, Column, clear_fluid_profile, drag_linearised
+from . import analysis, column
+from .column import ColumnGrid, Column, clear_fluid_profile, drag_linearised
 from .results import SweepTable, read_store
 from .paths import repo_root
 from .units import viscosity
 
 __all__ = ["PAPER", "Headline", "verdict", "default_store", "load", "by_density_ratio", "moving", "threshold",
            "smooth_wall", "static_bed_roughness", "flux_curves", "transport_layers", "friction", "roughness",
-           "run_roughness", "exchange", "headlines", "BED_LOAD_MAX_S"]
+           "run_roughness", "exchange", "headlines", "setup", "BED_LOAD_MAX_S", "MIN_MOVING_GRAINS", "TOLERANCE",
+           "NEAR_THRESHOLD_POINTS"]
 
 #: Density ratios up to this use the bed-load form of Fig. 5a for Θ_d (the paper: the
 #: bed-load properties hold for s ≲ 10, Sec. VI).
@@ -144,13 +145,13 @@ def _concat(tables) -> SweepTable | None:
         return None
     names = list(dict.fromkeys(c for t in tables for c in t.columns))   # union: a walk's branch is kept
 
-    def column(t, c):
+    def values(t, c):
         if c in t.columns:
             return t.columns[c]
         text = any(c in u.columns and u.columns[c].dtype.kind in "US" for u in tables)
         return np.full(len(t), "" if text else np.nan)
 
-    cols = {c: np.concatenate([column(t, c) for t in tables]) for c in names}
+    cols = {c: np.concatenate([values(t, c) for t in tables]) for c in names}
     cols["sweep"] = np.concatenate([np.full(len(t), t.path.name) for t in tables])
     paths = np.concatenate([np.array([str(t.path / d) for d in t["directory"]]) for t in tables])
     cols["directory"] = paths  # absolute: rows from several sweeps
@@ -237,7 +238,7 @@ def smooth_wall(zmax: float = 2e4) -> dict:
         ``z0_vandriest`` (z0⁺ of the log law over 300 ≤ z⁺ ≤ 3000).
     """
     grid = ColumnGrid(0.0, zmax, 0.02, 2.0, 1.02)
-    prof = {m: clear_fluid_profile(ColumnParams(rho=1.0, nu=1.0, ustar=1.0, mixing=m), grid)
+    prof = {m: clear_fluid_profile(column.ColumnParams(rho=1.0, nu=1.0, ustar=1.0, mixing=m), grid)
             for m in ("differential", "vandriest")}
     z = prof["differential"].z
     a, b = prof["differential"].u, prof["vandriest"].u
@@ -276,7 +277,7 @@ def static_bed_roughness(roughness_reynolds=None, phi_bed: float = 0.57, phi_pro
         visc = nu                                  # viscous length nu/u_*
         start = max(5.0, 50.0 * visc)
         zhi = 30.0 * start
-        params = ColumnParams(rho=1.0, nu=nu, ustar=1.0, bed_average=1.0)
+        params = column.ColumnParams(rho=1.0, nu=nu, ustar=1.0, bed_average=1.0)
         col = Column(params, ColumnGrid(-6.0, zhi, min(0.02, visc / 4), 8.0, 1.04, zhi / 50))
         zm = col.z_mid
         phi = np.interp(zm, *phi_profile, left=phi_bed, right=0.0) if phi_profile is not None else \

@@ -3,14 +3,14 @@
 sedtrans is installed editable from its repository (``make`` does this), so the
 decks, the engine and the solver library are found relative to this file.
 ``$SEDTRANS_LIGGGHTS`` and ``$SEDTRANS_LIBRANS`` point elsewhere when set (tests
-use them to inject a failing engine).
+use them to inject a failing engine); ``$SEDTRANS_CACHE`` moves the user cache.
 """
 from __future__ import annotations
 
 import os
 from pathlib import Path
 
-__all__ = ["repo_root", "inputs_dir", "build_dir", "liggghts_binary", "solver_library"]
+__all__ = ["repo_root", "inputs_dir", "build_dir", "liggghts_binary", "solver_library", "solver_sources", "cache_dir"]
 
 
 def repo_root() -> Path:
@@ -38,3 +38,16 @@ def solver_library() -> Path:
     """The column solver's C API: ``$SEDTRANS_LIBRANS`` or ``build/librans_column.so``."""
     env = os.environ.get("SEDTRANS_LIBRANS")
     return Path(env) if env else build_dir() / "librans_column.so"
+
+
+def solver_sources() -> tuple[Path, ...]:
+    """The sources of the solver library (``fix_rans_column/rans_column_{solver,capi}.{cpp,h}``)."""
+    fix = repo_root() / "fix_rans_column"
+    return tuple(fix / f"rans_column_{part}.{ext}" for part in ("solver", "capi") for ext in ("cpp", "h"))
+
+
+def cache_dir() -> Path:
+    """The user cache (settled beds, a solver library compiled without a build):
+    ``$SEDTRANS_CACHE`` or ``~/.cache/sedtrans``."""
+    env = os.environ.get("SEDTRANS_CACHE")
+    return (Path(env) if env else Path.home() / ".cache" / "sedtrans").resolve()

@@ -25,7 +25,7 @@ from matplotlib.collections import EllipseCollection  # noqa: E402
 from .physical import scale_of  # noqa: E402
 from .results import Result  # noqa: E402
 
-__all__ = ["View", "view_of", "side_view", "grain_picture", "grain_movie", "MIN_WINDOW"]
+__all__ = ["View", "view_of", "side_view", "grain_picture", "grain_movie", "MIN_WINDOW", "BED_SHOWN", "CMAP"]
 
 #: Default window length in d: about 40 grains across, so that at the 1000 d of the
 #: paper's box a grain is still ~25 pixels wide in a 1000-pixel picture.

@@ -38,7 +38,8 @@ from .results import git_commit, read_result
 from .scene import MIN_TARGET_BLOCKS
 from .slurm import GRAIN_STEP_SECONDS, SEGMENT_START_SECONDS, STEP_SECONDS
 
-__all__ = ["CAMPAIGNS", "campaign_specs", "run_seconds", "estimate", "run_campaign", "write_report", "main"]
+__all__ = ["CAMPAIGNS", "BED_STRETCHES", "campaign_specs", "run_seconds", "estimate", "print_estimate", "run_campaign",
+           "write_report", "main"]
 
 #: The campaigns: name -> (folder of sweep files, store).
 CAMPAIGNS = {"quick": ("reproduce/quick", "results/reproduce-quick"), "full": ("reproduce/full", "results/reproduce")}
@@ -67,12 +68,12 @@ def run_seconds(scene, control) -> float:
     simulated = min(control.max_time, control.min_transient + MIN_TARGET_BLOCKS * control.block_time + averaging)
     per_step = STEP_SECONDS + GRAIN_STEP_SECONDS * scene.n_grains / int(control.nprocs)
     segments = math.ceil(simulated / control.segment_time)
-    return simulated / scene.timestep * per_step + segments * SEGMENT_START_SECONDS
+    return simulated / scene.resolved.timestep * per_step + segments * SEGMENT_START_SECONDS
 
 
 def _bed_seconds(scene, control) -> float:
     per_step = STEP_SECONDS + GRAIN_STEP_SECONDS * scene.n_grains / int(control.nprocs)
-    return BED_STRETCHES * control.settle_time / scene.timestep * per_step
+    return BED_STRETCHES * control.settle_time / scene.resolved.timestep * per_step
 
 
 def estimate(specs: dict, store: Path, cores: int) -> dict:

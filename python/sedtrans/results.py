@@ -32,7 +32,7 @@ from . import __version__, integrity
 from .paths import repo_root
 
 __all__ = ["write_result", "read_result", "Result", "git_commit", "atomic_h5", "annotate_result", "SweepTable",
-           "read_sweep", "read_store"]
+           "read_sweep", "read_store", "FINISHED"]
 
 
 def git_commit() -> str:

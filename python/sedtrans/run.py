@@ -18,9 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
-from . import analysis, decks, engine, integrity, rawio, records, results, schema, units
+from . import analysis, column, decks, engine, identity, integrity, rawio, records, results, schema, units
 from .bed import Bed, prepare_bed
-from .column import ColumnParams
 from .deckvalues import transport_values
 from .scene import MIN_TARGET_BLOCKS, RunControl, Scene
 from .segments import RunStore, StoreError
@@ -34,7 +33,7 @@ class RunError(StoreError):
 
 def intervals(scene: Scene, control: RunControl) -> records.Intervals:
     """The recording intervals of a scene (see :func:`sedtrans.records.intervals`)."""
-    return records.intervals(scene.timestep, scene.update_every, control)
+    return records.intervals(scene.resolved.timestep, scene.resolved.update_every, control)
 
 
 def _flux_series(scene: Scene, bed: Bed, data: dict, dt: float):
@@ -107,7 +106,7 @@ def run_scene(scene: Scene, control: RunControl, out: Path, *, progress: bool | 
     source = _source_state(scene, start_from) if start_from is not None else None
     commit = results.git_commit()  # the code the run started with (the tree may change under a long run)
     with RunStore(out) as store:
-        store.claim({"scene": scene.to_dict(), "control": control.to_dict(),
+        store.claim({**identity.record(scene), "control": control.to_dict(),
                      "start_from": str(Path(start_from).resolve()) if start_from is not None else None})
         if store.result_path.exists():
             return store.result_path
@@ -129,6 +128,9 @@ def _source_state(scene: Scene, start_from: Path):
     src = Path(start_from).resolve()
     try:
         ident = integrity.read_json(src / "scene.json", "sedtrans run identity", ("scene",))
+        older = identity.schema_mismatch(ident)
+        if older:
+            raise RunError(f"start_from {src}: {older}; start from a run made by this version")
         state = integrity.check_state(src / "state.json")
     except integrity.CorruptFileError as exc:
         raise RunError(f"start_from {src}: not a sedtrans run directory ({exc})") from None
@@ -287,7 +289,7 @@ def build_result(scene: Scene, control: RunControl, bed: Bed, path: Path, data: 
         w2 = np.where(sum_v > 0, sum_vw2 / sum_v, np.nan)
     zbar, lam = analysis.transport_layer(zg, flux_density)
     z0 = analysis.log_layer_roughness(z_rel, fluid["u"], fluid["tau_p"], scene.shear_velocity,
-                                      scene.fluid_density, ColumnParams.kappa, scene.viscosity)
+                                      scene.fluid_density, column.ColumnParams.kappa, scene.viscosity)
 
     summary = {"q_sat": q_sat, "q_sat_err": q_err, "n": n, "n_err": n_err, "u_bar": u_bar, "u_bar_err": u_bar_err,
                "n_above": n_above, "n_above_err": n_above_err, "u_bar_above": u_bar_above,

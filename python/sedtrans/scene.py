@@ -1,28 +1,39 @@
-"""A scene: the paper's dimensionless numbers plus the numerical set-up, validated.
+"""A scene: the paper's dimensionless numbers, the box and the contacts, with its numerics, validated.
 
 A :class:`Scene` is everything that defines one transport simulation (Sec. II.E,
-Table I): density ratio s = ρ_p/ρ_f, Shields number Θ (Eq. 27), grain Reynolds
-number R_e (Eq. 28), contact parameters, polydispersity and box.  Defaults are
-the paper's.  :class:`RunControl` says how long to run and what to record.
-Every value is checked by :meth:`Scene.validate` before anything runs.
+Table I): the physical scene (density ratio s = ρ_p/ρ_f, Shields number Θ of Eq. 27,
+grain Reynolds number R_e of Eq. 28, contact parameters, polydispersity, box, seed)
+and, in its field ``numerics``, how it is integrated (:class:`sedtrans.numerics.Numerics`:
+time step, fluid grid and schedule, skin, deep bed; every choice left open is made by
+:func:`sedtrans.numerics.resolve`, read as ``scene.resolved``).  Defaults are the
+paper's.  Its identity (run directories, the bed cache) is :mod:`sedtrans.identity`.
+:class:`RunControl` says how long to run and what to record.  Every value is checked
+by :meth:`Scene.validate` before anything runs.
+
+Outside Python (``--param NAME=VALUE``, sweep files, ``scene.json``, result files) a
+scene is one flat table of names, physical and numerical together: :meth:`Scene.to_dict`,
+:meth:`Scene.from_dict` and :meth:`Scene.replace` speak it.
 """
 from __future__ import annotations
 
 import dataclasses
-import hashlib
-import json
+import functools
 import math
+import operator
+import re
 import warnings
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 
-from . import units
-from .column import FIX_DEFAULTS, ColumnParams
+from . import column, identity, numerics, units
 from .decks import template_parameters
+from .numerics import Numerics, ResolvedNumerics, normalise_numbers
 
 #: The contact defaults, declared once in inputs/contacts.in (with their reasons).
 CONTACT_DEFAULTS = {k: float(v) for k, v in template_parameters("contacts.in").items()}
 
-__all__ = ["SceneError", "Scene", "RunControl", "BED_PACKING_GUESS", "GEOMETRIES", "CONTACT_DEFAULTS",
+__all__ = ["SceneError", "Scene", "Numerics", "RunControl", "BED_PACKING_GUESS", "GEOMETRIES", "CONTACT_DEFAULTS",
+           "SUPPORTED_RANGE", "UNSUPPORTED_GEOMETRY", "HOLD_FRACTION", "UPDATE_FRACTION", "FORCE_HOLD_FRACTION",
+           "WINDOW_TIMES", "SKIPS_MAX_SHIELDS", "SKIPS_STEPS_PER_CONTACT", "FIX_OPTION_FIELDS", "RETIRED", "MOVED",
            "MIN_TARGET_BLOCKS"]
 
 #: Packing used to turn a bed depth into a number of grains before the bed exists:
@@ -34,9 +45,9 @@ BED_PACKING_GUESS = {"periodic": 0.58, "planar": 0.82}
 #: The box geometries (see :class:`Scene`).
 GEOMETRIES = ("planar", "periodic")
 
-#: The supported range (issue 11): where the stability map (``make stress``, docs/stress.csv)
-#: found every check to hold.  :meth:`Scene.validate` warns (UserWarning, with the reason)
-#: about a scene outside it; it still runs.  name -> (lowest, highest, what happens beyond).
+#: The supported range: where the stability map (``make stress``, docs/stress.csv) found
+#: every check to hold.  :meth:`Scene.validate` warns (UserWarning, with the reason) about a
+#: scene outside it; it still runs.  name -> (lowest, highest, what happens beyond).
 SUPPORTED_RANGE = {
     "density_ratio": (1.1, 1e4, "mapped from 1.1 to 1e4; above, the box grows as s d/4 (hop allowance) and "
                                 "its fluid grid with it, so the cost grows as s"),
@@ -49,64 +60,62 @@ SUPPORTED_RANGE = {
                                   "(s = 1e4, Theta = 0.5) colliding grains overlap by 0.2 d at the paper's stiffness "
                                   "(the overlap goes as v sqrt(m/k): raise stiffness)"),
 }
+#: Geometries outside the supported range, with the reason (warned about).
+UNSUPPORTED_GEOMETRY: dict = {}  # both geometries are supported (the map's periodic cases pass)
+
 #: The drag is explicit in the grain velocity, one time step at a time: dv/dt = -(v - u)/t_d
 #: relaxes a perturbation in t_d/2 or faster (drag up to quadratic in the slip), so the step
 #: must stay well below t_d.  Refused beyond this fraction of t_d (of the smallest grain, at
-#: its terminal slip: m/c = w_s/((1 - 1/s) g)).  (A first version of held fluid forces held
-#: the drag itself for fluid_forces_every steps, and the map found holds of 1.3 t_d and 10 t_d
-#: unstable; the fix now holds only the fluid velocity at the grain and the Archimedes force,
-#: and evaluates the drag with the grain's velocity every step.)
+#: its terminal slip: m/c = w_s/((1 - 1/s) g)).
 HOLD_FRACTION = 0.5
 #: Fluid solves further apart than this fraction of t_d: the grains relax within a solve
 #: interval, while the column takes their drag from the samples of the interval before, so
 #: the exchange is conserved on time average only to ~2e-3 Theta (measured at 1.0 t_d,
 #: s = 1.1, R_e = 0.5; at 0.2 t_d to 1e-6 Theta).  Warned about, with the largest interval within it.
 UPDATE_FRACTION = 0.5
-#: Evaluations of the held fluid force (fluid_hold) no further apart than this fraction of t_d:
-#: between two, a transient of a grain's slip is off to second order in N dt/t_d (drag
-#: linearised in the grain velocity, fluid_hold_order 1) or relaxes as forward Euler with
-#: step N dt, a rate off by ~N dt/(2 t_d) (5% at this bound; order 0).  A steady slip is
-#: exact.  Refused beyond.
+#: Evaluations of the held fluid force (``fluid_hold``) no further apart than this fraction of
+#: t_d: between two, a transient of a grain's slip relaxes as forward Euler with step N dt, a
+#: rate off by ~N dt/(2 t_d) (5% at this bound).  A steady slip is exact.  Refused beyond.
 FORCE_HOLD_FRACTION = 0.1
-#: The default hold (``fluid_hold`` None): the whole fluid force evaluated every N steps, N
-#: the largest number up to AUTO_HOLD_MAX with N dt <= AUTO_HOLD_FRACTION t_d that divides
-#: the solve interval (and ``fluid_sample`` when given); 1 (every step, the paper's scheme)
-#: when t_d is too short, or with fluid_forces_every/fluid_follow.  Both are the largest
-#: values measured: at the paper's size (s = 2, Theta = 0.3, R_e = 10: N = 15, 0.064 t_d)
-#: over paired 10 sqrt(d/g) windows from 10 states the flux moved by +0.20% +- 0.09% with
-#: samples every 30 steps (the default) and +0.27% +- 0.12% with one sample per solve, and
-#: the fix's own time fell from 8-10% of a one-rank run to 2.7-2.9% (3.3-3.5% on 2 ranks,
-#: where every rank solves the column) and 2.2-2.4% (README, "Holding the whole fluid
-#: force"); with the samples offset (fluid_sample_offset) and the cheaper solve of
-#: c119ed0, 2.6% on one rank and 2.35-2.57% on two.  Light grains get a short hold or none
-#: (s = 2.65, R_e = 1: 2 steps).
-AUTO_HOLD_FRACTION = 0.065
-AUTO_HOLD_MAX = 15
-#: With the default hold the samples are taken on the evaluations, the sparsest up to this
-#: many steps: three per 90-step solve.  One per solve (90) would save another ~0.4% of a
-#: paper-size run (flux +0.27% +- 0.12%), but each solve then rests on one instant of the
-#: grains: the profile jitters more from solve to solve, and the drag's second-order
-#: residual about its linearisation (the grains receive the exact drag, the column its
-#: tangent) grew to 0.6% of Theta in a 12 d box (2.4e-4 at the paper's size).
-AUTO_SAMPLE_MAX = 30
 #: The column averages the grain data over fluid_window solve intervals: longer than this
 #: many t_d, it lags a transient (the exchange missed by 15% of Theta while the flux rose, at
 #: 13 t_d; a steady state closes).  Warned about.
 WINDOW_TIMES = 4.0
-#: Above this Shields number the skips of the benchmark (fluid held at each grain for
-#: fluid_forces_every steps, fewer than 50 steps per contact) cost the grain-fluid exchange a
-#: few per cent of Theta: at Theta = 3 (12 d box, make stress) the grains received 4-6% of
-#: Theta less than the column took at the defaults against 1-2% at t_c/50 with no hold, and
-#: with solves every 10 steps -0.6% (defaults), -0.3% (no hold), -0.1% (no hold, t_c/50).
-#: Up to Theta = 0.5 (the quick campaign) it closes within 0.2% of Theta.  Warned about.
+#: Above this Shields number fewer than SKIPS_STEPS_PER_CONTACT steps per contact cost the
+#: grain-fluid exchange a few per cent of Theta: at Theta = 3 (12 d box) the grains received
+#: 4-6% of Theta less than the column took at the defaults against 1-2% at t_c/50 with no
+#: hold, and with solves every 10 steps -0.6% (defaults), -0.3% (no hold), -0.1% (no hold,
+#: t_c/50).  Up to Theta = 0.5 it closes within 0.2% of Theta.  Warned about.
 SKIPS_MAX_SHIELDS = 1.0
-#: Geometries outside the supported range, with the reason (warned about).
-UNSUPPORTED_GEOMETRY: dict = {}  # both geometries are supported (the map's periodic cases pass)
+SKIPS_STEPS_PER_CONTACT = 50.0
 
+#: The fix's options whose rules the solver checks (:func:`sedtrans.column.check_fix_options`):
+#: fix keyword -> the numerics field that sets it.
+FIX_OPTION_FIELDS = {"update": "fluid_update", "sample": "fluid_sample", "hold": "fluid_hold",
+                     "window": "fluid_window"}
 
-#: Scene parameters newer than existing runs, left out of Scene.key() when None (their default);
-#: fluid_hold_order and fluid_sample_offset enter it by what they resolve to (Scene.key).
-KEY_OMITS_AT_DEFAULT = ("fluid_hold",)
+#: Scene parameters retired, with the reason; naming one is an error that says so.
+RETIRED = {
+    "fluid_forces_every": "it held the fluid at each grain (velocity and Archimedes force) for N steps while the "
+                          "drag followed the grain, with a per-grain error that nothing bounds (a flying grain "
+                          "keeps the fluid of N steps before); fluid_hold does the saving within 0.1 t_d",
+    "fluid_follow": "it skipped the fluid lookups of grains that had not moved; the default hold (fluid_hold) "
+                    "saves more, with an error bounded by the drag relaxation time",
+    "fluid_hold_order": "the first-order hold biased the flux by -0.2% (paired windows at the paper's size); "
+                        "a held force is held unchanged",
+    "fluid_sample_offset": "the fix offsets the samples by itself, exactly when fluid_hold > 1 and fluid_sample "
+                           "> fluid_hold",
+}
+
+#: Names of Scene attributes that moved: old name -> (where it is now, how to read it).  Read
+#: through the old name they still work, with a DeprecationWarning naming the new place.
+MOVED = {
+    **{f.name: (f"scene.numerics.{f.name}", operator.attrgetter(f"numerics.{f.name}")) for f in fields(Numerics)},
+    **{name: (f"scene.resolved.{name}", operator.attrgetter(f"resolved.{name}"))
+       for name in ("timestep", "update_every", "sample_every", "hold_every", "skin")},
+    "auto_hold": ("sedtrans.numerics.auto_hold(scene)", numerics.auto_hold),
+}
+_NUMERICS_FIELDS = tuple(f.name for f in fields(Numerics))
 
 
 class SceneError(ValueError):
@@ -120,26 +129,14 @@ class SceneError(ValueError):
     def unknown(cls, name: str, value, known) -> "SceneError":
         return cls(name, value, "", f"unknown parameter {name} = {value!r}; known: {', '.join(sorted(known))}")
 
+    @classmethod
+    def retired(cls, name: str, value) -> "SceneError":
+        return cls(name, value, "", f"{name} = {value!r}: the parameter {name} was retired ({RETIRED[name]}); "
+                                    "leave it out")
+
 
 def _finite(x) -> bool:
     return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
-
-
-def _normalise_numbers(obj) -> None:
-    """Give every numeric field of a frozen dataclass the type it is declared with: a whole
-    float for an ``int`` field becomes an int, an int for a ``float`` field a float, so that
-    ``steps_per_contact=50`` (as ``--param`` parses it) and ``50.0`` are one scene with one
-    cache key and one run identity (their JSON differs).  Anything else is left for
-    ``validate`` to name."""
-    for f in fields(obj):
-        v, kind = getattr(obj, f.name), str(f.type).split("|")[0].strip()
-        if isinstance(v, bool) or v is None:
-            continue
-        number = isinstance(v, (int, float)) or hasattr(v, "dtype")  # numpy scalars too
-        if kind == "float" and number and type(v) is not float:
-            object.__setattr__(obj, f.name, float(v))
-        elif kind == "int" and number and type(v) is not int and float(v).is_integer():
-            object.__setattr__(obj, f.name, int(v))
 
 
 @dataclass(frozen=True)
@@ -190,137 +187,17 @@ class Scene:
         1000 d x 1 d, about 10 d).
     bed_grains : int or None
         Number of mobile grains; overrides ``bed_depth`` when given.
-    bed_unit : float or None
-        A bed longer than this (d) is built from a settled bed of length L/n (n the
-        smallest whole number that makes it no longer than ``bed_unit``), copied n times
-        along x and settled again.  ``None`` (default): poured directly.  The copies keep
-        the packing and the surface of their unit (``tests/test_run.py``), but not the
-        flux: at the paper's size (s = 2, Theta = 0.3, 1000 d) a bed of ten 100 d copies
-        gave q_sat = 0.566 +- 0.002 over t = 150-201 sqrt(d/g), a poured bed 0.634 +-
-        0.002 and the long reference 0.628 over the same window (ten copies repeat one
-        100 d bed's disorder, which a 1000 d bed should average out), for a saving of
-        20 s of a 40 s preparation.  Hence off by default.
-    column_depth : float
-        How far below the settled bed surface the fluid column starts, in d
-        (paper Sec. II.D.2: "typically 4-5 grains depth is enough").
-    steps_per_contact : float
-        DEM time step dt = t_c / steps_per_contact, t_c the contact time of two
-        mean grains (Sec. II.E).  15: a binary collision keeps its restitution within
-        0.4% from t_c/50 to t_c/10 (grain-grain and grain-base); at the paper's size on
-        flat beds (1000 d, averaged over t = 100-503 in bed load, 150-403 in saltation)
-        t_c/15 against t_c/50 on the same seed gives +0.2% and +0.5% (bed load, s = 2,
-        Theta = 0.3, two seeds) and -1.5% (saltation, s = 2000, Theta = 0.1, one seed),
-        inside the spread of equivalent runs (1-2.5%); 0.68x (bed load) and ~0.8x
-        (saltation) the wall time of t_c/25 per sqrt(d/g).  The drag's guard (dt <=
-        t_d/2) asks for more only at R_e ~ 0.1 (9 steps at s = 2).
-    frozen_depth : float or None
-        Skip of the deep bed: at the start of every segment, the grains centred more
-        than this (d) below the current bed surface are frozen (held at rest, not
-        integrated, no contacts among themselves) for that segment; the fluid still
-        sees their volume.  ``None``: every grain moves (the paper's).
-    grid_fraction : float or None
-        Fluid grid spacing dz as a fraction of min(λ_b d, ν/u_*) (Sec. II.D.2c); ``None``:
-        the fix's default (:data:`sedtrans.column.FIX_DEFAULTS`).
-    fluid_window : float or None
-        Blocks in the fluid's running average of the grain data (fix keyword ``window``);
-        ``None``: the fix's default.
-    fluid_forces_every : int or None
-        Steps between recomputations of the fluid at each grain (its velocity there and the
-        Archimedes force), held in between while the drag follows the grain's velocity
-        every step (fix keyword ``forces``); ``None`` (default): the fix's default, every
-        step.  A hold of 10 steps saves ~10% of the wall time and leaves the bed-load flux
-        unchanged within the runs' scatter (paper size, s = 2, Theta = 0.3: 0.632 against
-        0.628 over the same window).  In saltation (s = 2000, Theta = 0.1, 1000 d) it gave
-        0.1206 over t = 150-250, against 0.1274 for one run at every step: first read as a
-        -7% bias, but four runs at every step give 0.1206-0.1274 (sd 2.3%), so one run
-        against one cannot tell.  It is off by default: its per-grain error is not bounded
-        (a flying grain keeps the fluid of 10 steps before).
-    fluid_follow : float or None
-        Skip of the fluid lookups of grains that do not move (fix keyword ``follow``): the
-        fluid at each grain (its velocity there and the Archimedes force) is held between
-        fluid solves and recomputed as soon as the grain has moved this far (d) in z since
-        its last computation; the drag still follows the grain's velocity at every step.
-        A grain flying (or rolling) faster than ``fluid_follow``/dt is recomputed every
-        step, a grain of the bed only on solves.  The held fluid velocity is off by at most
-        |du/dz| fluid_follow <= (u_*^2/nu) fluid_follow, i.e. fluid_follow x u_* d/nu of u_*
-        (bed load s = 2, R_e = 10, Theta = 0.3: 5.5e-3 u_* at 1e-3 d; air s = 2000,
-        Theta = 0.1: 3.2e-3 u_*; measured in an air run with SEDTRANS_CHECK_HOLD=1: at most
-        0.016 sqrt(gd) over 7.5e7 held grain-steps).  At 1e-3 d the fix's own time falls
-        from ~13% of a one-rank run to ~8.5% (1000 d bed; on 2 ranks in air 10% -> 7% before
-        the inline lookups), and from
-        one shared state the summed fluid force differs from the every-step one by -2e-4 of
-        the total in bed load, -6e-6 in air.  Paper-size saltation (s = 2000, Theta = 0.1,
-        t = 150-250): 0.1206 and 0.1223 with it, 0.1199 with 1e-9 d (the machinery, no
-        approximation), against 0.1274, 0.1249, 0.1250 and 0.1206 at every step: the spread
-        between equivalent runs (2.3%) hides any effect.  ``None`` (every step) stays the
-        default: the hold saves 3-6% of a 2-rank run, and eight runs cannot exclude an
-        effect of 1-3%.  ``fluid_forces_every``, when also given, caps the hold.
-    fluid_hold : int or None
-        Hold of the whole fluid force on each grain, drag included (fix keyword ``hold``):
-        the fix evaluates it every N steps and reuses it at the steps in between (per grain,
-        through neighbour-list builds) (``fluid_hold_order``: unchanged, or with the drag following
-        the grain's velocity to first order).  A steady slip is exact (a settling grain
-        keeps its terminal velocity to 1e-5 at N dt = 0.47 t_d).  N must divide the sample
-        interval, and N dt <= FORCE_HOLD_FRACTION t_d is asked.  1: every step, the
-        paper's scheme.  ``None`` (default): the default hold, chosen from the smallest
-        grain's drag relaxation time t_d (:attr:`hold_every`: N dt <= 0.065 t_d, N <= 15,
-        the samples then on the evaluations, up to every 30 steps): 15 steps and samples
-        every 30 steps in the paper's bed load (s = 2, R_e = 10) and in air, 2 steps at
-        s = 2.65, R_e = 1, every step for lighter or slower grains.  The fix's own time
-        falls from 8-10% of a one-rank paper-size bed-load run (every step) to 2.6% there
-        (2.35-2.57% on 2 ranks) with the samples offset (``fluid_sample_offset``), the fix
-        and the recording together to ~2.8-2.9%.  Over paired 10 sqrt(d/g) windows from
-        the same 10 paper-size states (``bench paired``) the flux moves by +0.20% +- 0.09%
-        (+0.05% +- 0.11% at N = 10; README, "Holding the whole fluid force").  The default
-        hold came on 2026-12-20: a scene it holds has another identity (``key``) than the
-        same scene before, which was evaluated every step.
-    fluid_hold_order : int or None
-        With ``fluid_hold`` > 1, how the held force follows the grain between two
-        evaluations (fix keyword ``holdlinear``).
-        0 (``None``, the default): held unchanged, a zero-order hold. A transient relaxes
-        as forward Euler with step N dt: for a grain accelerating from rest at N dt = 0.09
-        t_d the error is 1.6e-2 of the terminal velocity.
-        1: the drag linearised in the grain's velocity at the evaluation, so that a
-        collision changes the drag at once, to first order. The same error is 6e-5, second
-        order in N dt/t_d. The mean force on the moving grains is 8 times closer too, yet
-        the flux comes out 0.2% low: -0.19% +- 0.07% over paired 10 sqrt(d/g) windows at
-        the paper's size, -0.18% +- 0.10% in 200 d boxes. Order 1 is there for transients.
-        A run held to first order names its order in its identity (``key``). The zero-order
-        hold keeps the identity it had before this parameter existed.
-    fluid_sample_offset : bool or None
-        With a hold of N > 1 steps, when the drag samples are taken (fix keyword
-        ``offset``).  True: N steps before the multiples of the sample interval, so that
-        every sample is taken by an evaluation of the force (none needs a pass over the
-        grains of its own) and is summed over the MPI ranks while the run goes on; the
-        newest sample of a solve is then N steps old.  False: on the multiples, the one at
-        each solve in a pass of its own, so that the solve sees the grains of its own step.
-        ``None`` (default): True with the default hold, False otherwise (an explicit
-        ``fluid_hold`` keeps the scheme and the identity it had).  A scene sampled with the
-        offset names it in its identity (``key``).  Over paired 10 sqrt(d/g) windows from
-        10 paper-size bed-load states the default hold with the offset is +0.03% +- 0.08%
-        from every step, without it +0.28% +- 0.08% (again with the one-step RK4 of Eq. 20:
-        +0.13% +- 0.09% and +0.23% +- 0.10%); at Theta = 0.2 (200 d) -0.18% +- 0.27%
-        and -0.40% +- 0.29%; in 100 d air boxes -0.06% +- 0.39% and -0.52% +- 0.38% (none
-        resolved).  It removes the samples' own passes and the ranks' waits at the samples:
-        with the cheaper solve of the same day the fix's own time in a paper-size segment
-        fell from 3.34-3.43% to 2.35-2.57% on 2 ranks and from 2.86-2.93% to 2.6% on one
-        (README, "The defaults").
-    neighbor_skin : float or None
-        LIGGGHTS neighbour-list skin (d).  ``None``: 0.3 d in bed load (the lists are
-        rebuilt every few hundred steps), 1.0 d from s = 10 on (saltating grains fly at up to
-        ~100 sqrt(gd): with 0.3 d the lists were rebuilt every 3 steps and the builds took
-        half the time of a 100 d air box; 1.0 d: every 8 steps, -33% wall time).
-    fluid_update, fluid_sample : int or None
-        Steps between fluid solves and between drag samples of ``fix rans/column``;
-        ``None``: the fix's defaults (:data:`sedtrans.column.FIX_DEFAULTS`, 100 and 10,
-        with their reasons in fix_rans_column/README.md), the solve interval rounded down
-        to whole contact times (90 steps at t_c/15) and the sample interval to the largest
-        divisor of it up to 10.  A bed at rest jitters at about the contact frequency; a
-        block of whole contact times sampled evenly averages that out, where 100 steps at
-        t_c/15 (6.67 t_c) left a residual that returned every third block (the stress
-        map's alternation of u, 1.35-1.50 at s = 10^4, Theta = 0.05, against 0.95 at t_c/25).
     seed : int
         Seed of the random bed (diameters and initial positions).
+    numerics : Numerics
+        How the scene is integrated (:class:`sedtrans.numerics.Numerics`; its fields are
+        named in the flat table of :meth:`to_dict` and ``--param`` like the others).
+
+    Examples
+    --------
+    >>> scene = Scene(density_ratio=2.0, shields=0.3, length=120.0)
+    >>> scene.replace(fluid_hold=1).resolved.hold_every      # the paper's every-step scheme
+    1
     """
 
     density_ratio: float
@@ -338,24 +215,26 @@ class Scene:
     height: float | None = None
     bed_depth: float = 10.0
     bed_grains: int | None = None
-    bed_unit: float | None = None
-    column_depth: float = 5.0
-    steps_per_contact: float = 15.0
-    frozen_depth: float | None = None
-    grid_fraction: float | None = None
-    fluid_window: float | None = None
-    fluid_forces_every: int | None = None
-    fluid_follow: float | None = None
-    fluid_hold: int | None = None
-    fluid_hold_order: int | None = None
-    fluid_sample_offset: bool | None = None
-    neighbor_skin: float | None = None
-    fluid_update: int | None = None
-    fluid_sample: int | None = None
     seed: int = 1
+    numerics: Numerics = field(default_factory=Numerics)
 
     def __post_init__(self):
-        _normalise_numbers(self)
+        normalise_numbers(self)
+
+    def __getattr__(self, name: str):
+        # only for names normal lookup does not find: the moved ones and the retired ones
+        if name in MOVED:
+            where, read = MOVED[name]
+            warnings.warn(f"Scene.{name} is deprecated: read {where}", DeprecationWarning, stacklevel=2)
+            return read(self)
+        if name in RETIRED:
+            raise AttributeError(f"Scene.{name} was retired: {RETIRED[name]}")
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+
+    @functools.cached_property
+    def resolved(self) -> ResolvedNumerics:
+        """The numerics this scene's runs use, every choice made (:func:`sedtrans.numerics.resolve`)."""
+        return numerics.resolve(self)
 
     # ---- derived quantities (code units) -------------------------------
     @property
@@ -369,90 +248,6 @@ class Scene:
     @property
     def shear_velocity(self) -> float:
         return units.shear_velocity(self.density_ratio, self.shields)
-
-    @property
-    def update_every(self) -> int:
-        """Steps between fluid solves: ``fluid_update``, else the fix's default rounded down
-        to whole contact times (at least one)."""
-        if self.fluid_update is not None:
-            return int(self.fluid_update)
-        per_contact = self.steps_per_contact
-        if not float(per_contact).is_integer() or per_contact > FIX_DEFAULTS["update"]:
-            return int(FIX_DEFAULTS["update"])
-        return int(per_contact * (FIX_DEFAULTS["update"] // per_contact))
-
-    @property
-    def sample_every(self) -> int:
-        """Steps between drag samples: ``fluid_sample``, else the largest divisor of the
-        solve interval up to the fix's default."""
-        if self.fluid_sample is not None:
-            return int(self.fluid_sample)
-        update, hold = self.update_every, max(1, self.hold_every)  # (validate names a bad hold)
-        # with a hold of N steps the samples fall on the evaluations: the largest multiple of
-        # N dividing the solve interval, up to the default (or N itself); with the default
-        # hold, up to AUTO_SAMPLE_MAX (the setting measured)
-        top = max(int(FIX_DEFAULTS["sample"]), hold)
-        if self.fluid_hold is None and hold > 1:
-            top = max(AUTO_SAMPLE_MAX, hold)
-        return next((n for n in range(top, 0, -1) if update % n == 0 and n % hold == 0), update)
-
-    @property
-    def hold_every(self) -> int:
-        """Steps the whole fluid force is held between evaluations (fix keyword ``hold``):
-        ``fluid_hold``, else the default hold chosen from the drag relaxation time t_d
-        (:data:`AUTO_HOLD_FRACTION`, :data:`AUTO_HOLD_MAX`): the largest N up to 15 with
-        N dt <= 0.065 t_d dividing the solve interval (and ``fluid_sample`` when given), 1
-        (every step) when none is longer or with ``fluid_forces_every``/``fluid_follow``."""
-        if self.fluid_hold is not None:
-            return int(self.fluid_hold)
-        if self.fluid_follow is not None or self.fluid_forces_every not in (None, 1):
-            return int(FIX_DEFAULTS["hold"])
-        return self.auto_hold
-
-    @property
-    def auto_hold(self) -> int:
-        """The default hold of this scene (see :attr:`hold_every`), whatever ``fluid_hold``."""
-        try:
-            t_drag, dt = self.drag_relaxation_time, self.timestep
-            top = min(AUTO_HOLD_MAX, int(AUTO_HOLD_FRACTION * t_drag / dt))
-        except (ArithmeticError, ValueError):  # a scene validate refuses, naming the bad value
-            return 1
-        if not (t_drag > 0.0 and dt > 0.0):
-            return 1
-        divides = [self.update_every] + ([int(self.fluid_sample)] if self.fluid_sample is not None else [])
-        return next((n for n in range(top, 1, -1) if all(m % n == 0 for m in divides)), 1)
-
-    @property
-    def hold_order(self) -> int:
-        """How a held drag follows the grain between two evaluations (fix keyword
-        ``holdlinear``): ``fluid_hold_order``, else the fix's default (0, held unchanged)."""
-        return int(self.fluid_hold_order) if self.fluid_hold_order is not None else int(FIX_DEFAULTS["holdlinear"])
-
-    @property
-    def sample_offset(self) -> bool:
-        """Whether the samples are taken ``hold_every`` steps before the multiples of the
-        sample interval (fix keyword ``offset``): ``fluid_sample_offset``, else with the
-        default hold whenever the sample interval is longer than the hold."""
-        if self.fluid_sample_offset is not None:
-            return bool(self.fluid_sample_offset)
-        hold = self.hold_every
-        return self.fluid_hold is None and hold > 1 and self.sample_every > hold
-
-    @property
-    def forces_every(self) -> int:
-        """Steps between recomputations of the fluid at each grain (fix keyword ``forces``):
-        ``fluid_forces_every``; else, with ``fluid_follow``, the solve interval (a grain is
-        then recomputed on solves and when it moves); else the fix's default (every step)."""
-        if self.fluid_forces_every is not None:
-            return int(self.fluid_forces_every)
-        return self.update_every if self.fluid_follow is not None else int(FIX_DEFAULTS["forces"])
-
-    @property
-    def skin(self) -> float:
-        """Neighbour-list skin (d): ``neighbor_skin`` or the default for the regime."""
-        if self.neighbor_skin is not None:
-            return float(self.neighbor_skin)
-        return 0.3 if self.density_ratio < 10.0 else 1.0
 
     @property
     def max_diameter(self) -> float:
@@ -472,15 +267,11 @@ class Scene:
         """The shortest drag relaxation time t_d of the scene's grains (sqrt(d/g)): the
         smallest grain at its terminal slip w_s, where the drag balances the buoyant weight,
         so m/c = w_s/((1 - 1/s) g) (Eqs. 3-4)."""
-        d = self.min_diameter
-        a, b = math.sqrt(ColumnParams.cd_inf), math.sqrt(ColumnParams.Ru_c * self.viscosity / d)
+        d, params = self.min_diameter, column.ColumnParams
+        a, b = math.sqrt(params.cd_inf), math.sqrt(params.Ru_c * self.viscosity / d)
         c = math.sqrt(4.0 / 3.0 * (self.density_ratio - 1.0) * d)  # C_d w^2 = (4/3)(s - 1) g d, Eqs. 3-4
         w_s = ((-b + math.sqrt(b * b + 4.0 * a * c)) / (2.0 * a)) ** 2 if a > 0 else (c / b) ** 2
         return w_s / (1.0 - 1.0 / self.density_ratio)
-
-    @property
-    def timestep(self) -> float:
-        return self.contact_time / self.steps_per_contact
 
     @property
     def hop_allowance(self) -> float:
@@ -534,22 +325,24 @@ class Scene:
         return self.n_grains / self._grains_per_depth()
 
     # ---- validation ----------------------------------------------------
+    def _value(self, name: str):
+        """A parameter's value by its flat name (physical or numerical)."""
+        return getattr(self.numerics, name) if name in _NUMERICS_FIELDS else getattr(self, name)
+
     def validate(self) -> "Scene":
         """Check every value; raise :class:`SceneError` naming the first bad one."""
         def need(name, ok, allowed):
             if not ok:
-                raise SceneError(name, getattr(self, name), allowed)
+                raise SceneError(name, self._value(name), allowed)
 
+        n, r = self.numerics, self.resolved
         need("geometry", self.geometry in GEOMETRIES, f"must be one of {', '.join(GEOMETRIES)}")
-        for f in fields(self):
-            v = getattr(self, f.name)
-            if v is None and f.name in ("height", "bed_grains", "bed_unit", "fluid_update", "fluid_sample",
-                                        "frozen_depth",
-                                        "grid_fraction", "fluid_window", "fluid_forces_every", "fluid_follow",
-                                        "fluid_hold", "fluid_hold_order", "neighbor_skin") \
-                    or f.name in ("geometry", "fluid_sample_offset"):
+        optional = {"height", "bed_grains", *(f.name for f in fields(Numerics) if "None" in str(f.type))}
+        for name in self.to_dict():
+            v = self._value(name)
+            if name == "geometry" or (v is None and name in optional):
                 continue
-            need(f.name, _finite(v), "must be a finite number")
+            need(name, _finite(v), "must be a finite number")
         need("density_ratio", self.density_ratio > 1.0, "must be > 1 (grains denser than the fluid)")
         need("shields", self.shields >= 0.0, "must be >= 0")
         need("reynolds", self.reynolds > 0.0, "must be > 0")
@@ -577,86 +370,65 @@ class Scene:
         if self.bed_grains is not None:
             need("bed_grains", self.bed_grains >= 1 and float(self.bed_grains).is_integer(), "must be a whole number >= 1")
         need("bed_depth", self.bed_depth >= 2.0, "must be >= 2 (d)")
-        if self.bed_unit is not None:
-            need("bed_unit", self.bed_unit >= 20.0 * self.max_diameter,
+        if n.bed_unit is not None:
+            need("bed_unit", n.bed_unit >= 20.0 * self.max_diameter,
                  f"must be None or >= 20 largest diameters ({20 * self.max_diameter:g} d)")
-        need("column_depth", 1.0 <= self.column_depth <= self.mobile_bed_depth,
+        need("column_depth", 1.0 <= n.column_depth <= self.mobile_bed_depth,
              f"must be in [1, bed depth {self.mobile_bed_depth:.3g}] (d)")
         min_height = self.mobile_bed_depth + self.hop_allowance
         if self.height is not None:
             need("height", self.height >= min_height,
                  f"must be >= bed depth + hop allowance = {min_height:.4g} d (10 d + s d/4 above the bed)")
-        need("steps_per_contact", self.steps_per_contact >= 10.0, "must be >= 10")
-        if self.grid_fraction is not None:
-            need("grid_fraction", 0.0 < self.grid_fraction <= 1.0, "must be None or in (0, 1]")
-        if self.fluid_window is not None:
-            need("fluid_window", self.fluid_window >= 1.0, "must be None or >= 1 (blocks)")
-        need("neighbor_skin", self.neighbor_skin is None or 0.05 <= self.neighbor_skin <= 2.0,
+        need("steps_per_contact", n.steps_per_contact >= 10.0, "must be >= 10")
+        if n.grid_fraction is not None:
+            need("grid_fraction", 0.0 < n.grid_fraction <= 1.0, "must be None or in (0, 1]")
+        need("neighbor_skin", n.neighbor_skin is None or 0.05 <= n.neighbor_skin <= 2.0,
              "must be None or in [0.05, 2] (d)")
-        if self.fluid_forces_every is not None:
-            need("fluid_forces_every", self.fluid_forces_every >= 1 and float(self.fluid_forces_every).is_integer(),
-                 "must be None or a whole number >= 1")
-        if self.fluid_follow is not None:
-            need("fluid_follow", 0.0 < self.fluid_follow <= 0.1, "must be None or in (0, 0.1] (d)")
-        if self.fluid_hold is not None:
-            need("fluid_hold", self.fluid_hold >= 1 and float(self.fluid_hold).is_integer(),
-                 "must be None or a whole number >= 1")
-            if self.fluid_hold > 1:
-                need("fluid_hold", self.fluid_forces_every in (None, 1) and self.fluid_follow is None,
-                     "must be None or 1 with fluid_forces_every or fluid_follow (two ways of applying the fluid "
-                     "less often: choose one)")
-        if self.fluid_hold_order is not None:
-            need("fluid_hold_order", self.fluid_hold_order in (0, 1), "must be None, 0 or 1")
-            need("fluid_hold_order", self.hold_every > 1, "has no effect without fluid_hold > 1: leave it None")
-        if self.fluid_sample_offset is not None:
-            need("fluid_sample_offset", isinstance(self.fluid_sample_offset, bool), "must be None, True or False")
-            if self.fluid_sample_offset:
-                need("fluid_sample_offset", self.hold_every > 1 and self.sample_every > self.hold_every,
-                     f"needs a hold of more than one step and a sample interval longer than it (the samples "
-                     f"are taken fluid_hold steps before its multiples): fluid_hold = {self.hold_every}, "
-                     f"fluid_sample = {self.sample_every}")
-        if self.frozen_depth is not None:
-            need("frozen_depth", 1.0 <= self.frozen_depth < self.mobile_bed_depth,
+        if n.frozen_depth is not None:
+            need("frozen_depth", 1.0 <= n.frozen_depth < self.mobile_bed_depth,
                  f"must be None or in [1, bed depth {self.mobile_bed_depth:.3g}) (d below the surface)")
-        need("fluid_update", self.update_every >= 1 and float(self.update_every).is_integer(),
-             "must be a whole number >= 1")
-        need("fluid_sample", self.sample_every >= 1 and float(self.sample_every).is_integer()
-             and self.update_every % self.sample_every == 0, "must be a whole number dividing fluid_update")
-        need("fluid_sample", self.sample_every % self.hold_every == 0,
-             f"must be a multiple of fluid_hold = {self.hold_every} (the samples are taken by the evaluations)")
+        for name in ("fluid_update", "fluid_sample", "fluid_hold"):
+            v = getattr(n, name)
+            need(name, v is None or float(v).is_integer(), "must be None or a whole number")
+        # the rules between the fix's options: the solver's own copy (fix rans/column applies it too)
+        problem = column.check_fix_options(r.update_every, r.sample_every, r.hold_every, r.window)
+        if problem:
+            # the message names the keywords of its rule: blame the first whose field was given
+            named = [FIX_OPTION_FIELDS[w] for w in re.findall(r"[a-z]+", problem) if w in FIX_OPTION_FIELDS]
+            blamed = next((f for f in named if getattr(n, f) is not None), named[0] if named else "fluid_update")
+            raise SceneError(blamed, getattr(n, blamed), problem,
+                             f"{blamed} = {getattr(n, blamed)!r} is out of range (fix rans/column: {problem})")
         need("seed", self.seed >= 1 and float(self.seed).is_integer(), "must be a whole number >= 1")
         # the drag is explicit in the grain velocity: its step (dt, or the hold) within HOLD_FRACTION t_d
-        t_drag = self.drag_relaxation_time
-        limit = HOLD_FRACTION * t_drag
-        if self.timestep > limit:
+        t_drag, dt = self.drag_relaxation_time, r.timestep
+        if dt > HOLD_FRACTION * t_drag:
             need("steps_per_contact", False,
-                 f"the time step {self.timestep:.3g} sqrt(d/g) is more than {HOLD_FRACTION:g} x the drag relaxation "
+                 f"the time step {dt:.3g} sqrt(d/g) is more than {HOLD_FRACTION:g} x the drag relaxation "
                  f"time t_d = {t_drag:.3g} sqrt(d/g) of the smallest grain (an explicit drag step is unstable "
                  f"beyond t_d)")
-        if self.hold_every > 1 and self.hold_every * self.timestep > FORCE_HOLD_FRACTION * t_drag:
+        if r.hold_every > 1 and r.hold_every * dt > FORCE_HOLD_FRACTION * t_drag:
             need("fluid_hold", False,
-                 f"a hold of {self.hold_every} steps = {self.hold_every * self.timestep:.3g} sqrt(d/g) is more "
+                 f"a hold of {r.hold_every} steps = {r.hold_every * dt:.3g} sqrt(d/g) is more "
                  f"than {FORCE_HOLD_FRACTION:g} x the drag relaxation time t_d = {t_drag:.3g} sqrt(d/g) of the smallest "
-                 f"grain (at most {max(1, int(FORCE_HOLD_FRACTION * t_drag / self.timestep))} steps)")
-        if self.update_every * self.timestep > UPDATE_FRACTION * t_drag:
-            warnings.warn(f"fluid_update = {self.update_every} solves the fluid every "
-                          f"{self.update_every * self.timestep:.3g} sqrt(d/g), more than {UPDATE_FRACTION:g} x the drag "
+                 f"grain (at most {max(1, int(FORCE_HOLD_FRACTION * t_drag / dt))} steps)")
+        if r.update_every * dt > UPDATE_FRACTION * t_drag:
+            warnings.warn(f"fluid_update = {r.update_every} solves the fluid every "
+                          f"{r.update_every * dt:.3g} sqrt(d/g), more than {UPDATE_FRACTION:g} x the drag "
                           f"relaxation time t_d = {t_drag:.3g} sqrt(d/g): the grains relax between solves and the "
                           "grain-fluid exchange holds on time average to ~2e-3 Theta only; fluid_update <= "
-                          f"{max(1, int(UPDATE_FRACTION * t_drag / self.timestep))} (and fluid_sample dividing it) "
+                          f"{max(1, int(UPDATE_FRACTION * t_drag / dt))} (and fluid_sample dividing it) "
                           "keeps it to 1e-3 Theta", UserWarning, stacklevel=2)
-        window = FIX_DEFAULTS["window"] if self.fluid_window is None else self.fluid_window
-        if window > 1 and window * self.update_every * self.timestep > WINDOW_TIMES * t_drag:
-            warnings.warn(f"fluid_window = {window:g} averages the grains over {window * self.update_every * self.timestep:.3g}"
+        if r.window > 1 and r.window * r.update_every * dt > WINDOW_TIMES * t_drag:
+            warnings.warn(f"fluid_window = {r.window:g} averages the grains over {r.window * r.update_every * dt:.3g}"
                           f" sqrt(d/g), more than {WINDOW_TIMES:g} drag relaxation times t_d = {t_drag:.3g}: the column "
                           "lags transients (the grain-fluid exchange then misses by up to 15% of Theta until the flux "
                           "is steady)", UserWarning, stacklevel=2)
-        held = self.fluid_forces_every is not None and self.fluid_forces_every > 1
-        if self.shields > SKIPS_MAX_SHIELDS and (held or self.steps_per_contact < 50):
-            warnings.warn(f"shields = {self.shields:g} with fluid_forces_every = {self.fluid_forces_every} and "
-                          f"steps_per_contact = {self.steps_per_contact:g}: above Theta = {SKIPS_MAX_SHIELDS:g} these "
-                          "skips cost the grain-fluid exchange a few per cent of Theta (4-6% at Theta = 3 against 1-2% "
-                          "with fluid_forces_every = None, steps_per_contact = 50)", UserWarning, stacklevel=2)
+        if self.shields > SKIPS_MAX_SHIELDS and n.steps_per_contact < SKIPS_STEPS_PER_CONTACT:
+            warnings.warn(f"shields = {self.shields:g} with steps_per_contact = {n.steps_per_contact:g}: above "
+                          f"Theta = {SKIPS_MAX_SHIELDS:g} fewer than {SKIPS_STEPS_PER_CONTACT:g} steps per contact "
+                          "cost the grain-fluid exchange a few per cent of Theta (4-6% at Theta = 3 against 1-2% "
+                          f"with steps_per_contact = {SKIPS_STEPS_PER_CONTACT:g} and fluid_hold = 1)", UserWarning,
+                          stacklevel=2)
         if self.geometry in UNSUPPORTED_GEOMETRY:
             warnings.warn(f"geometry = {self.geometry!r} is outside the supported range: "
                           f"{UNSUPPORTED_GEOMETRY[self.geometry]}", UserWarning, stacklevel=2)
@@ -667,63 +439,73 @@ class Scene:
                               UserWarning, stacklevel=2)
         return self
 
-    # ---- identity ------------------------------------------------------
+    # ---- the flat table of values, identity ----------------------------
     def to_dict(self) -> dict:
-        return dataclasses.asdict(self)
+        """Every parameter by its name, the physical ones and those of :attr:`numerics` in one
+        flat table (what ``--param``, sweep files, ``scene.json`` and result files hold)."""
+        d = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "numerics"}
+        d.update(dataclasses.asdict(self.numerics))
+        return d
 
     @classmethod
     def from_dict(cls, d: dict) -> "Scene":
-        names = {f.name for f in fields(cls)}
-        unknown = sorted(set(d) - names)
-        if unknown:
-            raise SceneError.unknown(unknown[0], d[unknown[0]], names)
-        return cls(**d)
+        """The scene of a flat table of values (:meth:`to_dict`); a ``numerics`` entry (a
+        :class:`Numerics` or a table of its fields) is taken too.  An unknown or retired
+        name is refused by name."""
+        d = dict(d)
+        nested = d.pop("numerics", None)
+        num = dataclasses.asdict(nested) if isinstance(nested, Numerics) else dict(nested or {})
+        physical = {f.name for f in fields(cls)} - {"numerics"}
+        for name, value in {**d, **num}.items():
+            if name in RETIRED:
+                raise SceneError.retired(name, value)
+            if name not in physical and name not in _NUMERICS_FIELDS:
+                raise SceneError.unknown(name, value, physical | set(_NUMERICS_FIELDS))
+        num.update({k: d.pop(k) for k in list(d) if k in _NUMERICS_FIELDS})
+        return cls(**d, numerics=Numerics(**num))
+
+    def replace(self, **values) -> "Scene":
+        """This scene with some values changed, by their flat names (physical or numerical)."""
+        return Scene.from_dict({**self.to_dict(), **values})
 
     def bed_dict(self) -> dict:
-        """The parameters the settled bed depends on (it is prepared dry, so no fluid)."""
-        keys = ("stiffness", "damping", "friction", "tangential_stiffness", "tangential_damping",
-                "polydispersity", "geometry", "length", "width", "steps_per_contact", "seed", "bed_unit")
-        d = {k: getattr(self, k) for k in keys}
-        d["n_grains"] = self.n_grains
-        d["box_height"] = self.box_height
-        return d
+        """The parameters the settled bed depends on (:func:`sedtrans.identity.bed_dict`)."""
+        return identity.bed_dict(self)
 
     def bed_key(self) -> str:
-        """Cache key of the settled bed."""
-        blob = json.dumps(self.bed_dict(), sort_keys=True).encode()
-        return hashlib.sha256(blob).hexdigest()[:16]
+        """Cache key of the settled bed (:func:`sedtrans.identity.bed_key`)."""
+        return identity.bed_key(self)
 
     def key(self) -> str:
-        """Identity of the whole scene (run directories, sweep rows).  Parameters added after
-        runs existed (:data:`KEY_OMITS_AT_DEFAULT`) are left out at their default, so that a
-        scene that does not use them keeps the identity it had (its run directory, its sweep row)."""
-        d = self.to_dict()
-        # the hold by what it is: every step (None before the default hold, or 1) keeps the
-        # identity of the runs made before it; the default hold names its N and samples
-        # (2026-12-20: runs at the defaults made before are not resumed with it)
-        if self.hold_every == 1:
-            d["fluid_hold"] = None
-        elif self.fluid_hold is None:
-            d["fluid_hold_auto"] = [self.hold_every, self.sample_every]
-        for name in KEY_OMITS_AT_DEFAULT:
-            if d[name] is None:
-                del d[name]
-        # numerics named by what they resolve to, and only where that is not the scheme the
-        # runs made before the parameter had, whether it is given or not: a hold to first
-        # order (never resumed as a zero-order one), samples offset by the hold (the default
-        # hold's from 2026-12-20 on)
-        resolved = {"fluid_hold_order": self.hold_order if self.hold_every > 1 and self.hold_order != 0 else None,
-                    "fluid_sample_offset": True if self.sample_offset else None}
-        for name, value in resolved.items():
-            d.pop(name, None)
-            if value is not None:
-                d[name] = value
-        blob = json.dumps(d, sort_keys=True).encode()
-        return hashlib.sha256(blob).hexdigest()[:16]
+        """Identity of the scene's run (:func:`sedtrans.identity.key`)."""
+        return identity.key(self)
 
     @property
     def label(self) -> str:
         return f"s{self.density_ratio:g}_shields{self.shields:g}_Re{self.reynolds:g}"
+
+
+def _accept_moved_names(init):
+    """``Scene(..., fluid_hold=10)`` and ``dataclasses.replace(scene, fluid_hold=10)``, from
+    before the numerics had their own class: the numerical names are taken into ``numerics``
+    with a DeprecationWarning; a retired name is refused."""
+    @functools.wraps(init)
+    def __init__(self, *args, numerics: Numerics | None = None, **kw):
+        for name in kw:
+            if name in RETIRED:
+                raise SceneError.retired(name, kw[name])
+        moved = {name: kw.pop(name) for name in list(kw) if name in _NUMERICS_FIELDS}
+        if moved:
+            warnings.warn(f"Scene({', '.join(f'{k}=...' for k in moved)}) is deprecated: "
+                          f"{', '.join(moved)} {'is a field' if len(moved) == 1 else 'are fields'} of Scene.numerics "
+                          "now: write Scene(..., numerics=Numerics(...)), scene.replace(...) or Scene.from_dict(...)",
+                          DeprecationWarning, stacklevel=2)
+        numerics = numerics if numerics is not None else Numerics()
+        init(self, *args, numerics=dataclasses.replace(numerics, **moved) if moved else numerics, **kw)
+    return __init__
+
+
+Scene.__init__ = _accept_moved_names(Scene.__init__)
 
 
 #: With a target error, at least this many blocks are averaged (the blocking error of
@@ -789,7 +571,7 @@ class RunControl:
     min_average_time: float = 200.0
 
     def __post_init__(self):
-        _normalise_numbers(self)
+        normalise_numbers(self)
 
     def validate(self) -> "RunControl":
         for f in fields(self):
@@ -818,3 +600,15 @@ class RunControl:
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
+
+
+#: Module constants that moved to :mod:`sedtrans.numerics` (read here with a DeprecationWarning).
+_MOVED_CONSTANTS = ("AUTO_HOLD_FRACTION", "AUTO_HOLD_MAX", "AUTO_SAMPLE_MAX")
+
+
+def __getattr__(name: str):
+    if name in _MOVED_CONSTANTS:
+        warnings.warn(f"sedtrans.scene.{name} is deprecated: it is sedtrans.numerics.{name}", DeprecationWarning,
+                      stacklevel=2)
+        return getattr(numerics, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["Field", "SUMMARY", "summary_names", "summary_units", "field"]
+__all__ = ["Field", "SUMMARY", "STRESS", "summary_names", "summary_units", "field", "markdown_table"]
 
 STRESS = "(rho_p - rho_f) g d"
 

@@ -30,9 +30,9 @@ from pathlib import Path
 
 import numpy as np
 
-from . import integrity, rawio, records
+from . import identity, integrity, rawio, records
 
-__all__ = ["StoreError", "RunStore", "process_segment", "RAW_FILES"]
+__all__ = ["StoreError", "RunStore", "process_segment", "atomic_json", "RAW_FILES"]
 
 #: The raw files a transport segment writes (prefix ``seg_``), converted and deleted.
 #: (The snapshots are a binary dump since 2026-12-20: writing them as text took ~0.4% of a
@@ -125,14 +125,16 @@ class RunStore:
             self._lock = None
         return False
 
-    def claim(self, identity: dict) -> None:
-        """Record what this directory is a run of; refuse a directory of another scene."""
+    def claim(self, record: dict) -> None:
+        """Record what this directory is a run of (:func:`sedtrans.identity.record` and more);
+        refuse a directory of another scene, or one made under another identity schema."""
         stored = self.out / "scene.json"
         if stored.exists():
             old = integrity.read_json(stored, "sedtrans run identity", ("scene",))
-            if old["scene"] != identity["scene"]:
-                raise StoreError(f"{self.out} holds a run of another scene ({old['scene']}); use another --out")
-        atomic_json(stored, identity)
+            problem = identity.mismatch(old, record)
+            if problem:
+                raise StoreError(f"{self.out} {problem}")
+        atomic_json(stored, record)
 
     def open_segments(self, origin: int = 0) -> None:
         """Read the completed segments and forget the directories of incomplete ones.

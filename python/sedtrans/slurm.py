@@ -43,7 +43,8 @@ from .physical import PhysicalScene
 from .scene import RunControl, Scene
 
 __all__ = ["SlurmError", "ACTIVE_STATES", "time_limit", "job_script", "submit", "queue_states", "final_state",
-           "run_sweep_slurm", "run_job"]
+           "run_sweep_slurm", "run_job", "main", "STEP_SECONDS", "GRAIN_STEP_SECONDS", "SAFETY", "MIN_MINUTES",
+           "POLL_SECONDS"]
 
 #: Job states in which a job may still produce its result (squeue's %T long names).
 ACTIVE_STATES = frozenset({"PENDING", "CONFIGURING", "RUNNING", "COMPLETING", "REQUEUED", "REQUEUE_HOLD",
@@ -90,7 +91,7 @@ def time_limit(scene: Scene, control: RunControl) -> int:
     resubmission (the run resumes from its last segment); too long only queue priority."""
     chunks = inspect.signature(prepare_bed).parameters["max_chunks"].default
     simulated = control.max_time + chunks * control.settle_time  # sqrt(d/g)
-    steps = simulated / scene.timestep
+    steps = simulated / scene.resolved.timestep
     per_step = STEP_SECONDS + GRAIN_STEP_SECONDS * scene.n_grains / int(control.nprocs)
     segments = math.ceil(control.max_time / control.segment_time) + chunks
     seconds = SAFETY * steps * per_step + JOB_START_SECONDS + segments * SEGMENT_START_SECONDS
@@ -244,6 +245,7 @@ def run_sweep_slurm(spec: sweep.SweepSpec, out: Path, *, cache: Path | None = No
     pairs = sweep.expand_physical(spec)
     scenes = [s for s, _ in pairs]
     sweep.write_spec(out, spec)
+    sweep.report_older_runs(out, [sweep.Entry(i, s, p) for i, (s, p) in enumerate(pairs)])
     counts = {"done": 0, "failed": 0, "skipped": 0, "submitted": 0, "unfinished": 0}
     recorded = {}
     for i, s in enumerate(scenes):

@@ -43,14 +43,15 @@ import h5py
 import numpy as np
 
 from . import physical
-from . import integrity, schema
+from . import identity, integrity, schema
 from .engine import LiggghtsError
 from .results import Result, atomic_h5
 from .run import run_scene
 from .scene import RunControl, Scene, SceneError
 
 __all__ = ["SweepSpec", "Walk", "Entry", "WALK_DIRECTIONS", "load_spec", "parse_walk", "expand", "expand_physical",
-           "entries", "chains", "scene_dir", "write_spec", "run_one", "run_sweep", "collect"]
+           "entries", "chains", "scene_dir", "write_spec", "report_older_runs", "record_failure", "run_one",
+           "run_sweep", "read_spec", "collect", "SUMMARY_COLUMNS"]
 
 #: The walk directions: from the largest value down, from the smallest up, or both chains.
 WALK_DIRECTIONS = ("down", "up", "both")
@@ -243,6 +244,27 @@ def write_spec(out: Path, spec: SweepSpec) -> None:
     os.replace(tmp, Path(out) / "sweep.json")
 
 
+def report_older_runs(out: Path, runs: list[Entry], file=None) -> list[Path]:
+    """The scene directories under ``OUT/scenes`` made under another scene-identity schema
+    (:func:`sedtrans.identity.schema_mismatch`), which no run of this sweep resumes: their
+    scenes run again in directories of their new keys.  Said on stderr (one line) and returned."""
+    planned = {e.directory(out) for e in runs}
+    older = []
+    for stored in sorted((Path(out) / "scenes").glob("*/scene.json")):
+        try:
+            record = json.loads(stored.read_text())
+        except (OSError, ValueError):
+            continue
+        if stored.parent not in planned and identity.schema_mismatch(record):
+            older.append(stored.parent)
+    if older:
+        print(f"sweep: {len(older)} scene director{'y' if len(older) == 1 else 'ies'} in {Path(out) / 'scenes'} "
+              f"(e.g. {older[0].name}) {'was' if len(older) == 1 else 'were'} made under an older scene-identity "
+              f"schema (this sedtrans uses {identity.SCHEMA_VERSION}) and {'is' if len(older) == 1 else 'are'} not "
+              "resumed: their scenes run again in new directories", file=file or sys.stderr)
+    return older
+
+
 def record_failure(d: Path, scene: Scene, error: str, kind: str, log_tail: str) -> None:
     """``d/failed.json``: the scene, the error's first line(s), its type and the log's tail."""
     failure = {"scene": scene.to_dict(), "error": error, "type": kind, "log_tail": log_tail}
@@ -292,6 +314,7 @@ def run_sweep(spec: SweepSpec, out: Path, *, cores: int | None = None, progress:
     if progress is None:
         progress = sys.stderr.isatty()
     write_spec(out, spec)
+    report_older_runs(out, runs)
     finished = {e.index for e in runs if (e.directory(out) / "result.h5").exists()}
     counts = {"skipped": len(finished), "done": 0, "failed": 0}
     overall = _Overall(runs, spec.control, progress)
@@ -359,13 +382,12 @@ def collect(out: Path, scenes: list[Scene] | None = None, *, runs: list[Entry] |
     if runs is None:
         runs = [Entry(i, s, None) for i, s in enumerate(scenes)] if scenes is not None else entries(read_spec(out))
     walk = any(e.branch for e in runs)
-    params = [f.name for f in fields(Scene)]
     rows = []
     si_units = {}
     for e in runs:
         s = e.scene
         d = e.directory(out)
-        row = {p: getattr(s, p) for p in params}
+        row = s.to_dict()
         row.update({c: np.nan for c in SUMMARY_COLUMNS})
         if walk:
             row.update({"branch": e.branch, "walk_order": e.order, "start_from_shields": np.nan})

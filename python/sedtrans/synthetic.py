@@ -22,7 +22,7 @@ from . import analysis, sweep
 from .results import write_result
 from .scene import RunControl
 
-__all__ = ["TRUTH", "threshold_of", "write_store"]
+__all__ = ["TRUTH", "SWEEPS", "CONTROL", "threshold_of", "write_store"]
 
 #: The values the synthetic store is made from (the paper's, Secs. III-V).
 TRUTH = {"mu_d": 1.0, "mu_s": 6.0, "phi_bed": 0.57, "exchange_time": 70.0, "exchange_ratio": 0.3,
@@ -141,7 +141,7 @@ def _write_run(path: Path, scene, control: RunControl, s: float, th: float, bran
     grain_profiles = {"z": zg, "flux_density": theta, "u_grain": np.where(theta > 0, u, np.nan),
                       "w2": np.zeros_like(zg), "phi_centres": np.interp(zg, zf, prof["phi"])}
     attrs = {**origin, "status": "steady", "stop_reason": "averaged", "bed_key": scene.bed_key(),
-             "z_reference": 10.0, "area": area, "timestep": scene.timestep, "column_zlo": float(zf[0]),
+             "z_reference": 10.0, "area": area, "timestep": scene.resolved.timestep, "column_zlo": float(zf[0]),
              "synthetic": "sedtrans.synthetic: made from the paper's models, not a simulation"}
     units = {"q_sat": "d sqrt((s-1) g d)", "n": "1/d^2", "u_bar": "sqrt(g d)", "lambda": "d", "z0": "d",
              "profiles/z": "d", "profiles/u": "sqrt(g d)", "profiles/tau_f": "(rho_p - rho_f) g d",
