@@ -181,7 +181,7 @@ class Grid {
 // R_u = |du| d / nu, so C_d |du| = (sqrt(Cd_inf |du|) + sqrt(Ru_c nu / d))^2, and
 // c_p = (pi/8) rho d [Cd_inf d |du| + 2 sqrt(Cd_inf Ru_c nu) sqrt(d |du|) + Ru_c nu]:
 // one square root and no division per grain once the constants are set.  The fix
-// evaluates it for every grain at every step.
+// evaluates it for every grain at every evaluation of the forces (every step at hold 1).
 class DragLaw {
  public:
   explicit DragLaw(const Params &p)
@@ -310,7 +310,7 @@ class Column {
   // sum over the grains of the column equals momentum_budget().archimedes times
   // the area.  0 with archimedes off.
   double archimedes_force(double zc, double radius) const;
-  // What the fix applies to a grain every step: the fluid velocity at its centre (velocity)
+  // What the fix applies to a grain at each evaluation: the fluid velocity at its centre (velocity)
   // and its horizontal Archimedes force (archimedes_force), by the same formulas.  Inline,
   // for the fix's loop over the grains (three branch-free cell lookups, no division).
   inline void fluid_on_grain(double zc, double radius, double &u, double &archimedes) const;
