@@ -22,19 +22,20 @@ pytestmark = pytest.mark.slow
 
 from sedtrans.results import read_result
 from sedtrans.run import run_scene
-from sedtrans.scene import RunControl, Scene
+from sedtrans.scene import RunControl
 
 from conftest import QUICK, TINY  # the tiny scene of the session fixtures cache and tiny_result
 
 
 def test_tiny_scene_writes_the_documented_layout(tiny_result):
     with h5py.File(tiny_result, "r") as f:
-        for fld in fields(Scene):
-            assert f"scene.{fld.name}" in f.attrs
+        for name in TINY.to_dict():
+            assert f"scene.{name}" in f.attrs
         for fld in fields(RunControl):
             assert f"control.{fld.name}" in f.attrs
         for key in ("sedtrans_version", "git_commit", "created", "status", "bed_key"):
             assert key in f.attrs
+        assert (f.attrs["scene_key"], f.attrs["identity_schema"]) == (TINY.key(), 2)
         for key in ("q_sat", "q_sat_err", "n", "u_bar", "lambda", "z0"):
             assert f["summary"][key].shape == () and "units" in f["summary"][key].attrs
         for key in ("z", "phi", "flux_density", "u", "tau_f", "ell"):

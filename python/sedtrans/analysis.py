@@ -638,7 +638,6 @@ def bed_load_grain_velocity(shields, shields_threshold: float, mu_d: float, mu_s
     -----
     ū^p = u_d (√(Θ/Θ_d) − √(μ_d/μ_s)), u_d of Eq. 36.
     """
-    cd_inf = _solver_value("cd_inf", cd_inf)
     ud = threshold_velocity(mu_s, density_ratio, cd_inf)
     return ud * (np.sqrt(np.asarray(shields, float) / shields_threshold) - math.sqrt(mu_d / mu_s))
 
@@ -978,7 +977,6 @@ def friction_coefficients(shields, n, n_err, u_bar, u_err, density_ratio: float,
     -----
     The paper: μ_d ≈ 1 in both regimes, μ_s ≈ 6 μ_d (Sec. IV.C.2).
     """
-    cd_inf = _solver_value("cd_inf", cd_inf)
     form = "mu_d from n (Eq. 39), mu_s/mu_d from u_bar (Eq. 38)"
     nfit = fit_moving_grains(shields, n, n_err)
     th_d = nfit["shields_threshold"] if shields_threshold is None else shields_threshold
@@ -1117,7 +1115,6 @@ def profile_roughness(z, u, tau_p, ustar: float, rho_f: float, kappa: float | No
     region (e.g. a column that ends in the buffer layer).  ``tau_p`` in the units of
     ρ_f u_*².
     """
-    kappa = _solver_value("kappa", kappa)
     z, u, tau_p = (np.asarray(a, float) for a in (z, u, tau_p))
     T = rho_f * ustar**2
     if not T > 0:

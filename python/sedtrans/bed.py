@@ -2,7 +2,7 @@
 
 The bed is prepared dry (it does not depend on the fluid), so every scene with
 the same grains, contacts and box shares it: the cache key is
-:meth:`sedtrans.scene.Scene.bed_key`.  A bed directory is written under a
+:func:`sedtrans.identity.bed_key`.  A bed directory is written under a
 temporary name and renamed when complete, under a lock, so a killed or
 concurrent preparation never leaves a half-made bed in the cache.
 """

@@ -350,7 +350,8 @@ def main(argv=None) -> int:
     p.add_argument("--shields", type=float, help="Shields number (Eq. 27), >= 0")
     p.add_argument("--reynolds", type=float, help="grain Reynolds number (Eq. 28), default 10")
     p.add_argument("--param", action="append", metavar="NAME=VALUE",
-                   help="any other scene parameter (see sedtrans.scene.Scene), e.g. length=200")
+                   help="any other scene parameter, physical (sedtrans.scene.Scene) or numerical "
+                        "(sedtrans.numerics.Numerics), e.g. length=200 or fluid_hold=1")
     p.add_argument("--out", required=True, help="run directory (resumable)")
     p.add_argument("--no-plot", action="store_true", help="do not write profiles.png and grains.png")
     p.add_argument("--start-from", metavar="RUN_DIR",

@@ -16,6 +16,7 @@ import functools
 import hashlib
 import os
 import re
+import shlex
 import shutil
 import subprocess
 import sys
@@ -76,13 +77,13 @@ def _compiled_library() -> Path:
     if missing:
         raise ColumnError(f"column solver library not found at {solver_library()}, and its sources are missing "
                           f"({missing[0]}): run `make` in a full checkout")
-    compiler = os.environ.get("CXX") or shutil.which("c++") or shutil.which("g++")
-    if not compiler or not shutil.which(compiler):
+    compiler = shlex.split(os.environ.get("CXX", "")) or [shutil.which("c++") or shutil.which("g++") or ""]
+    if not shutil.which(compiler[0]):
         raise ColumnError(f"column solver library not found at {solver_library()}, and no C++ compiler to build it "
                           f"(looked for $CXX, c++ and g++): run `make` at the repository root, or install a C++17 "
                           f"compiler (Debian: apt-get install g++)")
     flags = _solver_flags()
-    h = hashlib.sha256(" ".join([compiler, *flags]).encode())
+    h = hashlib.sha256(" ".join([*compiler, *flags]).encode())
     for p in sources:
         h.update(p.read_bytes())
     target = cache_dir() / "solver" / f"librans_column-{h.hexdigest()[:16]}.so"
@@ -92,10 +93,11 @@ def _compiled_library() -> Path:
     tmp = target.with_name(f"{target.name}.{os.getpid()}.tmp")
     cpp = [str(p) for p in sources if p.suffix == ".cpp"]
     print(f"sedtrans: no {solver_library()}: compiling the column solver into {target}", file=sys.stderr)
-    proc = subprocess.run([compiler, *flags, "-shared", "-o", str(tmp), *cpp], capture_output=True, text=True)
+    proc = subprocess.run([*compiler, *flags, "-shared", "-o", str(tmp), *cpp], capture_output=True, text=True)
     if proc.returncode != 0:
         tmp.unlink(missing_ok=True)
-        raise ColumnError(f"compiling the column solver with {compiler} failed (status {proc.returncode}):\n"
+        raise ColumnError(f"compiling the column solver with {shlex.join(compiler)} failed (status "
+                          f"{proc.returncode}):\n"
                           + "\n".join(proc.stderr.strip().splitlines()[-20:]))
     os.replace(tmp, target)
     return target

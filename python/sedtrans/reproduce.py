@@ -16,7 +16,7 @@ paper's value, ours with its error, the runs (box, averaging time, seeds) and a
 verdict computed from the numbers; and the figures of :mod:`sedtrans.figures`.
 Hand-written notes (why we differ) go in ``reproduce/notes.md``, which the report
 includes as it is.  Numerics (time step, frozen bed, target error, ...) come from
-the defaults of :class:`sedtrans.scene.Scene` and :class:`sedtrans.scene.RunControl`
+the defaults of :class:`sedtrans.numerics.Numerics` and :class:`sedtrans.scene.RunControl`
 unless a sweep file sets them.
 """
 from __future__ import annotations

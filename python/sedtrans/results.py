@@ -2,9 +2,11 @@
 
 Layout of ``result.h5`` (also in README.md, "The result file"; the summary in :mod:`sedtrans.schema`):
 
-- root attributes: every scene parameter (``scene.<name>``), every run-control
-  parameter (``control.<name>``), ``sedtrans_version``, ``git_commit``,
-  ``created``, ``status`` (``steady`` or ``not_steady``), ``bed_key``.
+- root attributes: every scene parameter (``scene.<name>``, the flat table of
+  :meth:`sedtrans.scene.Scene.to_dict`), every run-control parameter
+  (``control.<name>``), ``sedtrans_version``, ``git_commit``, ``created``,
+  ``status`` (``steady`` or ``not_steady``), ``bed_key``, ``scene_key`` and
+  ``identity_schema`` (:mod:`sedtrans.identity`).
 - ``/summary``: scalar datasets, each with a ``units`` attribute.
 - ``/profiles``: time-averaged vertical profiles on the fluid grid (``z`` from
   the reference height φ = φ_b/2), and ``/profiles/grains`` on the bins of the

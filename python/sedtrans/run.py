@@ -325,7 +325,8 @@ def build_result(scene: Scene, control: RunControl, bed: Bed, path: Path, data: 
             "snapshots/vx": "sqrt(g d)", "snapshots/vz": "sqrt(g d)", "snapshots/radius": "d"}
     attrs = {**(origin or {"start_from": "bed at rest", "start_from_shields": math.nan}),
              "status": "steady" if steady else "not_steady", "stop_reason": stop_reason,
-             "bed_key": bed.info["key"], "z_reference": z_ref,
+             "bed_key": bed.info["key"], "scene_key": scene.key(), "identity_schema": identity.SCHEMA_VERSION,
+             "z_reference": z_ref,
              "area": area, "timestep": iv.dt, "column_zlo": zf[0]}
     return results.write_result(path, scene=scene.to_dict(), control=control.to_dict(),
                                 attrs=attrs, summary=summary, profiles=profiles, grain_profiles=grain_profiles,
