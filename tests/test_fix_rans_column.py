@@ -2,7 +2,6 @@
 and the fix's own guarantees (parallel, restart, errors)."""
 from __future__ import annotations
 
-import dataclasses
 import math
 import re
 
@@ -17,7 +16,7 @@ from sedtrans.bed import prepare_bed
 from sedtrans.column import Column, ColumnGrid, ColumnParams, clear_fluid_profile, static_bed_profile
 from sedtrans.scene import Scene
 
-TINY = Scene(density_ratio=2.0, shields=0.3, length=12.0, bed_depth=6.0, column_depth=4.0)
+TINY = Scene.from_dict({"density_ratio": 2.0, "shields": 0.3, "length": 12.0, "bed_depth": 6.0, "column_depth": 4.0})
 
 
 @pytest.fixture(scope="session")
@@ -132,7 +131,7 @@ def test_smooth_wall_in_liggghts_equals_the_solver(tmp_path, mixing):
 # static bed
 
 def _static_run(tmp_path, bed, nprocs=1, steps=2000, ustar=None, nu=None):
-    zlo = bed.surface - TINY.column_depth
+    zlo = bed.surface - TINY.numerics.column_depth
     values = {"restart_in": str(bed.restart), "zlo": zlo, "zhi": TINY.box_height, "steps": steps,
               "profile_every": max(steps, 1) if steps else 1000}
     if ustar is not None:
@@ -198,7 +197,7 @@ def test_roughness_length_has_smooth_and_rough_regimes(tiny_bed, tmp_path_factor
     rough regime is asserted on the mean of three beds.  Beyond d+ ~ 200 z0/d keeps growing
     (0.47 at 300) as Eq. 26 lets turbulence into the bed."""
     cache = tmp_path_factory.mktemp("roughcache")
-    beds = [tiny_bed] + [prepare_bed(dataclasses.replace(TINY, seed=seed), cache=cache) for seed in (2, 3)]
+    beds = [tiny_bed] + [prepare_bed(TINY.replace(seed=seed), cache=cache) for seed in (2, 3)]
     rough = []
     for bed in beds:
         z0 = _roughness_lengths(bed, (0.1, 0.3, 60.0, 100.0))
@@ -225,7 +224,7 @@ def _budget(path):
 
 
 def _frozen(tmp_path, bed, scene, nprocs=1, **values):
-    vals = {"restart_in": str(bed.restart), "zlo": bed.surface - scene.column_depth, "zhi": scene.box_height,
+    vals = {"restart_in": str(bed.restart), "zlo": bed.surface - scene.numerics.column_depth, "zhi": scene.box_height,
             "profile_every": 1000, **values}
     _run(tmp_path, "static_bed.in", vals, nprocs=nprocs)
     budget = _budget(tmp_path / "static_bed_budget.txt") if values.get("fluid", 1) else None
@@ -382,7 +381,7 @@ def _contact_sum_after_restart(tmp_path, scene):
 def test_contact_forces_add_up_to_zero_after_a_restart(tmp_path, geometry, width):
     """Every contact force has its reaction: summed over all atoms of the settled bed,
     the x force is zero to round-off (the base carries what the mobile grains push)."""
-    scene = dataclasses.replace(TINY, geometry=geometry, width=width)
+    scene = TINY.replace(geometry=geometry, width=width)
     allfx = _contact_sum_after_restart(tmp_path, scene)
     assert np.all(np.abs(allfx["c_allfx"]) < 1e-9)
 
@@ -392,7 +391,7 @@ def test_a_width_with_double_image_contacts_creates_momentum(tmp_path, monkeypat
     Scene.validate) a grain can touch two images of another, LIGGGHTS's contact history
     (one per partner) is shared between them, and the contact forces no longer cancel."""
     monkeypatch.setattr(Scene, "validate", lambda self: self)
-    scene = dataclasses.replace(TINY, geometry="periodic", width=1.3)
+    scene = TINY.replace(geometry="periodic", width=1.3)
     allfx = _contact_sum_after_restart(tmp_path, scene)
     assert np.max(np.abs(allfx["c_allfx"])) > 1e-3
 
@@ -422,7 +421,7 @@ def test_restarted_run_continues_with_the_same_fluid(tmp_path, tiny_bed, schedul
     samples offset, on 2 ranks) the samples fall 5 steps before the multiples of 10, each
     summed over the ranks without waiting: the restart file then holds the sample of step
     145, completed before it is written, in the open block."""
-    zlo = tiny_bed.surface - TINY.column_depth
+    zlo = tiny_bed.surface - TINY.numerics.column_depth
     common = {"zlo": zlo, "zhi": TINY.box_height, "update": 20, "ustar": 1.5, "nu": 0.005, **schedule}
     nprocs = 2 if schedule else 1
     for d in ("whole", "first", "second"):
