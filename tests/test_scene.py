@@ -137,6 +137,11 @@ def test_a_retired_parameter_is_refused_with_its_reason(name, value):
         assert str(info.value).startswith(f"{name} = {value!r}: the parameter {name} was retired ({RETIRED[name]})")
     with pytest.raises(AttributeError, match=rf"Scene.{name} was retired: "):
         getattr(scene, name)
+    derived = {"fluid_forces_every": "forces_every", "fluid_hold_order": "hold_order",
+               "fluid_sample_offset": "sample_offset"}
+    if name in derived:
+        with pytest.raises(AttributeError, match=rf"Scene.{derived[name]} was retired with {name}: "):
+            getattr(scene, derived[name])
 
 
 def test_a_held_fluid_force_is_sampled_on_its_evaluations_and_stays_short_against_the_drag():

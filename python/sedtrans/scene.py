@@ -116,6 +116,9 @@ MOVED = {
     "auto_hold": ("sedtrans.numerics.auto_hold(scene)", numerics.auto_hold),
 }
 _NUMERICS_FIELDS = tuple(f.name for f in fields(Numerics))
+#: What a scene derived from a retired parameter, retired with it.
+_RETIRED_DERIVED = {"forces_every": "fluid_forces_every", "hold_order": "fluid_hold_order",
+                    "sample_offset": "fluid_sample_offset"}
 
 
 class SceneError(ValueError):
@@ -227,8 +230,10 @@ class Scene:
             where, read = MOVED[name]
             warnings.warn(f"Scene.{name} is deprecated: read {where}", DeprecationWarning, stacklevel=2)
             return read(self)
-        if name in RETIRED:
-            raise AttributeError(f"Scene.{name} was retired: {RETIRED[name]}")
+        knob = _RETIRED_DERIVED.get(name, name)
+        if knob in RETIRED:
+            raise AttributeError(f"Scene.{name} was retired" + (f" with {knob}" if knob != name else "")
+                                 + f": {RETIRED[knob]}")
         raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
 
     @functools.cached_property
