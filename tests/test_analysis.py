@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from sedtrans import analysis
+from sedtrans import analysis, blocking
 
 
 def test_block_means_of_a_ramp():
@@ -25,8 +25,10 @@ def test_blocking_error_of_white_noise_is_the_naive_error():
     assert abs(mean) < 4 * err
 
 
-def test_blocking_error_sees_correlations_longer_than_a_block():
-    """AR(1) with correlation time 20 blocks of 1: the naive error of 1-blocks is ~6 times too small."""
+def test_mean_and_error_sees_correlations_longer_than_a_block():
+    """AR(1) with correlation time 20 blocks of 0.1: the naive error of the blocks is ~6 times
+    too small; mean_and_error's is the window estimate of sedtrans.blocking (tests/test_blocking.py
+    checks it against the closed form), and counts the blocks."""
     rng = np.random.default_rng(2)
     n, a = 40000, math.exp(-0.01 / 2.0)          # samples every 0.01, correlation time 2.0
     x = np.empty(n)
@@ -37,10 +39,12 @@ def test_blocking_error_sees_correlations_longer_than_a_block():
     t = np.arange(n) * 0.01
     _, means = analysis.block_means(t, x, 0.1)
     naive = means.std(ddof=1) / math.sqrt(len(means))
-    _, err, _ = analysis.mean_and_error(t, x, 0.1)
+    mean, err, blocks = analysis.mean_and_error(t, x, 0.1)
     true = math.sqrt(2 * 2.0 / (n * 0.01))       # sigma^2 * 2 tau / T
     assert naive < 0.3 * true
-    assert err == pytest.approx(true, rel=0.4)
+    w = blocking.window(t, x)
+    assert (mean, err, blocks) == (w.mean, w.error, 4000)
+    assert err > 0.6 * true
 
 
 def test_steady_start_finds_the_end_of_a_relaxation():

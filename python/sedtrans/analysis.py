@@ -12,13 +12,13 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import curve_fit
 
+from . import blocking
 from .column import ColumnParams
 from .packing import surface_height  # noqa: F401  (part of this module's interface)
 
 __all__ = [
     "block_means",
     "mean_and_error",
-    "blocking_error",
     "steady_start",
     "surface_height",
     "saturated_flux",
@@ -61,38 +61,21 @@ def block_means(t, x, block: float, t0: float | None = None, t1: float | None = 
     return np.array(starts), np.array(means)
 
 
-def mean_and_error(t, x, block: float, t0: float | None = None, t1: float | None = None,
-                   min_blocks: int = 8):
-    """Time average of ``x`` over [t0, t1) and its standard error, by blocking.
+def mean_and_error(t, x, block: float, t0: float | None = None, t1: float | None = None):
+    """Time average of ``x`` over [t0, t1) and its standard error.
 
-    The series is cut into blocks of duration ``block``; the standard error of the
-    mean of the block means is computed for blocks of ``block``, 2 ``block``,
-    4 ``block``, ... (pairwise merging, Flyvbjerg & Petersen, J. Chem. Phys. 91, 461
-    (1989)) as long as at least ``min_blocks`` blocks remain, and the largest value
-    is returned: correlations longer than the shortest block would otherwise make
-    the error too small.  Returns (mean, standard error, number of blocks of the
-    first level); the error is NaN with fewer than two blocks.
+    The error is :func:`sedtrans.blocking.window`'s: blocking of the samples, grown until
+    the estimate plateaus (a lower bound when it does not; call that function for the
+    correlation time and the plateau flag).  Returns (mean, standard error, number of
+    complete blocks of duration ``block`` in the window, the unit of the run's steadiness
+    test and of :data:`sedtrans.scene.MIN_TARGET_BLOCKS`); NaN without samples.
     """
     _, means = block_means(t, x, block, t0, t1)
+    t, x = np.asarray(t, float), np.asarray(x, float)
     if len(means) == 0:
         return math.nan, math.nan, 0
-    return float(means.mean()), blocking_error(means, min_blocks), len(means)
-
-
-def blocking_error(block_means, min_blocks: int = 8) -> float:
-    """Standard error of the mean of consecutive block means, by pairwise merging of
-    the blocks while at least ``min_blocks`` remain; the largest estimate (see
-    :func:`mean_and_error`).  NaN for fewer than two blocks."""
-    level = np.asarray(block_means, float)
-    if len(level) < 2:
-        return math.nan
-    err = 0.0
-    while True:
-        err = max(err, level.std(ddof=1) / math.sqrt(len(level)))
-        if len(level) // 2 < min_blocks:
-            return float(err)
-        n = len(level) // 2 * 2
-        level = 0.5 * (level[:n:2] + level[1:n:2])
+    w = blocking.window(t, x, t[0] if t0 is None else t0, t1)
+    return w.mean, w.error, len(means)
 
 
 def steady_start(t, x, block: float, min_transient: float = 0.0, min_blocks: int = 8,
@@ -142,20 +125,31 @@ def moving_grains(sum_u, sum_u2, area: float):
     return sum_u**2 / (area * sum_u2), sum_u2 / sum_u
 
 
-def moving_grains_with_errors(t, sum_u, sum_u2, area: float, block: float, t0: float, t1: float):
+def moving_grains_with_errors(t, sum_u, sum_u2, area: float, t0: float, t1: float):
     """n and ū of Eqs. 32-33 from the time averages of Σu and Σu² over [t0, t1), and their
-    standard errors by blocking (:func:`blocking_error`) of the per-block values.
+    standard errors.
 
-    Returns (n, n_err, u_bar, u_bar_err); NaN without samples, errors NaN with < 2 blocks.
+    Returns (n, n_err, u_bar, u_bar_err); NaN without samples.
+
+    Notes
+    -----
+    n = S1²/(A S2) and ū = S2/S1 of the window means S1 = ⟨Σu⟩, S2 = ⟨Σu²⟩; their errors
+    are those of the window means (:func:`sedtrans.blocking.window`) of the linearised
+    series n (2 Σu/S1 − Σu²/S2) and ū (Σu²/S2 − Σu/S1) (the delta method: a ratio's
+    fluctuations, with the correlations of both sums).
     """
     t, su, su2 = (np.asarray(a, float) for a in (t, sum_u, sum_u2))
-    _, bu = block_means(t, su, block, t0, t1)
-    _, bu2 = block_means(t, su2, block, t0, t1)
-    per_block = np.array([moving_grains(x, y, area) for x, y in zip(bu, bu2)]).reshape(-1, 2)
-    win = (t >= t0 - 1e-9) & (t < t1 + 1e-9)
-    n, u = moving_grains(su[win].mean(), su2[win].mean(), area) if win.any() else (math.nan, math.nan)
-    errs = [blocking_error(per_block[:, j]) if len(per_block) > 1 else math.nan for j in (0, 1)]
-    return n, errs[0], u, errs[1]
+    win = (t >= t0 - 1e-9) & (t < t1 - 1e-9)
+    if not win.any():
+        return math.nan, math.nan, math.nan, math.nan
+    tw, s1, s2 = t[win], su[win], su2[win]
+    S1, S2 = float(s1.mean()), float(s2.mean())
+    n, u = moving_grains(S1, S2, area)
+    if S1 == 0.0 or S2 <= 0.0:
+        return n, math.nan, u, math.nan
+    n_err = blocking.window(tw, n * (2.0 * s1 / S1 - s2 / S2)).error
+    u_err = blocking.window(tw, u * (s2 / S2 - s1 / S1)).error
+    return n, n_err, u, u_err
 
 
 def time_averaged_bin_sums(count, *means):

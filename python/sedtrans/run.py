@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import analysis, decks, engine, integrity, rawio, records, results, schema, units
+from . import analysis, blocking, decks, engine, integrity, rawio, records, results, schema, units
 from .bed import Bed, prepare_bed
 from .column import ColumnParams
 from .deckvalues import transport_values
@@ -154,9 +154,11 @@ def _source_state(scene: Scene, start_from: Path):
 def _plan(t, q, t_end: float, control: RunControl):
     """Where the run stands: (t_steady or None, the time it expects to end at, the reason
     to stop now or None).  Fixed averaging: ``average_time`` after steadiness.  Target
-    error: until the blocking error of q over [t_steady, t_end] is within the target
-    (over at least MIN_TARGET_BLOCKS blocks and ``min_average_time``); the next goal is the time the error
-    should take to get there, falling as 1/sqrt(averaging time)."""
+    error: until the error of q over [t_steady, t_end] (:func:`sedtrans.blocking.window`)
+    has reached its plateau and is within the target (over at least MIN_TARGET_BLOCKS
+    blocks and ``min_average_time``); the next goal is the time the error should take to
+    get there, falling as 1/sqrt(averaging time), or, without a plateau, twice the
+    averaging so far (one more doubling of the blocks)."""
     block = control.block_time
     t0 = analysis.steady_start(t, q, block, control.min_transient) if len(t) else None
     if t_end >= control.max_time - 1e-9:
@@ -166,15 +168,17 @@ def _plan(t, q, t_end: float, control: RunControl):
     if control.target_error is None:
         goal = min(control.max_time, t0 + control.average_time)
         return t0, goal, ("averaged" if t_end >= goal - 1e-9 else None)
-    mean, err, nblocks = analysis.mean_and_error(t, q, block, t0, t_end)
-    target = control.target_error * abs(mean)
+    w = blocking.window(t, q, t0, t_end)
+    target = control.target_error * abs(w.mean)
     averaged = t_end - t0
-    long_enough = averaged >= control.min_average_time - 1e-9
-    if nblocks >= MIN_TARGET_BLOCKS and err <= target and long_enough:
+    long_enough = averaged >= max(control.min_average_time, MIN_TARGET_BLOCKS * block) - 1e-9
+    if w.plateau and w.error <= target and long_enough:
         return t0, t_end, "target_error"
     need = max(MIN_TARGET_BLOCKS * block, control.min_average_time) - averaged
-    if nblocks >= 2 and err > 0 and target > 0:
-        need = max(need, averaged * ((err / target) ** 2 - 1.0))
+    if not w.plateau:
+        need = max(need, averaged)
+    elif w.error > 0 and target > 0:
+        need = max(need, averaged * ((w.error / target) ** 2 - 1.0))
     return t0, min(control.max_time, t_end + max(need, block)), None
 
 
@@ -245,10 +249,11 @@ def build_result(scene: Scene, control: RunControl, bed: Bed, path: Path, data: 
     block = control.block_time
 
     q_sat, q_err, nblocks = analysis.mean_and_error(t, q, block, ta, t_end)
+    q_window = blocking.window(t, q, ta, t_end)   # its correlation time and plateau, for the attrs
     n, n_err, u_bar, u_bar_err = analysis.moving_grains_with_errors(
-        t, data["ts_sum_u"], data["ts_sum_u2"], area, block, ta, t_end)
+        t, data["ts_sum_u"], data["ts_sum_u2"], area, ta, t_end)
     n_above, n_above_err, u_bar_above, u_bar_above_err = analysis.moving_grains_with_errors(
-        t, data["ts_sum_u_above"], data["ts_sum_u2_above"], area, block, ta, t_end)
+        t, data["ts_sum_u_above"], data["ts_sum_u2_above"], area, ta, t_end)
 
     # momentum budget per unit area, in (rho_p - rho_f) g d (fix_rans_column/README.md)
     per_area = 1.0 / (area * stress)
@@ -324,7 +329,8 @@ def build_result(scene: Scene, control: RunControl, bed: Bed, path: Path, data: 
     attrs = {**(origin or {"start_from": "bed at rest", "start_from_shields": math.nan}),
              "status": "steady" if steady else "not_steady", "stop_reason": stop_reason,
              "bed_key": bed.info["key"], "z_reference": z_ref,
-             "area": area, "timestep": iv.dt, "column_zlo": zf[0]}
+             "area": area, "timestep": iv.dt, "column_zlo": zf[0],
+             "q_sat_correlation_time": q_window.correlation_time, "q_sat_plateau": q_window.plateau}
     return results.write_result(path, scene=scene.to_dict(), control=control.to_dict(),
                                 attrs=attrs, summary=summary, profiles=profiles, grain_profiles=grain_profiles,
                                 timeseries=timeseries, snapshots=snapshots, units=unit)
