@@ -156,6 +156,13 @@ def test_transport_layer_proportional_to_the_drag_length():
     assert f["exponent"] == pytest.approx(1.0, abs=1e-10) and f["drag_length_ratio"] == pytest.approx(0.025)
 
 
+def test_transport_layer_scaling_on_two_points_is_refused():
+    """s = 200 and 2000 only (the quick campaign): the line through them has no error bar."""
+    f = an.transport_layer_scaling([2.0, 20.0, 200.0, 2000.0], [0.6, 1.0, 5.5, 32.0])
+    assert not f.ok and math.isnan(f["exponent"])
+    assert "2 density ratios (s = 200, 2000)" in f.reason and "beta = 0.765" in f.reason and "needs 3" in f.reason
+
+
 # ---- roughness and focal point ---------------------------------------------------
 
 def test_log_profile_gives_its_roughness():
@@ -218,13 +225,104 @@ def test_bed_load_roughness_has_no_focal_point():
 
 
 def test_velocity_profiles_crossing_at_the_focal_point():
-    """u = U_f + (u_*/κ) ln(z/H_f) for three u_*: they cross at H_f = 10 d, u = 4."""
+    """u = U_f + (u_*/κ) ln(z/H_f) for three u_* (Eq. 47's assumption): they cross at H_f = 10 d, u = 4."""
     z = np.linspace(1.0, 100.0, 991)
-    U = np.array([4.0 + us / 0.4 * np.log(z / 10.0) for us in (1.0, 1.5, 2.0)])
-    f = an.profile_crossing(z, U)
+    us = np.array([1.0, 1.5, 2.0])
+    U = np.array([4.0 + u / 0.4 * np.log(z / 10.0) for u in us])
+    f = an.profile_crossing(z, U, us)
     assert f.ok and f["height"] == pytest.approx(10.0, abs=0.1) and f["velocity"] == pytest.approx(4.0, abs=0.05)
-    parallel = an.profile_crossing(z, np.array([np.log(z) + c for c in (0.0, 1.0, 2.0)]))
-    assert not parallel.ok and "do not cross" in parallel.reason
+
+
+@pytest.mark.parametrize("case", ["proportional", "parallel", "two profiles"])
+def test_profiles_without_a_focal_point_do_not_cross(case):
+    """Profiles that scale with u_* (the undisturbed flow of bed load, Eq. 38's assumption:
+    u = (u_*/κ) ln(z/z0) with one z0) have the relative spread of u_* at every height, the
+    low heights where every u is small included; parallel ones never meet; two profiles
+    always meet somewhere and are no test."""
+    z = np.geomspace(0.1, 100.0, 500)
+    us = np.array([0.4, 0.5, 0.6, 0.7])
+    if case == "proportional":
+        U = np.array([u / 0.4 * np.log(z / 0.05) for u in us])
+    elif case == "parallel":
+        U = np.array([np.log(z / 0.05) + c for c in (0.0, 1.0, 2.0, 3.0)])
+    else:
+        us = us[:2]
+        U = np.array([4.0 + u / 0.4 * np.log(z / 10.0) for u in us])
+    f = an.profile_crossing(z, U, us, zmin=0.1)
+    assert not f.ok and math.isnan(f["height"])
+    assert ("do not cross" if case != "two profiles" else "needs 3") in f.reason
+
+
+def test_profiles_that_meet_only_inside_the_transport_layer_are_no_focal_point():
+    """Profiles that converge to one velocity at z = 0.7 d (inside a 1 d bed-load layer) and are
+    proportional to u_* above 1 d: searched from the height of maximum transport (1 d) up,
+    no crossing."""
+    z = np.geomspace(0.2, 100.0, 600)
+    us = np.array([0.4, 0.5, 0.6, 0.7])
+    log = np.array([u / 0.4 * np.log(np.maximum(z, 1.0) / 0.05) for u in us])
+    inside = np.array([0.3 + (l - 0.3) * np.clip((z - 0.7) / 0.3, 0, 1) for l in log])   # all 0.3 at z <= 0.7
+    assert an.profile_crossing(z, inside, us, zmin=0.2).ok                               # from 0.2 d: "crossing"
+    f = an.profile_crossing(z, inside, us, zmin=1.0)
+    assert not f.ok and "do not cross" in f.reason
+
+
+def test_flux_linearity_of_a_line_and_of_a_known_bend():
+    """y = q/√Θ exactly linear: no slope change and the zero at Θ_d; y = 1 + 2(Θ−c) + 3(Θ−c)²
+    (c the centre of the range): the slope changes by 2·3·ΔΘ/2 = 3ΔΘ, to round-off."""
+    th = np.linspace(0.25, 0.5, 6)
+    f = an.flux_linearity(th, np.sqrt(th) * 2.0 * (th - 0.12), None, 1.5)
+    assert f["slope_change"] == pytest.approx(0.0, abs=1e-10) and f["zero"] == pytest.approx(0.12, rel=1e-10)
+    c = 0.375
+    y = 1.0 + 2.0 * (th - c) + 3.0 * (th - c) ** 2
+    g = an.flux_linearity(th, y, None, 1.0)
+    assert g["slope_change"] == pytest.approx(3.0 * 0.25, rel=1e-9)
+    few = an.flux_linearity(th[:3], y[:3], None, 1.0)
+    assert not few.ok and "needs 4" in few.reason
+
+
+def test_eq40_with_the_papers_values_bends_q_over_sqrt_theta_by_a_tenth():
+    """Eq. 40 (Θ_d = 0.12, μ_s/μ_d = 6) over Θ = 0.25-0.5: q/√Θ is nearly linear, its slope
+    rises by 9.5% across the range (the band of the water linearity row), the line's zero is
+    at 0.141 (above Θ_d: Eq. 41 is Eq. 40's large-Θ form) and the local exponent β is 1.66,
+    not 3/2 (the issue's 1.68 on 0.2-0.5)."""
+    th = np.array([0.25, 0.3, 0.35, 0.4, 0.45, 0.5])
+    q = an.bed_load_flux(th, 0.12, 1.0, 6.0, 0.57)
+    f = an.flux_linearity(th, q, None, 1.5)
+    assert f["slope_change"] == pytest.approx(0.095, abs=0.002) and f["zero"] == pytest.approx(0.141, abs=0.002)
+    assert an.flux_exponent(th, q, None, 0.12, min_ratio=2.0)["exponent"] == pytest.approx(1.66, abs=0.01)
+
+
+def test_flux_law_with_a_free_zero_finds_the_zero_of_a_convex_flux():
+    """q = 3 Θ^0.3 (Θ − 0.004) from Θ = 0.01 (convex, as our air flux): the joint fit gives
+    Θ_d = 0.004 and β = 1.3 back; the line through the four lowest runs puts the zero at 0.0059."""
+    th = np.array([0.01, 0.015, 0.02, 0.03, 0.05, 0.1, 0.2, 0.3, 0.5])
+    q = 3.0 * th**0.3 * (th - 0.004)
+    f = an.fit_flux_law(th, q, 0.02 * q)
+    assert f.ok and f["shields_threshold"] == pytest.approx(0.004, rel=1e-3) and f["exponent"] == pytest.approx(1.3)
+    lowest = an.dynamic_threshold(th[:4], q[:4], 0.02 * q[:4])
+    assert lowest["shields_threshold"] == pytest.approx(0.0059, abs=1e-4)
+
+
+def test_flux_law_fit_of_eq40_and_of_too_few_runs():
+    """Eq. 40 with the paper's values over Θ = 0.14-0.5: a zero within 1% of 0.12; three runs: refused."""
+    th = np.array([0.14, 0.16, 0.2, 0.25, 0.3, 0.4, 0.5])
+    q = an.bed_load_flux(th, 0.12, 1.0, 6.0, 0.57)
+    assert an.fit_flux_law(th, q, 0.01 * q)["shields_threshold"] == pytest.approx(0.12, rel=0.01)
+    f = an.fit_flux_law(th[:3], q[:3])
+    assert not f.ok and "needs at least 4" in f.reason
+
+
+def test_vertical_energy_of_the_moving_grains_only():
+    """30 grains at u = 2 with w = ±1.5, 70 at rest with w = ±0.1 (above √(gd)/2 only the first):
+    ⟨w²⟩ = 2.25 over the moving grains; over every grain it would be 0.68."""
+    rng = np.random.default_rng(1)
+    ns = 40
+    vx = np.zeros((ns, 100))
+    vx[:, :30] = 2.0
+    vz = rng.choice([-1.0, 1.0], (ns, 100)) * np.where(np.arange(100) < 30, 1.5, 0.1)
+    w2, err, moving = an.moving_vertical_energy(np.arange(ns) * 5.0, vx, vz)
+    assert w2 == pytest.approx(2.25, rel=1e-12) and moving == 30.0 and err == pytest.approx(0.0, abs=1e-12)
+    assert all(math.isnan(v) for v in an.moving_vertical_energy(np.arange(3.0), np.zeros((3, 5)), np.ones((3, 5)))[:2])
 
 
 # ---- rescaled profiles -----------------------------------------------------------
@@ -277,6 +375,28 @@ def test_exchange_time_from_grains_that_stop_at_a_known_rate():
     assert f.ok, f.reason
     assert f["exchange_time"] == pytest.approx(48.0, rel=0.1)
     assert f["ratio"] == pytest.approx(0.2, abs=0.03)
+
+
+@pytest.mark.parametrize("record,measured", [(1000.0, True), (300.0, False)])
+def test_exchange_time_is_measured_only_on_a_record_of_ten_decay_times(record, measured):
+    """Grains stopping with rate 0.7/70 and restarting with 0.3/70 (T_ex = 70, n_∞/n_0 = 0.3, the
+    synthetic store's chain): a record of 1000 (14 T_ex) gives 70 back within 15%; one of 300
+    (4 T_ex, the quick campaign's 50-65 was less) is flagged too short."""
+    rng = np.random.default_rng(8)
+    dt, N, T, r = 1.0, 600, 70.0, 0.3
+    steps = int(record / dt)
+    moving = rng.random(N) < 0.5
+    u = np.empty((steps, N))
+    for k in range(steps):
+        u[k] = np.where(moving, 1.5, 0.0)
+        x = rng.random(N)
+        moving = np.where(moving, x >= (1 - r) / T * dt, x < r / T * dt)
+    f = an.exchange_time(np.arange(steps) * dt, u, area=100.0)
+    assert f.ok is measured
+    if measured:
+        assert f["exchange_time"] == pytest.approx(T, rel=0.15)
+    else:
+        assert f.reason.startswith("too short") and "needs 10" in f.reason
 
 
 def test_degenerate_exchange_decays():

@@ -92,22 +92,76 @@ def test_a_tiny_campaign_runs_walks_and_resumes(tmp_path):
 
 
 def test_report_of_the_synthetic_store_finds_what_it_was_made_from(store, tmp_path):
-    """The store is made from Θ_d = 0.12 and 0.004, μ_d = 1, μ_s = 6 μ_d, T_ex = 70 and a focal
-    point in air only: those rows agree, every headline has a row, every figure a PNG."""
+    """The store is made from the paper's models with the paper's values (Θ_d = 0.12 and 0.004,
+    μ_d = 1, μ_s = 6 μ_d, Eq. 40's flux, ū of Eqs. 38 and 45, λ ∝ s at large s with ⟨w²⟩ = λ g,
+    a focal point in air only, T_ex = 70 on a record of 14 T_ex): every row defined on it
+    agrees; the one that differs, z0 u_*/ν against the classical 0.1, comes from the column
+    solver, not the store (the closure's own smooth-wall value is the row that agrees)."""
     out = reproduce.write_report(store, tmp_path / "REPRODUCTION.md", tmp_path / "figures", "synthetic")
     text = out.read_text()
-    rows = [line for line in text.splitlines() if line.startswith("| ") and not line.startswith("| result")]
-    assert len(rows) == len(paper.headlines(store)) >= 20
-    for what in ("Theta_d at s = 2 ", "Theta_d at s = 2000", "mu_d from n (Eq. 39), s = 2 ", "mu_s/mu_d",
-                 "mean T_ex", "focal point"):
-        hits = [r for r in rows if what in r]
-        assert hits and all("| agrees" in r for r in hits), what
-    agree = sum("| agrees" in r for r in rows)
-    assert f"**{agree} of {len(rows)} headline results agree.**" in text
+    lines = [line for line in text.splitlines() if line.startswith("| ") and not line.startswith("| result")]
+    rows = {r.key: r for r in paper.headlines(store)}
+    assert len(lines) == len(rows) >= 23
+    assert [k for k, r in rows.items() if not r.verdict.startswith("agrees")] == ["z0_smooth"]
+    agree = sum("| agrees" in line for line in lines)
+    assert f"**{agree} of {len(lines)} headline results agree.**" in text
     assert len(list((tmp_path / "figures").glob("fig*.png"))) == 13
-    truth = {r.key: r for r in paper.headlines(store)}
-    # within 3 of their errors (2% noise on q, four points each) and 10% of the truth
+    # within 3 of their errors (2% noise on q) and 10% of the truth
     for key, value in (("threshold_water", 0.12), ("threshold_air", 0.004)):
-        row = truth[key]
+        row = rows[key]
         assert abs(row.ours - value) < 3 * row.error and row.ours == pytest.approx(value, rel=0.1), key
-    assert truth["exchange_time"].ours == pytest.approx(synthetic.TRUTH["exchange_time"], rel=0.3)
+    assert rows["exchange_time"].ours == pytest.approx(synthetic.TRUTH["exchange_time"], rel=0.1)
+    assert (rows["focal_air"].ours, rows["focal_water"].ours) == (1.0, 0.0)
+    assert rows["hop_height"].ours == pytest.approx(synthetic.TRUTH["hop_ratio"], rel=1e-6)
+    assert rows["ubar_log_slope_air"].ours == pytest.approx(0.0, abs=0.05)
+    assert abs(rows["local_exponent_water"].ours - rows["local_exponent_water"].paper) < 2 * \
+        rows["local_exponent_water"].error
+    for key, r in rows.items():      # every paper value is listed with its kind and its band's reason
+        assert f"- `{key}` ({r.kind}): " in text and r.kind in paper.KINDS.values()
+    assert "Band: " in text and "q_sat error plateau in" in text
+
+
+def test_paper_values_name_their_kind_and_reason():
+    for key, pv in paper.PAPER.items():
+        assert pv.kind in paper.KINDS and pv.reason and pv.where, key
+        assert pv.value is not None or pv.kind == "model", key
+    with pytest.raises(ValueError, match="kind = 'guess'"):
+        paper.PaperValue(1.0, "nowhere", "guess", "none")
+
+
+def test_the_closure_s_smooth_wall_roughness_is_the_classical_one():
+    """z0 u_*/ν over a smooth wall from the column solver (Eq. 20 with R_c = 7 and van Driest
+    with R_vD = 26, over z u_*/ν = 300-3000): within the classical log law's exp(−κB), κ = 0.4,
+    B = 5.0-5.5 (0.111-0.135), of which the paper's 0.1 is the rounded value."""
+    wall = paper.smooth_wall()
+    for key in ("z0_differential", "z0_vandriest"):
+        assert math.exp(-0.4 * 5.5) <= wall[key] <= math.exp(-0.4 * 5.0), key
+
+
+def test_band_verdicts_for_a_paper_value_of_zero():
+    assert paper.verdict(0.3, 0.05, 0.0, band=0.5) == "agrees (within 0.5: band 0.5)"
+    assert paper.verdict(0.9, 0.05, 0.0, band=0.5) == "differs: ours - paper = 0.9, 18.0 sigma"
+
+
+def test_coverage_counts_the_windows_that_cover_the_converged_flux(store):
+    """On the synthetic store (white 5% noise on q sampled every 0.1, 100 sqrt(d/g) of record per
+    run): two windows of 50 per run, each with a plateau (blocks of 10 correlation times, 0.5,
+    and 32 of them fit), and the fractions are fractions of the windows cut."""
+    rows = reproduce.coverage(store, windows=(50.0,))
+    water = [r for r in rows if r["sweep"] == "water"]
+    assert water and all(r["windows"] == 2 * r["runs"] and r["plateau"] == 1.0 for r in water)
+    assert all(0.0 <= r["after"] <= 1.0 and 0.0 <= r["before"] <= 1.0 for r in rows)
+    water = [r for r in rows if r["density_ratio"] == 2.0 and r["shields"] == 0.4]
+    assert water and water[0]["converged"] == pytest.approx(
+        paper.by_density_ratio(store)[2.0].select(paper.by_density_ratio(store)[2.0]["shields"] == 0.4)["q_sat"][0],
+        rel=0.1)
+
+
+def test_the_coverage_campaign_holds_long_records():
+    """reproduce/coverage: bed load and saltation at the paper's size, four beds each, at least
+    2000 sqrt(d/g) of steady record (the plateau needs ~320 correlation times)."""
+    specs = reproduce.campaign_specs(repo_root() / reproduce.CAMPAIGNS["coverage"][0])
+    assert set(specs) == {"bedload", "saltation"}
+    for spec in specs.values():
+        assert spec.control.min_average_time >= 2000.0 and len(spec.grid["seed"]) == 4
+        assert all(e.scene.length == 1000.0 for e in __import__("sedtrans.sweep").sweep.entries(spec))

@@ -27,6 +27,7 @@ __all__ = [
     "time_averaged_bin_sums",
     "flux_density",
     "mean_vertical_energy",
+    "moving_vertical_energy",
     "log_layer_roughness",
     "transport_layer",
     "roughness_length",
@@ -185,6 +186,40 @@ def mean_vertical_energy(z, sum_volume_w2, sum_volume) -> float:
     up = z >= 0
     total = float(np.sum(np.asarray(sum_volume, float)[up]))
     return float(np.sum(np.asarray(sum_volume_w2, float)[up]) / total) if total > 0 else math.nan
+
+
+def moving_vertical_energy(t, vx, vz, threshold: float = 0.5):
+    """⟨(w^p)²⟩ of Fig. 8 over the moving grains, from snapshots.
+
+    The moving grains are those with u > ``threshold`` √(gd) at a snapshot: the paper's own
+    criterion for "the grains inside the transport layer" (Sec. V.B, √(gd)/2, Eq. 53).
+
+    Parameters
+    ----------
+    t : array (ns,)
+        Snapshot times (equally spaced).
+    vx, vz : arrays (ns, N)
+        Horizontal and vertical velocity of every grain (√(gd)).
+
+    Returns
+    -------
+    (w2, w2_err, moving) : floats
+        Σ w² / Σ 1 over the moving grains of every snapshot (g d), its standard error
+        (:func:`sedtrans.blocking.window` of the linearised per-snapshot series, a lower
+        bound without a plateau) and the mean number of moving grains per snapshot; NaN
+        without moving grains.
+    """
+    vx, vz = np.asarray(vx, float), np.asarray(vz, float)
+    if vx.shape != vz.shape or vx.ndim != 2:
+        raise ValueError(f"vx and vz must be two (snapshots, grains) arrays of one shape, got {vx.shape}, {vz.shape}")
+    moving = vx > threshold
+    count = moving.sum(axis=1).astype(float)
+    energy = np.where(moving, vz * vz, 0.0).sum(axis=1)
+    if count.sum() == 0:
+        return math.nan, math.nan, 0.0
+    w2 = float(energy.sum() / count.sum())
+    err = blocking.window(np.asarray(t, float), (energy - w2 * count) / count.mean()).error if len(t) > 1 else math.nan
+    return w2, err, float(count.mean())
 
 
 #: The log layer of a run starts where the grains carry less than this fraction of the
@@ -351,7 +386,6 @@ __all__ += [
     "fit_moving_grains",
     "fit_grain_velocity",
     "friction_coefficients",
-    "flux_exponent",
     "transport_layer_scaling",
     "log_layer_fit",
     "profile_roughness",
@@ -366,6 +400,10 @@ __all__ += [
     "exchange_decay_averaged",
     "exchange_fit",
     "exchange_time",
+    "weighted_polynomial",
+    "flux_exponent",
+    "flux_linearity",
+    "fit_flux_law",
 ]
 
 #: C_d^∞ of Eq. 4 used by the simple models (Eqs. 34-51 neglect the Reynolds dependence
@@ -382,12 +420,18 @@ FOCAL_SIGNIFICANCE = 2.0
 #: ... and ln z0 to follow the line in 1/u_* with at least this coefficient of
 #: determination (the paper: below s ≈ 10, "Eq. (47) does not reproduce the data").
 FOCAL_MIN_R2 = 0.8
-#: The crossing of the velocity profiles (Fig. 10b) is a focal point when the spread of
-#: u across the profiles there is below this fraction of its spread at the top.
+#: The crossing of the velocity profiles (Fig. 10b) is a focal point when the relative
+#: spread of u across the profiles there is below this fraction of the relative spread of
+#: their u_* (profiles proportional to u_* have exactly that spread everywhere).
 CROSSING_MAX_SPREAD = 0.25
 #: Fewest initially moving grains for an exchange-time fit (Eq. 53): with fewer, n_t is
 #: a staircase of single grains stopping, not a decay.
 MIN_ENSEMBLE = 10
+#: T_ex is measured only on a record of at least this many decay times: each time origin
+#: of Eq. 53 needs its lags to reach several T_ex (n_∞ of Eq. 54 is the tail), and the
+#: origins then average over a few independent stretches only (issue: 50-65 sqrt(d/g) of
+#: record gave lags below the time measured).
+EXCHANGE_MIN_RECORD = 10.0
 
 
 @dataclass(frozen=True)
@@ -483,44 +527,52 @@ def _curve_fit(model, x, y, e, p0, bounds):
     return p, (cov * chi2 if chi2 > 1 else cov), chi2
 
 
-def weighted_line(x, y, yerr=None):
-    """Least-squares line y = a + b x, weighted by 1/σ² when errors are given.
+def weighted_polynomial(x, y, yerr=None, degree: int = 1):
+    """Least-squares polynomial y = Σ_k c_k x^k (k = 0..degree), weighted by 1/σ² when errors
+    are given.
 
     Parameters
     ----------
     x, y : array_like
     yerr : array_like, optional
         Standard errors of y (all finite and > 0, else the fit is unweighted).
+    degree : int
 
     Returns
     -------
-    coef : ndarray (2,)
-        (a, b).
-    cov : ndarray (2, 2)
+    coef : ndarray (degree + 1,)
+        c_0, c_1, ... (ascending powers).
+    cov : ndarray
         Their covariance: with errors, (AᵀWA)⁻¹ scaled by χ²_red when χ²_red > 1; without,
         the residual variance times (AᵀA)⁻¹ (NaN with no degree of freedom).
     chi2_red : float
 
     Notes
     -----
-    Minimises Σ (y_i − a − b x_i)²/σ_i²; the Birge-ratio scaling makes the quoted
+    Minimises Σ (y_i − Σ_k c_k x_i^k)²/σ_i²; the Birge-ratio scaling makes the quoted
     errors cover a scatter larger than the error bars (e.g. seed-to-seed spread).
     """
     x, y = np.asarray(x, float), np.asarray(y, float)
-    A = np.vstack([np.ones_like(x), x]).T
+    A = np.vander(x, degree + 1, increasing=True)
     e = _errors_or_none(yerr, len(y))
     w = np.ones_like(y) if e is None else 1.0 / e
     coef, *_ = np.linalg.lstsq(A * w[:, None], y * w, rcond=None)
-    dof = len(y) - 2
+    dof = len(y) - (degree + 1)
     resid = (y - A @ coef) * w
     chi2 = float(resid @ resid)
     with np.errstate(all="ignore"):
         base = np.linalg.inv((A * w[:, None]).T @ (A * w[:, None]))
     if e is None:
-        cov = base * (chi2 / dof) if dof > 0 else np.full((2, 2), math.nan)
+        cov = base * (chi2 / dof) if dof > 0 else np.full_like(base, math.nan)
         return coef, cov, math.nan
     chi2_red = chi2 / dof if dof > 0 else math.nan
     return coef, base * max(1.0, chi2_red if dof > 0 else 1.0), chi2_red
+
+
+def weighted_line(x, y, yerr=None):
+    """Least-squares line y = a + b x: :func:`weighted_polynomial` of degree 1, returning
+    ((a, b), covariance, χ²_red)."""
+    return weighted_polynomial(x, y, yerr, 1)
 
 
 def seed_average(values, errors=None):
@@ -1002,14 +1054,111 @@ def flux_exponent(shields, q, q_err=None, shields_threshold: float = 0.0, shield
     return Fit(form, {"exponent": beta}, {"exponent": err}, f.n_points, f.chi2_red)
 
 
+def flux_linearity(shields, q, q_err=None, exponent: float = 1.5, min_shields: float = 0.0) -> Fit:
+    """Whether the rescaled flux of Fig. 5, y = q_sat/Θ^(β−1), is a line in Θ over Θ ≥ ``min_shields``.
+
+    Parameters
+    ----------
+    shields, q, q_err : array_like
+        Θ, q_sat and its error (d √((s−1) g d)); runs with q ≤ 0 do not enter.
+    exponent : float
+        β: 3/2 in bed load (Fig. 5a plots q_sat/√Θ, linear by Eq. 41), 1 in saltation
+        (Eq. 46: q_sat itself linear).
+    min_shields : float
+        The lower end of the range (the paper's law is the large-Θ form of Eq. 40).
+
+    Returns
+    -------
+    Fit
+        ``slope_change``: the relative change of the slope dy/dΘ across the range, 2 c ΔΘ/b
+        of the weighted quadratic y = a + b (Θ − Θ_m) + c (Θ − Θ_m)² (Θ_m the range's centre,
+        ΔΘ its width): 0 for a line; ``zero``: where the weighted line through the same
+        points crosses y = 0 (the threshold of Eq. 41, "Θ_d its zero") and ``amplitude``
+        its slope.  NaN with a reason for fewer than 4 points (3 parameters and one degree
+        of freedom).
+
+    Notes
+    -----
+    A weighted polynomial (:func:`weighted_polynomial`), errors scaled by √χ²_red when the
+    scatter exceeds them; the error of ``slope_change`` by the delta method.
+    """
+    form = f"q_sat / Theta^{exponent - 1:g} linear in Theta" + (" (Eq. 41, Fig. 5a)" if exponent == 1.5 else
+                                                                 " (Eq. 46, Fig. 5b)" if exponent == 1.0 else "")
+    names = ("slope_change", "zero", "amplitude")
+    th, qq, e = _moving(shields, q, q_err, None)
+    keep = th >= min_shields
+    th, qq = th[keep], qq[keep]
+    e = e[keep] if e is not None else None
+    if len(np.unique(th)) < 4:
+        return failed_fit(form, names, len(th), f"{len(np.unique(th))} distinct Θ ≥ {min_shields:.3g} with "
+                          "transport: a test of linearity (a quadratic) needs 4")
+    scale = th ** (1.0 - exponent)
+    y, ye = qq * scale, None if e is None else e * scale
+    centre, width = 0.5 * (th.min() + th.max()), float(np.ptp(th))
+    coef, cov, chi2 = weighted_polynomial(th - centre, y, ye, 2)
+    line, lcov, _ = weighted_line(th, y, ye)
+    change = (lambda c: 2.0 * c[2] * width / c[1]) if coef[1] != 0 else None
+    values = {"slope_change": change(coef) if change else math.nan,
+              "zero": float(-line[0] / line[1]) if line[1] > 0 else math.nan, "amplitude": float(line[1])}
+    errors = {"slope_change": _propagate(change, coef, cov) if change else math.nan,
+              "zero": _propagate(lambda c: -c[0] / c[1], line, lcov) if line[1] > 0 else math.nan,
+              "amplitude": math.sqrt(lcov[1, 1])}
+    reason = "" if line[1] > 0 else f"q_sat/Θ^{exponent - 1:g} does not grow with Θ (slope {line[1]:.3g})"
+    return Fit(form, values, errors, len(th), chi2, reason,
+               extra={"range": (float(th.min()), float(th.max()))})
+
+
+def fit_flux_law(shields, q, q_err=None) -> Fit:
+    """Θ_d, β and A of q_sat = A Θ^(β−1) (Θ − Θ_d) fitted to every run that transports.
+
+    A joint fit with a free zero: Θ_d does not depend on which runs are called "lowest",
+    and β lets the curve bend (a convex q_sat pulls a line through the lowest runs to a
+    zero above the true one).  β = 3/2 is Eq. 41's large-Θ form, β = 1 Eq. 46.
+
+    Returns
+    -------
+    Fit
+        ``shields_threshold`` Θ_d, ``exponent`` β, ``amplitude`` A; NaN with a reason for
+        fewer than 4 distinct Θ with transport or a fit that does not converge.
+
+    Notes
+    -----
+    scipy.optimize.curve_fit (:func:`_curve_fit`), weighted by the errors, with
+    0 < Θ_d < min Θ, 0 < β < 4, A > 0.
+    """
+    form = "q_sat = A Theta^(beta-1) (Theta - Theta_d)"
+    names = ("shields_threshold", "exponent", "amplitude")
+    th, qq, e = _moving(shields, q, q_err, None)
+    if len(qq) == 0:
+        return failed_fit(form, names, 0, "no transport: no run with q_sat > 0")
+    if len(np.unique(th)) < 4:
+        return failed_fit(form, names, len(qq), f"{len(np.unique(th))} distinct Θ with transport: the law has three "
+                          "parameters and needs at least 4")
+
+    def model(x, t, beta, a):
+        return a * x ** (beta - 1.0) * (x - t)
+
+    lin = fit_saltation_flux(th, qq, e)
+    t0 = lin["shields_threshold"] if lin.ok and 0 < lin["shields_threshold"] < th.min() else 0.5 * th.min()
+    a0 = max(float(np.sum(qq * (th - t0)) / np.sum((th - t0) ** 2)), 1e-9)
+    try:
+        p, cov, chi2 = _curve_fit(model, th, qq, e, [t0, 1.0, a0], ([0.0, 0.0, 0.0], [th.min(), 4.0, np.inf]))
+    except (RuntimeError, ValueError) as exc:
+        return failed_fit(form, names, len(qq), f"the flux law did not converge: {exc}")
+    values = {"shields_threshold": float(p[0]), "exponent": float(p[1]), "amplitude": float(p[2])}
+    errors = {k: math.sqrt(cov[i, i]) for i, k in enumerate(names)}
+    return Fit(form, values, errors, len(qq), chi2)
+
+
 def transport_layer_scaling(density_ratio, lam, lam_err=None, min_density_ratio: float = 100.0) -> Fit:
     """λ ∝ (ρ_p/ρ_f)^β d at large density ratio (Fig. 8; the paper: β = 1, the drag length).
 
     Returns
     -------
     Fit
-        ``exponent`` β and ``prefactor`` (λ = prefactor × s^β d) over s ≥ ``min_density_ratio``;
-        ``drag_length_ratio`` the weighted mean of λ/(s d) there.
+        ``exponent`` β and ``prefactor`` (λ = prefactor × s^β d) over s ≥ ``min_density_ratio``,
+        NaN with the reason with fewer than 3 density ratios there (two points give a line
+        without an error bar); ``drag_length_ratio`` the mean of λ/(s d) there.
 
     Notes
     -----
@@ -1025,6 +1174,12 @@ def transport_layer_scaling(density_ratio, lam, lam_err=None, min_density_ratio:
     errors = dict(f.errors, drag_length_ratio=float(ratio[ok].std(ddof=1) / math.sqrt(ok.sum()))
                   if ok.sum() > 1 else math.nan)
     reason = f"over s >= {min_density_ratio:g}: {f.reason}" if f.reason else ""
+    if not reason and f.n_points < 3:   # a line through two points fits them exactly: no error bar
+        reason = (f"over s >= {min_density_ratio:g}: {f.n_points} density ratios (s = "
+                  f"{', '.join(f'{v:g}' for v in s[keep][np.isfinite(lam[keep])])}); the line through them, "
+                  f"beta = {f['exponent']:.3g}, has no error bar: a fit needs 3")
+        values = dict(values, exponent=math.nan, prefactor=math.nan)
+        errors = dict(errors, exponent=math.nan, prefactor=math.nan)
     return Fit("lambda = C s^beta d (Eq. 30, Fig. 8)", values, errors, f.n_points, f.chi2_red, reason)
 
 
@@ -1139,7 +1294,7 @@ def focal_point(ustar, z0, z0_err=None, kappa: float = KAPPA) -> Fit:
                extra={"r2": r2})
 
 
-def profile_crossing(z, u_profiles, zmin: float = 0.5, zmax: float | None = None) -> Fit:
+def profile_crossing(z, u_profiles, ustar, zmin: float = 0.5, zmax: float | None = None) -> Fit:
     """Where velocity profiles at different u_* cross: the focal point read off Fig. 10b.
 
     Parameters
@@ -1148,38 +1303,51 @@ def profile_crossing(z, u_profiles, zmin: float = 0.5, zmax: float | None = None
         Common heights (d).
     u_profiles : array (nprofiles, nz)
         u(z) of each run (√(gd)).
+    ustar : array (nprofiles,)
+        u_* of each run.
+    zmin, zmax : float
+        The heights searched (default up to the top).
 
     Returns
     -------
     Fit
-        ``height`` (d) where the spread (standard deviation across the profiles) of u
-        is smallest in [zmin, zmax], and ``velocity`` (their mean u there); NaN with
-        the reason "profiles do not cross" when that spread is not below
-        :data:`CROSSING_MAX_SPREAD` of the spread at zmax, or with fewer than 2 profiles.
+        ``height`` (d) where the relative spread of u across the profiles (standard
+        deviation over mean) is smallest in [zmin, zmax], and ``velocity`` (their mean u
+        there); NaN with the reason "profiles do not cross" when that spread is not below
+        :data:`CROSSING_MAX_SPREAD` of the relative spread of u_*, or with fewer than 3
+        profiles (two profiles always cross somewhere).  ``extra["spread"]`` is that ratio.
 
     Notes
     -----
-    Eq. 47 assumes u(H_f) = U_f for every u_*, i.e. a crossing of all profiles.
+    Eq. 47 assumes u(H_f) = U_f for every u_*: the relative spread vanishes there.
+    Profiles that scale with u_* (an undisturbed flow, the bed-load assumption of Eq. 38)
+    have the relative spread of u_* at every height and no crossing.
     """
     form = "u(H_f) = U_f for every u_* (Eq. 47)"
+    names = ("height", "velocity")
     z = np.asarray(z, float)
     U = np.atleast_2d(np.asarray(u_profiles, float))
-    if U.shape[0] < 2:
-        return failed_fit(form, ("height", "velocity"), U.shape[0], "fewer than 2 profiles: nothing to cross")
+    us = np.atleast_1d(np.asarray(ustar, float))
+    if U.shape[0] != len(us):
+        raise ValueError(f"{U.shape[0]} profiles but {len(us)} shear velocities")
+    if U.shape[0] < 3 or np.ptp(us) == 0:
+        return failed_fit(form, names, U.shape[0], f"{U.shape[0]} profile(s) at distinct u_*: two always cross "
+                          "somewhere, a focal point needs 3")
     zmax = z[-1] if zmax is None else zmax
-    m = (z >= zmin) & (z <= zmax)
+    mean = U.mean(axis=0)
+    m = (z >= zmin) & (z <= zmax) & (mean > 0) & np.all(np.isfinite(U), axis=0)
     if m.sum() < 2:
-        return failed_fit(form, ("height", "velocity"), U.shape[0], f"no heights in [{zmin:g}, {zmax:g}]")
-    spread = U[:, m].std(axis=0)
-    i = int(np.argmin(spread))
-    top = spread[-1]
-    H, V = float(z[m][i]), float(U[:, m][:, i].mean())
-    if not spread[i] < CROSSING_MAX_SPREAD * top:
+        return failed_fit(form, names, U.shape[0], f"no heights with u > 0 in [{zmin:.3g}, {zmax:.3g}] d")
+    rel = U[:, m].std(axis=0) / mean[m] / (us.std() / us.mean())
+    i = int(np.argmin(rel))
+    H, V = float(z[m][i]), float(mean[m][i])
+    if not rel[i] < CROSSING_MAX_SPREAD:
         return Fit(form, {"height": math.nan, "velocity": math.nan}, {"height": math.nan, "velocity": math.nan},
-                   U.shape[0], reason=f"profiles do not cross: the smallest spread of u ({spread[i]:.3g} at "
-                                      f"z = {H:.3g} d) is not below {CROSSING_MAX_SPREAD:g} of its spread at "
-                                      f"z = {zmax:g} d ({top:.3g})")
-    return Fit(form, {"height": H, "velocity": V}, {"height": math.nan, "velocity": float(spread[i])}, U.shape[0])
+                   U.shape[0], reason=f"profiles do not cross: in [{zmin:.3g}, {zmax:.3g}] d the relative spread of u "
+                                      f"is at least {rel[i]:.2f} of that of u_* (at z = {H:.3g} d), not below "
+                                      f"{CROSSING_MAX_SPREAD:g}", extra={"spread": float(rel[i]), "height_min": H})
+    return Fit(form, {"height": H, "velocity": V}, {"height": math.nan, "velocity": float(U[:, m][:, i].std())},
+               U.shape[0], extra={"spread": float(rel[i])})
 
 
 # ---- profiles at several √(Θ/Θ_d) (Figs. 7, 9, 10) ------------------------------
@@ -1341,8 +1509,10 @@ def exchange_time(t, u_snapshots, area: float, threshold: float = 0.5, max_lag: 
     -------
     Fit
         As :func:`exchange_fit`, with ``extra`` holding the decay (``lag``, ``n_t``,
-        ``n_t_err``, ``ensemble``); NaN with a reason when the ensemble holds fewer than
-        :data:`MIN_ENSEMBLE` grains on average.
+        ``n_t_err``, ``ensemble``) and the ``record`` length; NaN with a reason when the
+        ensemble holds fewer than :data:`MIN_ENSEMBLE` grains on average; the values kept
+        but flagged "too short" when the record is shorter than
+        :data:`EXCHANGE_MIN_RECORD` decay times.
     """
     lag, nt, err, size = exchange_decay_averaged(t, u_snapshots, area, threshold, max_lag)
     decay = {"lag": lag, "n_t": nt, "n_t_err": err, "ensemble": size}
@@ -1353,4 +1523,10 @@ def exchange_time(t, u_snapshots, area: float, threshold: float = 0.5, max_lag: 
                               f"{MIN_ENSEMBLE} make no decay to fit")
     else:
         f = exchange_fit(lag, nt, err if np.all(np.isfinite(err)) and np.all(err > 0) else None)
-    return Fit(f.form, f.values, f.errors, f.n_points, f.chi2_red, f.reason, extra=decay)
+    record = float(np.ptp(np.asarray(t, float))) if len(t) else 0.0
+    decay["record"] = record
+    reason = f.reason
+    if f.ok and record < EXCHANGE_MIN_RECORD * f["exchange_time"]:
+        reason = (f"too short: the record of {record:.3g} sqrt(d/g) is {record / f['exchange_time']:.1f} decay times "
+                  f"(T_ex = {f['exchange_time']:.3g} fitted); a measurement needs {EXCHANGE_MIN_RECORD:g}")
+    return Fit(f.form, f.values, f.errors, f.n_points, f.chi2_red, reason, extra=decay)

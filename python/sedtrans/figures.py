@@ -132,9 +132,10 @@ def fig3_4(store=None, curves=None):
 
 
 def fig5(store=None, curves=None):
-    """Fig. 5: q_sat/√Θ against Θ in water, q_sat against Θ in air; the fits of Eqs. 40 and
-    46, the up branch (open), and literature laws (Meyer-Peter & Müller 1948, Wong &
-    Parker 2006; Bagnold 1941, Kawamura 1951)."""
+    """Fig. 5: q_sat/√Θ against Θ in water, q_sat against Θ in air; the fits of Eq. 40 and of
+    the flux law with a free zero (:func:`paper.threshold`), the up branch (open), and
+    literature laws (Meyer-Peter & Müller 1948, Wong & Parker 2006; Bagnold 1941, Kawamura
+    1951)."""
     curves = curves or paper.flux_curves(store)
     fig, ax = _panels(2)
     for a, (s, c) in zip(ax, _water_air(curves)):
@@ -156,9 +157,10 @@ def fig5(store=None, curves=None):
         if m.ok and water:
             a.plot(th, analysis.bed_load_flux(th, m["shields_threshold"], m["mu_d"], m["mu_s"], phi) /
                    np.sqrt(np.maximum(th, 1e-12)), "k-", lw=1, label=f"Eq. 40 fit, Θ_d = {m['shields_threshold']:.3g}")
-        elif m.ok:
-            a.plot(th, analysis.saltation_flux(th, m["shields_threshold"], m["amplitude"]), "k-", lw=1,
-                   label=f"Eq. 46 fit, Θ_d = {m['shields_threshold']:.3g}")
+        elif m.ok:   # the flux law with a free zero (paper.threshold); beta = 1 is Eq. 46
+            law = m["amplitude"] * th ** (m["exponent"] - 1.0) * np.clip(th - m["shields_threshold"], 0.0, None)
+            a.plot(th, law, "k-", lw=1, label=f"A Θ^(β−1)(Θ − Θ_d) fit, β = {m['exponent']:.2f}, "
+                                           f"Θ_d = {m['shields_threshold']:.3g}")
         names = [n for n, (regime, _) in laws.LAWS.items() if (regime == "bed load") == water]
         for k, name in enumerate(names):
             f = getattr(laws, name)
@@ -169,8 +171,9 @@ def fig5(store=None, curves=None):
             a.axvline(thd["shields_threshold"], color="0.6", lw=0.8, ls="-.")
         a.set_xlabel(r"$\Theta$")
         a.set_ylabel(r"$q_{sat}/\sqrt{\Theta}$" if water else r"$q_{sat}$")
-        a.set_title(f"s = {s:g}: β = {c['exponent']['exponent']:.2f} ± {c['exponent'].error('exponent'):.2f}",
-                    fontsize=9)
+        lin = c["linearity"]
+        a.set_title(f"s = {s:g}: slope change over Θ ≥ 2Θ_d {lin['slope_change']:.2f} ± "
+                    f"{lin.error('slope_change'):.2f}; β = {c['exponent']['exponent']:.2f}", fontsize=8)
         a.set_ylim(0, 1.3 * float(np.nanmax(t["q_sat"] / scale)) if np.nanmax(t["q_sat"]) > 0 else 1)
         a.legend(fontsize=6, frameon=False)
     fig.tight_layout()
@@ -247,12 +250,13 @@ def fig7(store=None, curves=None):
 
 
 def fig8(store=None, curves=None):
-    """Fig. 8: λ/d and ⟨w²⟩/gd at Θ ≈ 2 Θ_d against ρ_p/ρ_f; λ = d and λ ∝ s d."""
+    """Fig. 8: λ/d and ⟨w²⟩/gd of the moving grains (u > √(gd)/2) at Θ ≈ 2 Θ_d against ρ_p/ρ_f;
+    λ = d and λ ∝ s d."""
     layers = paper.transport_layers(store, curves)
     fig, (ax,) = _panels(1, 5.0, 3.8)
     s = layers["density_ratio"]
     ax.loglog(s, layers["lambda"], "ko", label=r"$\lambda/d$")
-    ax.loglog(s, layers["w2"], "ko", mfc="none", label=r"$\langle w^2\rangle/gd$")
+    ax.loglog(s, layers["w2"], "ko", mfc="none", label=r"$\langle w^2\rangle/gd$, u > $\sqrt{gd}/2$")
     x = np.geomspace(1.5, 3000, 50)
     ax.loglog(x, np.ones_like(x), "k--", lw=0.8, label="d")
     sc = layers["scaling"]

@@ -1,4 +1,4 @@
-"""The paper's results measured on a campaign store (Figs. 1-14, issue 10).
+"""The paper's results measured on a campaign store, each as the paper defines it (Figs. 1-14).
 
 A *store* is a directory of sweeps (:func:`sedtrans.results.read_store`), named as in
 ``reproduce/quick`` and ``reproduce/full``: ``water`` (s = 2), ``air`` (s = 2000),
@@ -6,14 +6,18 @@ A *store* is a directory of sweeps (:func:`sedtrans.results.read_store`), named 
 exchange time).  The functions here gather the runs of a store by density ratio,
 call :mod:`sedtrans.analysis` and return numbers; :mod:`sedtrans.figures` draws them
 and :mod:`sedtrans.reproduce` tabulates them against the paper's values
-(:data:`PAPER`) with a verdict computed from the numbers (:func:`verdict`).
+(:data:`PAPER`: each value as the paper states it, its kind, and the tolerance that
+reading supports, with the reason) with a verdict computed from the numbers
+(:func:`verdict`).
 
 Rules used throughout (each stated where it is used):
 - the *moving* branch of a walk (``down``, or runs outside a walk) carries the
   curves; the ``up`` branch (from rest) only shows hysteresis;
 - a run transports when Eq. 32 counts at least one moving grain in its box;
-- Θ_d is the zero of the line of Fig. 5 through the four lowest transporting runs:
-  q_sat/√Θ against Θ for s ≤ 10 (Eq. 41's form), q_sat against Θ above (Eq. 46's);
+- Θ_d is a joint fit to every transporting run (:func:`threshold`): Eq. 40 for
+  s ≤ 10, the flux law q_sat = A Θ^(β−1) (Θ − Θ_d) with a free zero above;
+- the flux law is read above :data:`FLUX_LAW_MIN_RATIO` Θ_d (Fig. 5, Eq. 41 as the
+  large-Θ form of Eq. 40);
 - a quantity "at Θ = 2 Θ_d" (Fig. 8) is the run nearest √(Θ/Θ_d) = √2.
 """
 from __future__ import annotations
@@ -25,57 +29,151 @@ from pathlib import Path
 
 import numpy as np
 
-from . import analysis
+from . import analysis, blocking
 from .column import ColumnGrid, ColumnParams, Column, clear_fluid_profile, drag_linearised
 from .results import SweepTable, read_store
 from .paths import repo_root
 from .units import viscosity
 
-__all__ = ["PAPER", "Headline", "verdict", "default_store", "load", "by_density_ratio", "moving", "threshold",
-           "smooth_wall", "static_bed_roughness", "flux_curves", "transport_layers", "friction", "roughness",
-           "run_roughness", "exchange", "headlines", "BED_LOAD_MAX_S"]
+__all__ = ["PAPER", "KINDS", "PaperValue", "Headline", "verdict", "default_store", "load", "by_density_ratio",
+           "moving", "threshold", "smooth_wall", "static_bed_roughness", "flux_curves", "transport_layers",
+           "friction", "roughness", "run_roughness", "focal_crossing", "exchange", "headlines", "BED_LOAD_MAX_S",
+           "FLUX_LAW_MIN_RATIO", "UBAR_RATIO_RANGE", "MIN_PROFILE_GRAINS", "FOCAL_HEIGHT_FACTOR"]
 
-#: Density ratios up to this use the bed-load form of Fig. 5a for Θ_d (the paper: the
-#: bed-load properties hold for s ≲ 10, Sec. VI).
+#: Density ratios up to this use the bed-load forms (Eq. 40, Fig. 5a's q_sat/√Θ): the
+#: paper: the bed-load properties hold for s ≲ 10 (Sec. VI).
 BED_LOAD_MAX_S = 10.0
 #: A run transports when Eq. 32 counts at least this many moving grains in its box (n A):
 #: a bed at rest creeps with n A of 0.02-0.05 (the quick trial: s = 200 at Θ = 0.05, s = 20
 #: at 0.06, s = 2000 at 0.006), a small but positive q_sat that is not transport.
 MIN_MOVING_GRAINS = 1.0
+#: The flux law of Fig. 5 is read over Θ ≥ this many Θ_d: Eq. 41 is the large-Θ form of
+#: Eq. 40 (and Eq. 46 the paper's asymptotic scaling in air, Sec. III.B "asymptotically").
+FLUX_LAW_MIN_RATIO = 2.0
+#: ū's dependence on u_* (Fig. 13) is the log-slope d ln ū / d ln u_* over this range of
+#: √(Θ/Θ_d) = u_*/u_*d, the same in both media: the range the water runs cover (Θ ≤ 0.5
+#: with Θ_d ≈ 0.12 reaches 2.04), so that water and air compare over one range.
+UBAR_RATIO_RANGE = (1.0, 2.0)
+#: A run at Θ ≈ 2 Θ_d whose box holds fewer moving grains than this (n A, Eq. 32) gives
+#: λ and ⟨w²⟩ from the hops of a few grains: flagged beside the result.
+MIN_PROFILE_GRAINS = 10.0
+#: The crossing of the u(z) profiles is the focal point of Eq. 47 when its height is
+#: within this factor of the H_f that Eq. 47 fits to z0(u_*): a factor 2 in H_f moves
+#: every z0 by a factor 2, a displacement plain on Fig. 11's logarithmic axis.
+FOCAL_HEIGHT_FACTOR = 2.0
 
-#: The paper's headline values (issue 10, item 5), with where they are stated.
+#: The kinds of the paper's values.
+KINDS = {"stated": "stated number", "rounded": "rounded classical value", "figure": "reading of a figure",
+         "model": "the paper's model evaluated"}
+
+
+@dataclass(frozen=True)
+class PaperValue:
+    """One of the paper's values: as the paper states it, where, its kind, the tolerance
+    that reading supports and why.
+
+    ``value`` None: computed from the paper's model for each store (kind ``model``; the
+    headline says with which numbers).  The verdict band is ``band`` (absolute) when given,
+    else ``tolerance`` × |value|, and never narrower than 2 σ of our value."""
+
+    value: float | None
+    where: str
+    kind: str
+    reason: str
+    tolerance: float | None = None
+    band: float | None = None
+    text: str = ""          # the claim in words when not a number ("none", "> 0", ...)
+
+    def __post_init__(self):
+        if self.kind not in KINDS:
+            raise ValueError(f"kind = {self.kind!r}: must be one of {sorted(KINDS)}")
+
+
+#: The paper's headline values (Durán, Andreotti & Claudin 2012).
 PAPER = {
-    "rc_vs_van_driest": (0.0, "Fig. 1: Eq. 20 with R_c = 7 matches van Driest (R_vD = 26) 'quantitatively'"),
-    "z0_smooth": (0.1, "Sec. II.D.1: z0 = 0.1 nu/u_* over a smooth wall (Fig. 2, small d u_*/nu)"),
-    "z0_rough": (0.2, "Sec. II.D.2: z0 converges to about d/5 for large d u_*/nu (Fig. 2)"),
-    "exponent_water": (1.5, "Fig. 5a: q_sat ~ Theta^(3/2) in water"),
-    "exponent_air": (1.0, "Fig. 5b: q_sat ~ Theta in air"),
-    "threshold_water": (0.12, "Sec. III.B: Theta_d = 0.12 at s = 2"),
-    "threshold_air": (0.004, "Sec. III.B: Theta_d = 0.004 at s = 2000"),
-    "threshold_trend": (-0.49, "Fig. 6: Theta_d falls with s (the exponent of the power law through 0.12 at s = 2 "
-                               "and 0.004 at 2000)"),
-    "lambda_water_min": (0.5, "Sec. III.C: lambda from about d/2 ..."),
-    "lambda_water_max": (1.0, "... to d in water"),
-    "lambda_air": (50.0, "Sec. III.C: lambda about 50 d in air, roughly independent of u_*"),
-    "lambda_exponent": (1.0, "Fig. 8: lambda proportional to (rho_p/rho_f) d at large s"),
-    "focal_air": (1.0, "Figs. 10b-11: a focal point in air (Eq. 47)"),
-    "focal_water": (0.0, "Figs. 10a-11: no focal point in bed load"),
-    "mu_d_water": (1.0, "Fig. 12: mu_d = 1 (Eq. 39)"),
-    "mu_d_air": (1.0, "Fig. 12: mu_d = 1 in saltation too"),
-    "u_slope_water": (1.0, "Fig. 13: u_bar linear in sqrt(Theta/Theta_d) in water (Eq. 38): a slope > 0"),
-    "u_change_air": (0.0, "Fig. 13: u_bar roughly constant in air (Eq. 45)"),
-    "mu_ratio": (6.0, "Sec. IV.C.2: mu_s = 6 mu_d"),
-    "exchange_time": (70.0, "Fig. 14c: T_ex = 70 sqrt(d/g)"),
-    "exchange_over_saturation": (10.0, "Sec. V.B: T_ex at least an order of magnitude above T_sat (Eq. 51)"),
+    "rc_vs_van_driest": PaperValue(
+        0.0, "Fig. 1: Eq. 20 with R_c = 7 against van Driest's Eq. 21 (R_vD = 26), 'quantitative agreement'",
+        "figure", "the two curves of Fig. 1 coincide on its linear u+ axis: a difference of 5% of u+ would show",
+        band=0.05, text="quantitative"),
+    "z0_smooth_closure": PaperValue(
+        None, "Fig. 2, Sec. II.D.1: at small d u_*/nu a static bed is a smooth wall, z0 u_*/nu the smooth-wall value "
+        "of the model's own closure (Eq. 20, R_c = 7, kappa = 0.4; van Driest with R_vD = 26 in the note)",
+        "model", "fitted over the same range of z u_*/nu as ours; the band is how much the closure's own value moves "
+        "between that range and 300-3000 (a log fit's systematic)"),
+    "z0_smooth": PaperValue(
+        0.1, "Sec. II.D.1: 'z0 = 0.1 nu/u_*' over a smooth wall (the classical value)", "rounded",
+        "kept from before: one significant figure alone would allow 50%; the sharp test is the closure's own value "
+        "(the row above)", tolerance=0.3),
+    "z0_rough": PaperValue(
+        0.2, "Sec. II.D.2: z0 'converges to about d/5' for large d u_*/nu (Fig. 2)", "figure",
+        "read off Fig. 2's logarithmic axis at its largest d u_*/nu; kept from before", tolerance=0.5),
+    "flux_linearity_water": PaperValue(
+        0.0, "Fig. 5a, Eq. 41: q_sat/sqrt(Theta) linear in Theta (the large-Theta form of Eq. 40); measured as the "
+        "relative change of its slope over Theta >= 2 Theta_d", "figure",
+        "the paper reads its own Eq. 40 curve (the full line of Fig. 5a) as linear: the band is how much Eq. 40 "
+        "with the paper's values (Theta_d = 0.12, mu_s = 6 mu_d) bends q/sqrt(Theta) over the same Theta", text="linear"),
+    "local_exponent_water": PaperValue(
+        None, "Fig. 5a, Eq. 40: the local exponent beta of q_sat ~ Theta^(beta-1) (Theta - Theta_d) over Theta >= "
+        "2 Theta_d, against Eq. 40 at our Theta_d and mu_s/mu_d (from u_bar, Fig. 13) on the same Theta",
+        "model", "a computed value compared like with like: 2 sigma of the difference (ours and the model's "
+        "propagated errors), no further tolerance"),
+    "flux_linearity_air": PaperValue(
+        0.0, "Fig. 5b, Eq. 46: q_sat linear in Theta ('scales asymptotically as Theta'); the relative change of its "
+        "slope over Theta >= 2 Theta_d", "model",
+        "Eq. 46 is a line and the paper draws it through its air points: no bend beyond 2 sigma", text="linear"),
+    "threshold_water": PaperValue(
+        0.12, "Sec. III.B: Theta_d = 0.12 at s = 2 (the zero of the flux); ours the Eq. 40 fit to every moving run",
+        "stated", "the paper states no error; 30%, kept from before", tolerance=0.3),
+    "threshold_air": PaperValue(
+        0.004, "Sec. III.B: Theta_d = 0.004 at s = 2000; ours the flux law with a free zero fitted to every moving run",
+        "stated", "the paper states no error; 50%, kept from before", tolerance=0.5),
+    "threshold_trend": PaperValue(
+        -0.49, "Fig. 6: Theta_d falls with s (the exponent of the power law through 0.12 at s = 2 and 0.004 at 2000)",
+        "stated", "derived from two stated numbers over three decades of s; 30%, kept from before", tolerance=0.3),
+    "lambda_water": PaperValue(
+        0.75, "Sec. III.C: lambda 'from about d/2 to d' in water", "stated",
+        "'about' d/2 and d: every run within 0.3-1.5 d, kept from before", text="0.5-1"),
+    "lambda_air": PaperValue(
+        50.0, "Sec. III.C: lambda about 50 d in air, roughly independent of u_*", "stated",
+        "'about 50 d', 'roughly': 50%, kept from before", tolerance=0.5),
+    "lambda_exponent": PaperValue(
+        1.0, "Fig. 8: lambda proportional to (rho_p/rho_f) d at large s", "figure",
+        "a slope read off a log-log figure over s = 100-2000: 0.2, kept from before", tolerance=0.2),
+    "hop_height": PaperValue(
+        1.0, "Fig. 8, Sec. III.C: lambda 'effectively determined by the average hop height <w^2>/g' for s >~ 10; "
+        "ours lambda g/<w^2> (geometric mean over s >= 10), <w^2> over the grains moving faster than sqrt(gd)/2 "
+        "(the paper's criterion of Sec. V.B)", "figure",
+        "lambda/d and <w^2>/gd are drawn on one logarithmic axis spanning three decades: equal within 50%",
+        tolerance=0.5),
+    "focal_air": PaperValue(
+        1.0, "Figs. 10b-11, Eq. 47: a focal point in air, where the u(z) profiles cross", "figure",
+        "the crossing above the height of maximum transport, its height within a factor "
+        f"{FOCAL_HEIGHT_FACTOR:g} of Eq. 47's H_f", text="yes"),
+    "focal_water": PaperValue(
+        0.0, "Figs. 10a-11: no focal point in bed load ('Eq. (47) does not reproduce the data' below s ~ 10)",
+        "figure", "as for air: no crossing, or one that Eq. 47 does not place", text="none"),
+    "mu_d_water": PaperValue(1.0, "Fig. 12, Eq. 39: mu_d = 1 ('has the same value ~ 1')", "stated",
+                             "'~ 1': 50%, kept from before", tolerance=0.5),
+    "mu_d_air": PaperValue(1.0, "Fig. 12: mu_d = 1 in saltation too", "stated", "'~ 1': 50%, kept from before",
+                           tolerance=0.5),
+    "ubar_log_slope_water": PaperValue(
+        None, "Fig. 13, Eq. 38: u_bar linear in sqrt(Theta/Theta_d); the log-slope d ln u_bar / d ln u_* over "
+        f"{UBAR_RATIO_RANGE[0]:g} < sqrt(Theta/Theta_d) <= {UBAR_RATIO_RANGE[1]:g}, against Eq. 38 with the paper's "
+        "mu_s = 6 mu_d on the same sqrt(Theta/Theta_d)", "model",
+        "Fig. 13 tells Eq. 38 from Eq. 45 (a log-slope of 0) and no finer: the band is half Eq. 38's log-slope"),
+    "ubar_log_slope_air": PaperValue(
+        0.0, "Fig. 13, Eq. 45: u_bar 'roughly constant' in air; the log-slope d ln u_bar / d ln u_* over "
+        f"{UBAR_RATIO_RANGE[0]:g} < sqrt(Theta/Theta_d) <= {UBAR_RATIO_RANGE[1]:g}", "figure",
+        "'roughly constant' tells Eq. 45 from Eq. 38 and no finer: the band is half Eq. 38's log-slope (paper's "
+        "mu_s = 6 mu_d) on the same sqrt(Theta/Theta_d)", text="about 0"),
+    "mu_ratio": PaperValue(6.0, "Sec. IV.C.2: mu_s '~ 6 times larger than' mu_d", "stated",
+                           "'~ 6': 50%, kept from before", tolerance=0.5),
+    "exchange_time": PaperValue(70.0, "Fig. 14c: T_ex = 70 sqrt(d/g) ('a mean value')", "stated",
+                                "the paper states no error; 50%, kept from before", tolerance=0.5),
+    "exchange_over_saturation": PaperValue(
+        10.0, "Sec. V.B: T_ex 'larger at least by one order of magnitude' than T_sat (Eq. 51)", "stated",
+        "'at least': ours >= 10 - 2 sigma", text=">= 10"),
 }
-
-#: Relative tolerance of each comparison: our value agrees when the paper's lies within
-#: max(2 sigma, tolerance x paper) of it.  Thresholds and friction coefficients are read
-#: off fits the paper does not detail (30-50%); exponents are asymptotic claims over a
-#: finite range (0.2 absolute).
-TOLERANCE = {"z0_smooth": 0.3, "z0_rough": 0.5, "exponent_water": 0.15, "exponent_air": 0.2,
-             "threshold_water": 0.3, "threshold_air": 0.5, "threshold_trend": 0.3, "lambda_air": 0.5,
-             "lambda_exponent": 0.2, "mu_d_water": 0.5, "mu_d_air": 0.5, "mu_ratio": 0.5, "exchange_time": 0.5}
 
 
 @dataclass
@@ -90,16 +188,20 @@ class Headline:
     error: float
     setup: str
     verdict: str
-    note: str = ""
-    paper_text: str = ""   # the paper's claim when it is not a number ("> 0", "none", ...)
+    note: str = ""          # where the paper's value comes from
+    paper_text: str = ""    # the paper's claim when it is not a number ("> 0", "none", ...)
+    kind: str = ""          # KINDS value
+    tolerance: str = ""     # the band used and its reason
+    caveat: str = ""        # what the reader must know about ours (few grains, no plateau, ...)
 
 
 def verdict(ours: float, error: float, paper: float, tolerance: float | None = None, *, at_least: bool = False,
-            reason: str = "") -> str:
+            reason: str = "", band: float | None = None) -> str:
     """A one-line verdict from the numbers alone.
 
-    ``agrees`` when |ours − paper| ≤ max(2 σ, tolerance × |paper|) (or, with
-    ``at_least``, ours ≥ paper − 2σ); otherwise ``differs`` with the ratio and the
+    ``agrees`` when |ours − paper| ≤ max(2 σ, ``band``) (``band`` defaults to
+    ``tolerance`` × |paper|; or, with ``at_least``, ours ≥ paper − 2σ); otherwise
+    ``differs`` with the ratio (or the difference, for a paper value of 0) and the
     distance in σ; ``not measured`` with the reason when ours is NaN.
     """
     if not np.isfinite(ours):
@@ -109,9 +211,11 @@ def verdict(ours: float, error: float, paper: float, tolerance: float | None = N
         ok = ours >= paper - 2 * err
         return (f"agrees: {ours:.3g} >= {paper:.3g}" if ok else
                 f"differs: {ours:.3g} < {paper:.3g}" + (f" by {(paper - ours) / err:.1f} sigma" if err > 0 else ""))
-    band = max(2 * err, (tolerance or 0.0) * abs(paper))
-    if abs(ours - paper) <= band:
-        return f"agrees (within {band:.2g}: " + (f"2 sigma" if band == 2 * err else f"{tolerance:.0%}") + ")"
+    allowed = band if band is not None else (tolerance or 0.0) * abs(paper)
+    within = max(2 * err, allowed)
+    if abs(ours - paper) <= within:
+        how = "2 sigma" if within == 2 * err else (f"{tolerance:.0%}" if band is None else f"band {allowed:.2g}")
+        return f"agrees (within {within:.2g}: {how})"
     ratio = f"ours/paper = {ours / paper:.2f}" if paper != 0 else f"ours - paper = {ours - paper:.3g}"
     sig = f", {abs(ours - paper) / err:.1f} sigma" if err > 0 else ""
     return f"differs: {ratio}{sig}"
@@ -196,36 +300,52 @@ def by_density_ratio(store=None, branch: str = "moving") -> dict:
     return out
 
 
-#: Θ_d is extrapolated from this many of the lowest-Θ runs that transport: the curve of
-#: Fig. 5 is a line only near threshold (the quick trial's air flux is convex over
-#: 0.01-0.3, local exponent 1.3, and a line through all of it crosses zero at 3 Θ_d).
-NEAR_THRESHOLD_POINTS = 4
-
-
 def threshold(table: SweepTable, density_ratio: float) -> analysis.Fit:
-    """Θ_d of one density ratio: the zero of the line of Fig. 5 (``eq41``, q_sat/√Θ, for
-    s ≤ :data:`BED_LOAD_MAX_S`; ``eq46``, q_sat, above) through the
-    :data:`NEAR_THRESHOLD_POINTS` lowest-Θ moving runs that transport."""
-    form = "eq41" if density_ratio <= BED_LOAD_MAX_S else "eq46"
+    """Θ_d of one density ratio from a joint fit to every moving run that transports, which
+    does not depend on which runs are the lowest: Eq. 40 for s ≤ :data:`BED_LOAD_MAX_S`
+    (:func:`analysis.fit_bed_load_flux`, Θ_d, μ_d and μ_s together), the flux law
+    q_sat = A Θ^(β−1) (Θ − Θ_d) with a free zero and exponent above
+    (:func:`analysis.fit_flux_law`).  The paper defines Θ_d as the zero of the flux
+    (Sec. III.B)."""
     t = table.select(table["transport"])
-    low = np.argsort(t["shields"], kind="stable")[:NEAR_THRESHOLD_POINTS]
-    return analysis.dynamic_threshold(t["shields"][low], t["q_sat"][low], t["q_sat_err"][low], form=form)
+    if density_ratio <= BED_LOAD_MAX_S:
+        phi = float(np.nanmean(t["phi_bed"])) if len(t) else 0.57
+        return analysis.fit_bed_load_flux(t["shields"], t["q_sat"], t["q_sat_err"], phi_bed=phi)
+    return analysis.fit_flux_law(t["shields"], t["q_sat"], t["q_sat_err"])
+
+
+def _plateau(path) -> bool:
+    """Whether the q_sat error of a result reached its plateau (:mod:`sedtrans.blocking`):
+    its attribute, or for an older result, the window of its time series."""
+    from .results import read_result
+    r = read_result(path)
+    if "q_sat_plateau" in r.attrs:
+        return bool(r.attrs["q_sat_plateau"])
+    ts = r.timeseries
+    return blocking.window(ts["t"], ts["q"], float(r.summary["t_steady"]), float(r.summary["t_end"])).plateau
 
 
 def setup(table: SweepTable) -> str:
-    """Box, averaging time and seeds of a set of runs, for the table."""
+    """Box, averaging time, seeds and the error plateaus of a set of runs, for the table."""
     if table is None or not len(table):
         return "no runs"
     lengths = sorted({f"{a:g} x {b:g} d" for a, b in zip(table["length"], table["width"])})
     avg = table["t_end"] - table["t_steady"]
     seeds = len(np.unique(table["seed"]))
+    paths = [p for p in table.result_paths if p is not None]
+    plateaus = sum(_plateau(p) for p in paths)
     return (f"box {', '.join(lengths)}; averaging {np.nanmin(avg):.0f}-{np.nanmax(avg):.0f} sqrt(d/g); "
-            f"{len(table)} runs, {seeds} seed(s)")
+            f"{len(table)} runs, {seeds} seed(s); q_sat error plateau in {plateaus} of {len(paths)}")
 
 
 # ---- Figs. 1-2: the column alone ---------------------------------------------------
 
-def smooth_wall(zmax: float = 2e4) -> dict:
+#: z0⁺ of a smooth wall is fitted over this range of z⁺ unless told (Fig. 1: the log law
+#: from z⁺ ≈ 30-50 on, Pope, Turbulent Flows, Sec. 7.1.4; one decade).
+SMOOTH_WALL_FIT = (300.0, 3000.0)
+
+
+def smooth_wall(zmax: float = 2e4, fit_range: tuple = SMOOTH_WALL_FIT) -> dict:
     """Fig. 1: u⁺(z⁺) over a smooth wall with Eq. 20 (R_c = 7) and with van Driest's Eq. 21
     (R_vD = 26), in wall units (ν = u_* = 1), from the column solver.
 
@@ -234,7 +354,7 @@ def smooth_wall(zmax: float = 2e4) -> dict:
     dict
         ``z``, ``u_differential``, ``u_vandriest``, ``max_difference`` (largest |Δu⁺|),
         ``relative_difference`` (largest |Δu⁺|/u⁺ over z⁺ ≥ 1) and ``z0_differential``,
-        ``z0_vandriest`` (z0⁺ of the log law over 300 ≤ z⁺ ≤ 3000).
+        ``z0_vandriest`` (z0⁺ of the log law over ``fit_range`` of z⁺).
     """
     grid = ColumnGrid(0.0, zmax, 0.02, 2.0, 1.02)
     prof = {m: clear_fluid_profile(ColumnParams(rho=1.0, nu=1.0, ustar=1.0, mixing=m), grid)
@@ -243,9 +363,9 @@ def smooth_wall(zmax: float = 2e4) -> dict:
     a, b = prof["differential"].u, prof["vandriest"].u
     m = z >= 1.0
     out = {"z": z, "u_differential": a, "u_vandriest": b, "max_difference": float(np.max(np.abs(a - b))),
-           "relative_difference": float(np.max(np.abs(a - b)[m] / b[m]))}
+           "relative_difference": float(np.max(np.abs(a - b)[m] / b[m])), "fit_range": tuple(fit_range)}
     for k, p in prof.items():
-        out[f"z0_{k}"] = analysis.log_layer_fit(p.z, p.u, 1.0, 300.0, 3000.0)["z0"]
+        out[f"z0_{k}"] = analysis.log_layer_fit(p.z, p.u, 1.0, *fit_range)["z0"]
     return out
 
 
@@ -266,11 +386,11 @@ def static_bed_roughness(roughness_reynolds=None, phi_bed: float = 0.57, phi_pro
     Returns
     -------
     dict
-        ``roughness_reynolds`` d u_*/ν, ``z0`` (in d), ``z0_plus`` (z0 u_*/ν) and the fit
-        reasons (empty when fine).
+        ``roughness_reynolds`` d u_*/ν, ``z0`` (in d), ``z0_plus`` (z0 u_*/ν), the fit
+        reasons (empty when fine) and ``fit_plus``, each fit's range of z u_*/ν.
     """
     re = np.geomspace(0.1, 300.0, 12) if roughness_reynolds is None else np.asarray(roughness_reynolds, float)
-    z0, reasons = [], []
+    z0, reasons, ranges = [], [], []
     for r in re:
         nu = 1.0 / r                               # u_* = d = 1
         visc = nu                                  # viscous length nu/u_*
@@ -293,28 +413,41 @@ def static_bed_roughness(roughness_reynolds=None, phi_bed: float = 0.57, phi_pro
         fit = analysis.log_layer_fit(prof.z, prof.u, 1.0, start, 10 * start)
         z0.append(fit["z0"])
         reasons.append(fit.reason)
+        ranges.append((start * r, 10 * start * r))  # z u_*/nu with u_* = 1, nu = 1/r
     z0 = np.array(z0)
-    return {"roughness_reynolds": re, "z0": z0, "z0_plus": z0 * re, "reasons": reasons}
+    return {"roughness_reynolds": re, "z0": z0, "z0_plus": z0 * re, "reasons": reasons, "fit_plus": ranges}
 
 
 # ---- Figs. 5-13: curves against Theta and s -----------------------------------------
 
+def _model_exponent(shields, shields_threshold: float, velocity_ratio: float):
+    """β of Eq. 40 read as the data are (:func:`analysis.flux_exponent` over Θ ≥
+    FLUX_LAW_MIN_RATIO Θ_d), with Θ_d and r = √(μ_d/μ_s) given (the amplitude drops out)."""
+    q = analysis.bed_load_flux(shields, shields_threshold, 1.0, 1.0 / velocity_ratio**2, 1.0)
+    return analysis.flux_exponent(shields, q, None, shields_threshold, min_ratio=FLUX_LAW_MIN_RATIO)["exponent"]
+
+
 def flux_curves(store=None) -> dict:
-    """Figs. 5-6: per density ratio, the moving runs, Θ_d (:func:`threshold`), the exponent
-    of q_sat (:func:`analysis.flux_exponent` over Θ ≥ 1.5 Θ_d), and the model: for s ≤ 10
-    the Eq. 40 fit over every transporting run, above it the Eq. 46 line of the threshold;
-    plus the trend of Θ_d with s (:func:`analysis.power_law_fit`)."""
+    """Figs. 5-6: per density ratio, the moving runs, Θ_d (:func:`threshold`), the flux law
+    read as the paper reads it over Θ ≥ :data:`FLUX_LAW_MIN_RATIO` Θ_d: the linearity of
+    q_sat/√Θ (s ≤ 10, Eq. 41) or of q_sat (above, Eq. 46) (:func:`analysis.flux_linearity`)
+    and the local exponent β of q_sat ∝ Θ^(β−1)(Θ − Θ_d) (:func:`analysis.flux_exponent`);
+    the model curve (the Θ_d fit); and the trend of Θ_d with s (:func:`analysis.power_law_fit`)."""
     out = {}
     for s, t in by_density_ratio(store).items():
         th = threshold(t, s)
-        beta = 1.5 if s <= BED_LOAD_MAX_S else 1.0
         tr = t.select(t["transport"])
-        exp = analysis.flux_exponent(tr["shields"], tr["q_sat"], tr["q_sat_err"], th["shields_threshold"],
-                                     th.error("shields_threshold")) if th.ok else \
-            analysis.Fit("", {"exponent": math.nan}, {"exponent": math.nan}, 0, reason=f"no threshold: {th.reason}")
-        model = analysis.fit_bed_load_flux(tr["shields"], tr["q_sat"], tr["q_sat_err"],
-                                           phi_bed=float(np.nanmean(t["phi_bed"]))) if s <= BED_LOAD_MAX_S else th
-        out[s] = {"table": t, "threshold": th, "exponent": exp, "model": model, "expected_exponent": beta}
+        td, tde = th["shields_threshold"], th.error("shields_threshold")
+        bed_load = s <= BED_LOAD_MAX_S
+        if th.ok:
+            lin = analysis.flux_linearity(tr["shields"], tr["q_sat"], tr["q_sat_err"], 1.5 if bed_load else 1.0,
+                                          FLUX_LAW_MIN_RATIO * td)
+            exp = analysis.flux_exponent(tr["shields"], tr["q_sat"], tr["q_sat_err"], td, tde,
+                                         min_ratio=FLUX_LAW_MIN_RATIO)
+        else:
+            lin = analysis.failed_fit("", ("slope_change", "zero", "amplitude"), 0, f"no threshold: {th.reason}")
+            exp = analysis.failed_fit("", ("exponent",), 0, f"no threshold: {th.reason}")
+        out[s] = {"table": t, "threshold": th, "linearity": lin, "exponent": exp, "model": th}
     s = np.array(list(out))
     td = np.array([v["threshold"]["shields_threshold"] for v in out.values()])
     tde = np.array([v["threshold"].error("shields_threshold") for v in out.values()])
@@ -322,28 +455,52 @@ def flux_curves(store=None) -> dict:
     return {"by_s": out, "trend": trend, "density_ratio": s, "threshold": td, "threshold_err": tde}
 
 
+def _moving_count(table: SweepTable, i: int) -> float:
+    """n A of run i: the moving grains in its box (Eq. 32)."""
+    return float(table["n"][i] * table["length"][i] * table["width"][i])
+
+
 def transport_layers(store=None, curves: dict | None = None) -> dict:
-    """Figs. 7-8: λ of the moving runs per density ratio, λ at Θ ≈ 2 Θ_d against s, its
-    scaling at large s (:func:`analysis.transport_layer_scaling`), and ⟨w²⟩."""
+    """Figs. 7-8: λ at Θ ≈ 2 Θ_d against s, its scaling at large s
+    (:func:`analysis.transport_layer_scaling`), and ⟨w²⟩ over the moving grains of the same
+    run (:func:`analysis.moving_vertical_energy` on its snapshots: u > √(gd)/2, Sec. V.B),
+    with the number of moving grains n A of each run (:data:`MIN_PROFILE_GRAINS`)."""
     curves = curves or flux_curves(store)
-    s_list, lam2, w2 = [], [], []
+    rows = []
     for s, c in curves["by_s"].items():
         th = c["threshold"]
         if not th.ok:
             continue
-        i = analysis.select_by_ratio(c["table"]["shields"], th["shields_threshold"], [math.sqrt(2.0)])
-        if i:
-            s_list.append(s)
-            lam2.append(c["table"]["lambda"][i[0]])
-            w2.append(c["table"]["w2"][i[0]])
-    s_arr = np.array(s_list)
-    return {"density_ratio": s_arr, "lambda": np.array(lam2), "w2": np.array(w2),
-            "scaling": analysis.transport_layer_scaling(s_arr, np.array(lam2))}
+        t = c["table"]
+        i = analysis.select_by_ratio(t["shields"], th["shields_threshold"], [math.sqrt(2.0)])
+        if not i:
+            continue
+        snap = t.result(i[0]).snapshots()
+        w2, w2e, _ = analysis.moving_vertical_energy(snap["t"], snap["vx"], snap["vz"]) if len(snap["t"]) else \
+            (math.nan, math.nan, 0.0)
+        rows.append((s, t["lambda"][i[0]], w2, w2e, _moving_count(t, i[0])))
+    s_arr, lam, w2, w2e, grains = (np.array(v, float) for v in zip(*rows)) if rows else [np.empty(0)] * 5
+    return {"density_ratio": s_arr, "lambda": lam, "w2": w2, "w2_err": w2e, "moving_grains": grains,
+            "scaling": analysis.transport_layer_scaling(s_arr, lam)}
+
+
+def _log_slope_range(x):
+    x = np.asarray(x, float)
+    return (x > UBAR_RATIO_RANGE[0]) & (x <= UBAR_RATIO_RANGE[1] + 1e-9)
+
+
+def _eq38_log_slope(x) -> float:
+    """d ln ū / d ln u_* of Eq. 38 with the paper's μ_s = 6 μ_d, read as the data are (a
+    log-log line over the same √(Θ/Θ_d))."""
+    x = np.asarray(x, float)
+    return analysis.power_law_fit(x, x - math.sqrt(1.0 / 6.0))["exponent"]
 
 
 def friction(store=None, curves: dict | None = None) -> dict:
     """Figs. 12-13: per density ratio, μ_d and μ_s/μ_d (:func:`analysis.friction_coefficients`
-    with the Θ_d of :func:`threshold`), and the relative change of ū over the runs."""
+    with the Θ_d of :func:`threshold`), and ū's log-slope d ln ū / d ln u_* over
+    :data:`UBAR_RATIO_RANGE` of √(Θ/Θ_d) (:func:`analysis.power_law_fit`) with Eq. 38's
+    (paper's μ_s = 6 μ_d) on the same points."""
     curves = curves or flux_curves(store)
     out = {}
     for s, c in curves["by_s"].items():
@@ -352,9 +509,15 @@ def friction(store=None, curves: dict | None = None) -> dict:
         tr = t.select(t["transport"])
         f = analysis.friction_coefficients(tr["shields"], tr["n"], tr["n_err"], tr["u_bar"], tr["u_bar_err"], s,
                                            shields_threshold=td)
-        u = t["u_bar"][t["transport"]]
-        change = float(np.ptp(u) / np.mean(u)) if len(u) > 1 else math.nan
-        out[s] = {"fit": f, "u_change": change, "threshold": td}
+        if td is not None and td > 0:
+            x = analysis.shear_velocity_ratio(tr["shields"], td)
+            r = _log_slope_range(x)
+            slope = analysis.power_law_fit(x[r], tr["u_bar"][r], tr["u_bar_err"][r])
+            model = _eq38_log_slope(x[r]) if r.sum() >= 2 else math.nan
+        else:
+            slope = analysis.failed_fit("", ("exponent", "prefactor"), 0, "no threshold")
+            model = math.nan
+        out[s] = {"fit": f, "log_slope": slope, "eq38_log_slope": model, "threshold": td}
     return out
 
 
@@ -368,18 +531,59 @@ def run_roughness(result) -> analysis.Fit:
                                       nu=viscosity(s, float(sc["reynolds"])))
 
 
+def focal_crossing(results, ustar) -> analysis.Fit:
+    """Where the time-averaged u(z) of runs at several u_* cross (Fig. 10):
+    :func:`analysis.profile_crossing` on their common heights, from above the highest
+    maximum of the flux density ϑ (the point of maximum transport of Fig. 10's insets,
+    "at about 1 d" in bed load: the dense layer and the bed, where every profile goes to
+    zero together, are not a focal point) up to the lowest column top."""
+    if len(results) < 3:
+        return analysis.profile_crossing(np.zeros(2), np.zeros((len(results), 2)), np.asarray(ustar)[:len(results)])
+    tops = [float(r.profiles["z"][-1]) for r in results]
+    zmax_transport = max(analysis.velocity_at_max_transport(r.grain_profiles["z"], r.grain_profiles["flux_density"],
+                                                           r.profiles["z"], r.profiles["u"])[0] for r in results)
+    zmin = max(zmax_transport, 0.1) if np.isfinite(zmax_transport) else 0.5
+    z = np.geomspace(zmin, min(tops), 400)
+    U = np.array([np.interp(z, r.profiles["z"], r.profiles["u"]) for r in results])
+    return analysis.profile_crossing(z, U, ustar, zmin)
+
+
 def roughness(store=None) -> dict:
-    """Fig. 11: per density ratio, z0 (:func:`run_roughness`) against u_* of the moving runs
-    and the focal point (:func:`analysis.focal_point`), or the reason there is none."""
+    """Fig. 11 and the focal point of Figs. 10-11: per density ratio, z0 (:func:`run_roughness`)
+    against u_* of the moving runs, Eq. 47 fitted to it (:func:`analysis.focal_point`), the
+    crossing of their u(z) profiles (:func:`focal_crossing`), and the verdict on a focal
+    point: ``found`` when the profiles cross and Eq. 47's H_f is within
+    :data:`FOCAL_HEIGHT_FACTOR` of the crossing's height, with ``text`` saying why or why not."""
     out = {}
     for s, t in by_density_ratio(store).items():
         moving_runs = t.select(t["transport"])
-        fits = [run_roughness(moving_runs.result(i)) for i in range(len(moving_runs))]
+        results = [moving_runs.result(i) for i in range(len(moving_runs))]
+        fits = [run_roughness(r) for r in results]
         ustar = np.sqrt(moving_runs["shields"] * (s - 1.0))
         z0 = np.array([f["z0"] for f in fits])
-        out[s] = {"ustar": ustar, "z0": z0, "reasons": [f.reason for f in fits],
-                  "focal": analysis.focal_point(ustar, z0)}
+        focal = analysis.focal_point(ustar, z0)
+        cross = focal_crossing(results, ustar)
+        found, text = _focal_verdict(cross, focal)
+        out[s] = {"ustar": ustar, "z0": z0, "reasons": [f.reason for f in fits], "focal": focal, "crossing": cross,
+                  "found": found, "text": text}
     return out
+
+
+def _focal_verdict(cross: analysis.Fit, focal: analysis.Fit) -> tuple[float, str]:
+    """(1 found / 0 none / NaN not measurable, why)."""
+    eq47 = (f"Eq. 47: U_f = {focal['velocity']:.3g} sqrt(gd), H_f = {focal['height']:.3g} d" if focal.ok else
+            f"Eq. 47: {focal.reason}")
+    if not cross.ok:
+        if "do not cross" in cross.reason:
+            return 0.0, f"none: {cross.reason}; {eq47}"
+        return math.nan, cross.reason
+    at = f"profiles cross at z = {cross['height']:.3g} d, u = {cross['velocity']:.3g} sqrt(gd)"
+    if not focal.ok:
+        return 0.0, f"none: {at}, but {eq47}"
+    ratio = cross["height"] / focal["height"]
+    if 1.0 / FOCAL_HEIGHT_FACTOR <= ratio <= FOCAL_HEIGHT_FACTOR:
+        return 1.0, f"{at}; {eq47}"
+    return 0.0, f"none: {at}, a factor {max(ratio, 1 / ratio):.2g} from {eq47}"
 
 
 def exchange(store=None) -> dict:
@@ -403,62 +607,136 @@ def exchange(store=None) -> dict:
 
 # ---- the headline table --------------------------------------------------------------
 
+def _used_shields(c: dict) -> np.ndarray:
+    """The Θ of the transporting runs the flux law is read on (Θ ≥ FLUX_LAW_MIN_RATIO Θ_d)."""
+    t, th = c["table"], c["threshold"]
+    tr = t.select(t["transport"] & (t["q_sat"] > 0))
+    return np.sort(tr["shields"][tr["shields"] >= FLUX_LAW_MIN_RATIO * th["shields_threshold"]]) if th.ok else \
+        np.empty(0)
+
+
+def _few_grains(density_ratios, grains) -> str:
+    few = [f"s = {s:g}: n A = {g:.2g}" for s, g in zip(density_ratios, grains) if g < MIN_PROFILE_GRAINS]
+    return f"from runs with fewer than {MIN_PROFILE_GRAINS:g} moving grains ({'; '.join(few)})" if few else ""
+
+
 def headlines(store=None) -> list[Headline]:
-    """Every headline result of issue 10 (item 5): the paper's value, ours with its error,
-    the runs it comes from and the verdict of :func:`verdict`."""
+    """Every headline result, each as the paper defines it: the paper's value (:data:`PAPER`,
+    with its kind and tolerance), ours with its error, the runs it comes from and the
+    verdict of :func:`verdict`."""
     st = load(store)
     rows = []
 
-    def add(key, figure, what, ours, err, setup_text, *, reason="", at_least=False):
-        paper = PAPER[key][0]
-        rows.append(Headline(key, figure, what, paper, ours, err, setup_text,
-                             verdict(ours, err, paper, TOLERANCE.get(key), at_least=at_least, reason=reason),
-                             PAPER[key][1], f">= {paper:g}" if at_least else ""))
+    def add(key, figure, what, ours, err, setup_text, *, reason="", at_least=False, paper=None, band=None,
+            caveat=""):
+        pv = PAPER[key]
+        value = pv.value if paper is None else paper
+        band = pv.band if band is None else band
+        if value is None or not np.isfinite(value):
+            v = f"not measured: the paper's value could not be computed ({reason or 'no input'})"
+            value = math.nan
+        else:
+            v = verdict(ours, err, value, pv.tolerance, at_least=at_least, reason=reason, band=band)
+        tol = (f"band {band:.2g}" if band is not None else f"{pv.tolerance:.0%}" if pv.tolerance is not None else
+               "2 sigma") + f": {pv.reason}"
+        text = pv.text or (f">= {value:g}" if at_least else "")
+        rows.append(Headline(key, figure, what, value, ours, err, setup_text, v, pv.where, text, KINDS[pv.kind], tol,
+                             caveat))
 
     wall = smooth_wall()
-    rows.append(Headline("rc_vs_van_driest", "1", "largest u+ difference over u+, Eq. 20 (R_c = 7) vs van Driest",
-                         0.0, wall["relative_difference"], math.nan, "column solver, wall units",
-                         "agrees (below 5%)" if wall["relative_difference"] < 0.05 else
-                         f"differs: {wall['relative_difference']:.1%} > 5%", PAPER["rc_vs_van_driest"][1],
-                         "quantitative"))
+    add("rc_vs_van_driest", "1", "largest u+ difference over u+, Eq. 20 (R_c = 7) vs van Driest",
+        wall["relative_difference"], math.nan, "column solver, wall units")
     bed = static_bed_roughness([0.1, 100.0])
-    add("z0_smooth", "2", "z0 u_*/nu at d u_*/nu = 0.1", float(bed["z0_plus"][0]), math.nan,
-        "column solver, static bed (tanh phi step)", reason=bed["reasons"][0])
+    same = smooth_wall(fit_range=bed["fit_plus"][0])
+    closure, closure_wide = same["z0_differential"], wall["z0_differential"]
+    add("z0_smooth_closure", "2", "z0 u_*/nu at d u_*/nu = 0.1, against the closure over a smooth wall",
+        float(bed["z0_plus"][0]), math.nan, "column solver, static bed (tanh phi step)", reason=bed["reasons"][0],
+        paper=closure, band=abs(closure - closure_wide),
+        caveat=f"fitted over z u_*/nu = {bed['fit_plus'][0][0]:.3g}-{bed['fit_plus'][0][1]:.3g}; the smooth wall "
+               f"there: Eq. 20 {closure:.4g}, van Driest {same['z0_vandriest']:.4g}; over "
+               f"{SMOOTH_WALL_FIT[0]:g}-{SMOOTH_WALL_FIT[1]:g}: Eq. 20 {closure_wide:.4g}, van Driest "
+               f"{wall['z0_vandriest']:.4g}")
+    add("z0_smooth", "2", "z0 u_*/nu at d u_*/nu = 0.1, against the classical value", float(bed["z0_plus"][0]),
+        math.nan, "column solver, static bed (tanh phi step)", reason=bed["reasons"][0])
     add("z0_rough", "2", "z0/d at d u_*/nu = 100", float(bed["z0"][1]), math.nan,
         "column solver, static bed (tanh phi step)", reason=bed["reasons"][1])
 
     curves = flux_curves(st)
     by_s = curves["by_s"]
     water, air = by_s.get(2.0), by_s.get(2000.0)
+    no_runs = "no runs at this density ratio"
 
-    def pick(c, name, field="exponent"):
+    # Fig. 5: the flux law, as the paper reads it
+    if water is not None:
+        lin, used = water["linearity"], _used_shields(water)
+        phi = float(np.nanmean(water["table"]["phi_bed"]))
+        eq40 = analysis.flux_linearity(used, analysis.bed_load_flux(used, 0.12, 1.0, 6.0, phi), None, 1.5) \
+            if len(used) >= 4 else None
+        add("flux_linearity_water", "5a", "relative change of the slope of q_sat/sqrt(Theta) over Theta >= 2 Theta_d",
+            lin["slope_change"], lin.error("slope_change"), setup(water["table"]), reason=lin.reason,
+            band=abs(eq40["slope_change"]) if eq40 is not None and eq40.ok else 0.0,
+            caveat=(f"the line's zero (Eq. 41's Theta_d): {lin['zero']:.3g} +- {lin.error('zero'):.2g}; Eq. 40 with the "
+                    f"paper's values bends it by {eq40['slope_change']:.3g} on the same Theta"
+                    if lin.ok and eq40 is not None else ""))
+        fr_w = friction(st, curves).get(2.0)
+        th, mu = water["threshold"], fr_w["fit"] if fr_w else None
+        exp = water["exponent"]
+        model, model_err, why = math.nan, math.nan, exp.reason
+        if th.ok and mu is not None and np.isfinite(mu["mu_ratio"]) and mu["mu_ratio"] > 1 and len(used) >= 2:
+            p = np.array([th["shields_threshold"], mu["mu_ratio"]])
+            cov = np.diag([th.error("shields_threshold"), mu.error("mu_ratio")]) ** 2
+
+            def f(v):
+                return _model_exponent(used, v[0], 1.0 / math.sqrt(v[1]))
+
+            model, model_err = f(p), analysis._propagate(f, p, cov)
+        elif not why:
+            why = f"no mu_s/mu_d from u_bar: {mu.reason if mu is not None else 'no fit'}"
+        paper_eq40 = _model_exponent(used, 0.12, math.sqrt(1.0 / 6.0)) if len(used) >= 2 else math.nan
+        add("local_exponent_water", "5a", "local exponent beta of q_sat ~ Theta^(beta-1) (Theta - Theta_d), "
+            "Theta >= 2 Theta_d, s = 2", exp["exponent"],
+            math.hypot(exp.error("exponent"), model_err) if np.isfinite(model_err) else exp.error("exponent"),
+            setup(water["table"]), reason=why, paper=model, band=0.0,
+            caveat=(f"Eq. 40 at our Theta_d = {th['shields_threshold']:.3g} and mu_s/mu_d = {mu['mu_ratio']:.3g}: "
+                    f"{model:.3g} +- {model_err:.2g}; " if np.isfinite(model) else "")
+            + f"Eq. 40 at the paper's values (0.12, 6): {paper_eq40:.3g}; ours +- {exp.error('exponent'):.2g}")
+    else:
+        for key, fig in (("flux_linearity_water", "5a"), ("local_exponent_water", "5a")):
+            add(key, fig, "the flux law, s = 2", math.nan, math.nan, "no runs", reason=no_runs, paper=0.0)
+    if air is not None:
+        lin = air["linearity"]
+        add("flux_linearity_air", "5b", "relative change of the slope of q_sat over Theta >= 2 Theta_d, s = 2000",
+            lin["slope_change"], lin.error("slope_change"), setup(air["table"]), reason=lin.reason,
+            caveat=f"the line's zero: {lin['zero']:.3g} +- {lin.error('zero'):.2g}" if lin.ok else "")
+    else:
+        add("flux_linearity_air", "5b", "the flux law, s = 2000", math.nan, math.nan, "no runs", reason=no_runs)
+
+    for key, c, fig, what in (("threshold_water", water, "5a, 6", "Theta_d at s = 2 (Eq. 40 fitted to every moving run)"),
+                              ("threshold_air", air, "5b, 6",
+                               "Theta_d at s = 2000 (flux law with a free zero, every moving run)")):
         if c is None:
-            return math.nan, math.nan, f"no runs at this density ratio", "no runs"
-        f = c[name]
-        return f[field], f.error(field), f.reason, setup(c["table"])
-
-    for key, c, fig, what in (("exponent_water", water, "5a", "beta of q_sat ~ Theta^(beta-1) (Theta - Theta_d), s = 2"),
-                              ("exponent_air", air, "5b", "beta of q_sat ~ Theta^(beta-1) (Theta - Theta_d), s = 2000")):
-        v, e, r, su = pick(c, "exponent")
-        add(key, fig, what, v, e, su, reason=r)
-    for key, c, fig, what in (("threshold_water", water, "5a, 6", "Theta_d at s = 2 (zero of q_sat/sqrt(Theta))"),
-                              ("threshold_air", air, "5b, 6", "Theta_d at s = 2000 (zero of q_sat)")):
-        v, e, r, su = pick(c, "threshold", "shields_threshold")
-        add(key, fig, what, v, e, su, reason=r)
+            add(key, fig, what, math.nan, math.nan, "no runs", reason=no_runs)
+            continue
+        th = c["threshold"]
+        add(key, fig, what, th["shields_threshold"], th.error("shields_threshold"), setup(c["table"]),
+            reason=th.reason, caveat=f"beta = {th['exponent']:.3g} +- {th.error('exponent'):.2g}"
+            if "exponent" in th.values and th.ok else "")
     tr = curves["trend"]
     add("threshold_trend", "6", "exponent of Theta_d ~ s^a over the density ratios", tr["exponent"],
-        tr.error("exponent"), f"{len(curves['density_ratio'])} density ratio(s)", reason=tr.reason)
+        tr.error("exponent"), f"{np.isfinite(curves['threshold']).sum()} density ratio(s)", reason=tr.reason)
 
+    # Figs. 7-8: the transport layer
     if water is not None:
         lam = water["table"]["lambda"][water["table"]["transport"]]
         su = setup(water["table"])
-        rows.append(Headline("lambda_water", "7a", "lambda range in water (d)", 0.75, float(np.nanmean(lam))
+        pv = PAPER["lambda_water"]
+        rows.append(Headline("lambda_water", "7a", "lambda range in water (d)", pv.value, float(np.nanmean(lam))
                              if len(lam) else math.nan, math.nan, su,
                              (f"agrees: {np.nanmin(lam):.2g}-{np.nanmax(lam):.2g} d within 0.3-1.5 d"
                               if len(lam) and np.nanmin(lam) >= 0.3 and np.nanmax(lam) <= 1.5 else
                               f"differs: {np.nanmin(lam):.2g}-{np.nanmax(lam):.2g} d, not within 0.3-1.5 d")
-                             if len(lam) else "not measured: no moving run", "Sec. III.C: from about d/2 to d",
-                             "0.5-1"))
+                             if len(lam) else "not measured: no moving run", pv.where, pv.text, KINDS[pv.kind],
+                             f"0.3-1.5 d: {pv.reason}"))
     if air is not None:
         lam = air["table"]["lambda"][air["table"]["transport"]]
         add("lambda_air", "7b", "mean lambda in air (d)", float(np.nanmean(lam)) if len(lam) else math.nan,
@@ -466,50 +744,58 @@ def headlines(store=None) -> list[Headline]:
             reason="no moving run")
     layers = transport_layers(st, curves)
     sc = layers["scaling"]
+    big = layers["density_ratio"] >= 100.0
     add("lambda_exponent", "8", "exponent of lambda ~ s^b for s >= 100 (at Theta = 2 Theta_d)", sc["exponent"],
-        sc.error("exponent"), f"{len(layers['density_ratio'])} density ratio(s)", reason=sc.reason)
+        sc.error("exponent"), f"{int(big.sum())} density ratio(s)", reason=sc.reason,
+        caveat=_few_grains(layers["density_ratio"][big], layers["moving_grains"][big]))
+    hop = (layers["density_ratio"] >= 10.0) & np.isfinite(layers["w2"]) & (layers["w2"] > 0)
+    ratio = layers["lambda"][hop] / layers["w2"][hop]
+    ok = np.isfinite(ratio) & (ratio > 0)
+    gm = float(np.exp(np.mean(np.log(ratio[ok])))) if ok.any() else math.nan
+    gme = gm * float(np.std(np.log(ratio[ok]), ddof=1)) / math.sqrt(ok.sum()) if ok.sum() > 1 else math.nan
+    add("hop_height", "8", "lambda g/<w^2> over the moving grains (u > sqrt(gd)/2), s >= 10, at Theta = 2 Theta_d",
+        gm, gme, f"{int(ok.sum())} density ratio(s)", reason="no density ratio >= 10 with moving grains",
+        caveat=_few_grains(layers["density_ratio"][hop], layers["moving_grains"][hop]))
 
+    # Figs. 10-11: the focal point
     rough = roughness(st)
-    for key, s, fig, want in (("focal_air", 2000.0, "10b, 11", True), ("focal_water", 2.0, "10a, 11", False)):
+    for key, s, fig in (("focal_air", 2000.0, "10b, 11"), ("focal_water", 2.0, "10a, 11")):
+        pv = PAPER[key]
         if s not in rough:
             add(key, fig, "focal point", math.nan, math.nan, "no runs", reason="no runs")
             continue
-        f = rough[s]["focal"]
-        tested = f.ok or f.reason.startswith("no focal point")   # else too few runs with a log region
-        found = (1.0 if f.ok else 0.0) if tested else math.nan
-        text = f"U_f = {f['velocity']:.3g} sqrt(gd), H_f = {f['height']:.3g} d" if f.ok else f.reason
+        found, text = rough[s]["found"], rough[s]["text"]
         why = "; ".join(sorted({r for r in rough[s]["reasons"] if r}))
-        rows.append(Headline(key, fig, "focal point (1 = found, 0 = none)", PAPER[key][0], found, math.nan,
-                             setup(by_density_ratio(st)[s]),
-                             (("agrees: " if (found == 1.0) == want else "differs: ") + text) if tested else
-                             f"not measured: {text}" + (f" (z0: {why})" if why else ""), PAPER[key][1],
-                             "yes" if want else "none"))
+        v = ((("agrees: " if found == pv.value else "differs: ") + text) if np.isfinite(found) else
+             f"not measured: {text}" + (f" (z0: {why})" if why else ""))
+        rows.append(Headline(key, fig, "focal point: a crossing of u(z) that Eq. 47 places (1 = found, 0 = none)",
+                             pv.value, found, math.nan, setup(by_density_ratio(st)[s]), v, pv.where, pv.text,
+                             KINDS[pv.kind], pv.reason))
 
+    # Figs. 12-13: friction coefficients and the grain velocity
     fr = friction(st, curves)
     for key, s, fig in (("mu_d_water", 2.0, "12"), ("mu_d_air", 2000.0, "12")):
         f = fr.get(s)
         add(key, fig, f"mu_d from n (Eq. 39), s = {s:g}", f["fit"]["mu_d"] if f else math.nan,
             f["fit"].error("mu_d") if f else math.nan, setup(by_s[s]["table"]) if f else "no runs",
             reason=f["fit"].reason if f else "no runs")
+    span = f"{UBAR_RATIO_RANGE[0]:g} < sqrt(Theta/Theta_d) <= {UBAR_RATIO_RANGE[1]:g}"
+    for key, s in (("ubar_log_slope_water", 2.0), ("ubar_log_slope_air", 2000.0)):
+        f = fr.get(s)
+        if f is None:
+            add(key, "13", f"d ln u_bar / d ln u_*, s = {s:g}", math.nan, math.nan, "no runs", reason=no_runs,
+                paper=0.0)
+            continue
+        ls, eq38 = f["log_slope"], f["eq38_log_slope"]
+        add(key, "13", f"d ln u_bar / d ln u_* over {span}, s = {s:g}", ls["exponent"], ls.error("exponent"),
+            setup(by_s[s]["table"]) + f"; {ls.n_points} run(s) in range", reason=ls.reason or "no run in range",
+            paper=eq38 if key.endswith("water") else None, band=0.5 * eq38 if np.isfinite(eq38) else 0.0,
+            caveat=f"Eq. 38 (mu_s = 6 mu_d) on the same points: {eq38:.3g}")
     if 2.0 in fr:
-        uf = fr[2.0]["fit"].extra["u_fit"]
-        slope, se = uf["slope"], uf.error("slope")
-        rows.append(Headline("u_slope_water", "13", "d u_bar / d sqrt(Theta/Theta_d), s = 2 (sqrt(gd))", 1.0, slope, se,
-                             setup(by_s[2.0]["table"]),
-                             (f"agrees: slope {slope:.3g} > 2 sigma ({2 * se:.2g})" if slope > 2 * se else
-                              f"differs: slope {slope:.3g} not above 2 sigma ({2 * se:.2g})")
-                             if np.isfinite(slope) else f"not measured: {uf.reason}", PAPER["u_slope_water"][1],
-                             "> 0"))
         add("mu_ratio", "13", "mu_s/mu_d from u_bar (Eq. 38), s = 2", fr[2.0]["fit"]["mu_ratio"],
             fr[2.0]["fit"].error("mu_ratio"), setup(by_s[2.0]["table"]), reason=fr[2.0]["fit"].reason)
-    if 2000.0 in fr:
-        ch = fr[2000.0]["u_change"]
-        rows.append(Headline("u_change_air", "13", "relative change of u_bar over the air runs", 0.0, ch, math.nan,
-                             setup(by_s[2000.0]["table"]),
-                             (f"agrees: u_bar changes by {ch:.0%} (< 30%)" if ch < 0.3 else
-                              f"differs: u_bar changes by {ch:.0%} (>= 30%)") if np.isfinite(ch) else
-                             "not measured: fewer than 2 moving runs", PAPER["u_change_air"][1], "about 0"))
 
+    # Fig. 14: the exchange time
     ex = exchange(st)
     ex_setup = setup(ex.get("table")) if ex.get("table") is not None else "no runs"
     add("exchange_time", "14c", "mean T_ex over the exchange runs (sqrt(d/g))", ex["mean"], ex["mean_err"], ex_setup,

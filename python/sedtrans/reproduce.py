@@ -4,6 +4,8 @@
     python -m sedtrans.reproduce full       # reproduce/full/*.toml  -> results/reproduce, then the report
     python -m sedtrans.reproduce report     # REPRODUCTION.md and reproduce/figures/*.png from a store
     python -m sedtrans.reproduce quick --estimate   # only the estimated run time
+    python -m sedtrans.reproduce coverage   # reproduce/coverage/*.toml -> results/reproduce-coverage, then
+                                            # the coverage of the error bars (coverage.md, coverage.png)
 
 A campaign is a folder of sweep files (each a normal ``sedtrans sweep`` TOML file;
 the sweep's name is the file's stem: ``water``, ``air``, ``density-s<S>``,
@@ -31,17 +33,21 @@ from concurrent.futures import ThreadPoolExecutor, as_completed
 from pathlib import Path
 
 import numpy as np
+from scipy import stats
 
-from . import figures, paper, sweep
+from . import analysis, blocking, figures, paper, sweep
 from .paths import repo_root
 from .results import git_commit, read_result
 from .scene import MIN_TARGET_BLOCKS
 from .slurm import GRAIN_STEP_SECONDS, SEGMENT_START_SECONDS, STEP_SECONDS
 
-__all__ = ["CAMPAIGNS", "campaign_specs", "run_seconds", "estimate", "run_campaign", "write_report", "main"]
+__all__ = ["CAMPAIGNS", "campaign_specs", "run_seconds", "estimate", "run_campaign", "write_report", "coverage",
+           "write_coverage", "COVERAGE_WINDOWS", "main"]
 
-#: The campaigns: name -> (folder of sweep files, store).
-CAMPAIGNS = {"quick": ("reproduce/quick", "results/reproduce-quick"), "full": ("reproduce/full", "results/reproduce")}
+#: The campaigns: name -> (folder of sweep files, store).  ``coverage``: long runs whose
+#: windows test the error bars (:func:`coverage`).
+CAMPAIGNS = {"quick": ("reproduce/quick", "results/reproduce-quick"), "full": ("reproduce/full", "results/reproduce"),
+             "coverage": ("reproduce/coverage", "results/reproduce-coverage")}
 #: Bed preparation in the estimate: stretches of settle_time (a poured 10 d bed comes to
 #: rest in one or two, RunControl.settle_time).
 BED_STRETCHES = 2
@@ -175,20 +181,29 @@ def write_report(store: Path, output: Path, figure_dir: Path, campaign: str = ""
         f"commit(s) {', '.join(f'`{c}`' for c in _store_commits(st)) or 'none'}. Regenerate it rather than edit it "
         "(hand-written notes live in `reproduce/notes.md`).",
         "",
-        f"**{agree} of {len(rows)} headline results agree.** A verdict is computed from the numbers of its row: "
-        "*agrees* when the paper's value lies within max(2σ, the stated tolerance × the paper's value) of ours, "
-        "*differs* otherwise, with the ratio and the distance in σ; tolerances are in `sedtrans.paper.TOLERANCE`. "
-        "Errors are standard errors: block averages within a run, seed-to-seed spread when larger, fits scaled by "
-        "√χ²_red when the scatter exceeds the error bars.",
+        f"**{agree} of {len(rows)} headline results agree.** Each result is computed as the paper defines it "
+        "(the row and `sedtrans.paper` cite the equation, section or figure). A verdict is computed from the numbers "
+        "of its row: *agrees* when the paper's value lies within max(2σ, the band) of ours, *differs* otherwise, "
+        "with the ratio (or the difference) and the distance in σ. The band is the tolerance the paper's value "
+        "supports as stated: a stated number, a rounded classical value, a reading of a figure, or the paper's "
+        "model evaluated on our runs; each is listed below the table with its reason "
+        "(`sedtrans.paper.PAPER`). Errors are standard errors: within a run by blocking grown until the estimate "
+        "plateaus (`sedtrans.blocking`; the runs column counts the runs whose q_sat error reached its plateau, "
+        "the others' errors are lower bounds), fits scaled by √χ²_red when the scatter (seed to seed, run to run) "
+        "exceeds the error bars.",
         "",
-        "| result | Fig. | paper | ours | runs (box, averaging, seeds) | verdict |",
-        "|---|---|---|---|---|---|",
+        "| result | Fig. | paper | kind | ours | runs (box, averaging, seeds, error plateaus) | verdict |",
+        "|---|---|---|---|---|---|---|",
     ]
     for r in rows:
-        cells = (r.what, r.figure, r.paper_text or f"{r.paper:.3g}", _fmt(r.ours, r.error), r.setup, r.verdict)
+        cells = (r.what, r.figure, r.paper_text or _fmt(r.paper), r.kind, _fmt(r.ours, r.error), r.setup, r.verdict)
         lines.append("| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |")
-    lines += ["", "Where the paper's values come from:", ""]
-    lines += [f"- `{r.key}`: {r.note}" for r in rows]
+    lines += ["", "What each paper value is, and the band its reading supports:", ""]
+    lines += [f"- `{r.key}` ({r.kind}): {r.note}. Band: {r.tolerance}." for r in rows]
+    caveats = [r for r in rows if r.caveat]
+    if caveats:
+        lines += ["", "About our values:", ""]
+        lines += [f"- `{r.key}`: {r.caveat}." for r in caveats]
     lines += ["", "## Figures", ""]
     lines += [f"![{p.stem}]({rel / p.name})" for p in pngs]
     if notes is not None and Path(notes).exists():
@@ -197,14 +212,129 @@ def write_report(store: Path, output: Path, figure_dir: Path, campaign: str = ""
     return output
 
 
+# ---- the coverage of the error bars -------------------------------------------------
+
+#: Window lengths of the coverage check (√(d/g)): the README's window table's 50-200 and
+#: the longer windows a plateau needs.
+COVERAGE_WINDOWS = (50.0, 100.0, 200.0, 400.0, 800.0)
+
+
+def coverage(store, windows=COVERAGE_WINDOWS, confidence: float = 0.95) -> list[dict]:
+    """How often a window's error bar covers the converged flux, before and after.
+
+    For each scene of the store (its runs differing only by seed pooled; a walk's branches
+    apart), the steady
+    record of every run [t_steady, t_end) is cut into consecutive windows of each length;
+    the converged value is the mean of the runs' whole records (weighted by their lengths).
+    A window covers it when its ``confidence`` interval holds it: by
+    :func:`sedtrans.blocking.window` (Student's t on its blocks; "after"), and by
+    :func:`sedtrans.blocking.fixed_block_error` (± the normal quantile; "before").
+
+    Returns
+    -------
+    list of dict
+        Per scene and window length: ``sweep``, ``density_ratio``, ``shields``, ``runs``,
+        ``window``, ``windows``, ``converged`` and its standard error (seed-to-seed, NaN
+        with one run), ``plateau`` (fraction of windows with a plateau), ``after``,
+        ``after_plateau`` (the coverage among them), ``before``, ``band`` (three binomial
+        standard deviations of ``confidence`` over that many windows), ``rms`` (of the
+        windows' relative deviation from the converged value), ``error_after`` and
+        ``error_before`` (their median relative errors).
+    """
+    z = float(stats.norm.ppf(0.5 + 0.5 * confidence))
+    out = []
+    for name, table in paper.load(store).items():
+        t = table.select(table.finished)
+        scenes: dict = {}
+        branch = t["branch"] if "branch" in t else np.full(len(t), "")
+        for i in range(len(t)):    # runs that differ by seed only are one scene
+            key = (float(t["density_ratio"][i]), float(t["shields"][i]), str(branch[i]))
+            scenes.setdefault(key, []).append(t.result(i))
+        for (s, th, _), results in sorted(scenes.items()):
+            series = [(r.timeseries["t"], r.timeseries["q"], float(r.summary["t_steady"]), float(r.summary["t_end"]))
+                      for r in results]
+            whole = [blocking.window(tt, q, a, b) for tt, q, a, b in series]
+            weights = np.array([w.duration for w in whole])
+            means = np.array([w.mean for w in whole])
+            converged = float(np.sum(means * weights) / weights.sum())
+            conv_err = analysis.seed_average(means)[1] if len(whole) > 1 else math.nan
+            scale = abs(converged) if converged != 0 else math.nan   # relative values; none without transport
+            for length in windows:
+                cut = [(tt, q, a0, a0 + length) for tt, q, a, b in series for a0 in np.arange(a, b - length + 1e-9,
+                                                                                            length)]
+                if not cut:
+                    continue
+                cut = [c for c in cut if np.sum((c[0] >= c[2] - 1e-9) & (c[0] < c[3] - 1e-9)) >= blocking.MIN_BLOCKS]
+                if not cut:
+                    continue
+                new = [blocking.window(tt, q, a, b) for tt, q, a, b in cut]
+                old = [blocking.fixed_block_error(tt, q, a, b) for tt, q, a, b in cut]
+                plateau = np.array([w.plateau for w in new])
+                after = np.array([w.covers(converged, confidence) for w in new])
+                before = np.array([abs(m - converged) <= z * e for m, e, _ in old])
+                out.append({"sweep": name, "density_ratio": s, "shields": th, "runs": len(results), "window": length,
+                            "windows": len(cut), "converged": converged, "converged_err": conv_err,
+                            "plateau": float(plateau.mean()), "after": float(after.mean()),
+                            "after_plateau": float(after[plateau].mean()) if plateau.any() else math.nan,
+                            "before": float(before.mean()),
+                            "band": 3.0 * math.sqrt(confidence * (1 - confidence) / len(cut)),
+                            "rms": float(np.sqrt(np.mean([(w.mean - converged) ** 2 for w in new]))) / scale,
+                            "error_after": float(np.median([w.error for w in new])) / scale,
+                            "error_before": float(np.median([e for _, e, _ in old])) / scale})
+    return out
+
+
+def write_coverage(store, output: Path, figure: Path, confidence: float = 0.95) -> list[dict]:
+    """The coverage table (:func:`coverage`) as markdown in ``output`` and its figure (the
+    fraction of windows covering the converged flux against the window length, before and
+    after, per scene) in ``figure``.  Returns the rows."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    rows = coverage(store, confidence=confidence)
+    lines = [f"# Coverage of the error bars ({confidence:.0%} intervals of window means of q_sat)", "",
+             f"Generated by `python -m sedtrans.reproduce coverage` from `{store}` (code at `{git_commit()[:10]}`). "
+             "A window covers when its interval holds the converged flux (the mean of every run's whole steady "
+             "record). *after*: `sedtrans.blocking.window` (blocking grown to a plateau, Student's t); *before*: "
+             "the fixed 5 sqrt(d/g) blocking (merged while 8 blocks remain). The band is 3 binomial standard "
+             "deviations of the nominal coverage.", "",
+             "| s | Theta | runs | window | windows | converged | rms off | error (after / before) | plateau | "
+             "covered after | after, plateau only | covered before | band |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        conv = f"{r['converged']:.4g}" + (f" ± {r['converged_err']:.2g}" if np.isfinite(r["converged_err"]) else "")
+        lines.append(f"| {r['density_ratio']:g} | {r['shields']:g} | {r['runs']} | {r['window']:g} | {r['windows']} | "
+                     f"{conv} | {r['rms']:.2%} | {r['error_after']:.2%} / {r['error_before']:.2%} | "
+                     f"{r['plateau']:.0%} | {r['after']:.1%} | {r['after_plateau']:.1%} | {r['before']:.1%} | "
+                     f"±{r['band']:.1%} |")
+    Path(output).write_text("\n".join(lines) + "\n")
+    fig, ax = plt.subplots(figsize=(5.5, 3.8))
+    scenes = sorted({(r["density_ratio"], r["shields"]) for r in rows})
+    for k, sc in enumerate(scenes):
+        rs = [r for r in rows if (r["density_ratio"], r["shields"]) == sc]
+        w = [r["window"] for r in rs]
+        ax.plot(w, [r["after"] for r in rs], "o-", color=f"C{k}", label=f"s = {sc[0]:g}, Θ = {sc[1]:g}: after")
+        ax.plot(w, [r["before"] for r in rs], "s--", color=f"C{k}", mfc="none", label="before (fixed 5-blocks)")
+    ax.axhline(confidence, color="0.5", lw=0.8)
+    ax.set_xscale("log")
+    ax.set_xlabel(r"window $/\sqrt{d/g}$")
+    ax.set_ylabel("fraction of windows covering")
+    ax.legend(fontsize=6, frameon=False)
+    fig.tight_layout()
+    fig.savefig(figure, dpi=80)
+    plt.close(fig)
+    return rows
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m sedtrans.reproduce", description=__doc__.split("\n\n")[0])
-    p.add_argument("what", choices=("quick", "full", "report"))
+    p.add_argument("what", choices=("quick", "full", "coverage", "report"))
     p.add_argument("--store", help="the store (default: the campaign's, or for report the default store of "
                                    "sedtrans.paper)")
     p.add_argument("--cores", type=int, default=2, help="core budget (default 2)")
     p.add_argument("--estimate", action="store_true", help="print the estimated run time and stop")
     p.add_argument("--no-report", action="store_true", help="run the campaign only")
+    p.add_argument("--no-run", action="store_true", help="coverage: only the coverage of the store's runs")
     p.add_argument("--output", default=None, help="the report (default REPRODUCTION.md at the repository root)")
     args = p.parse_args(argv)
     root = repo_root()
@@ -217,6 +347,8 @@ def main(argv=None) -> int:
         return 0
     folder, default = CAMPAIGNS[args.what]
     store = Path(args.store) if args.store else root / default
+    if args.what == "coverage" and args.no_run:
+        return _print_coverage(store)
     specs = campaign_specs(root / folder)
     print(f"campaign {args.what}: {len(specs)} sweeps from {folder} into {store}")
     print_estimate(estimate(specs, store, args.cores), args.cores)
@@ -226,9 +358,18 @@ def main(argv=None) -> int:
     counts = run_campaign(specs, store, args.cores)
     failed = sum(c["failed"] for c in counts.values())
     print(f"campaign {args.what}: done in {(time.monotonic() - start) / 60:.1f} min, {failed} failed run(s)")
+    if args.what == "coverage":
+        return _print_coverage(store) or (1 if failed else 0)
     if not args.no_report:
         print(f"report: {write_report(store, output, figure_dir, args.what, notes)} (figures in {figure_dir})")
     return 1 if failed else 0
+
+
+def _print_coverage(store: Path) -> int:
+    rows = write_coverage(store, Path(store) / "coverage.md", Path(store) / "coverage.png")
+    print(Path(store, "coverage.md").read_text(), end="")
+    print(f"coverage: {Path(store) / 'coverage.md'}, {Path(store) / 'coverage.png'} ({len(rows)} rows)")
+    return 0
 
 
 if __name__ == "__main__":

@@ -2,12 +2,13 @@
 
 The notebooks, the report of :mod:`sedtrans.reproduce` and their tests need a
 store shaped like a real campaign (the sweeps of ``reproduce/quick``: ``water``,
-``air``, ``density-s20``, ``density-s200``, ``exchange``) without hours of runs.
+``air``, ``density-s20``, ``density-s200``, ``exchange``, and ``density-s1000`` so that
+λ ∝ s^b has three density ratios above 100) without hours of runs.
 :func:`write_store` fills one with results whose numbers come from the paper's own
 simple models with the paper's values (Θ_d = 0.12 at s = 2 and 0.004 at s = 2000,
 μ_d = 1, μ_s = 6 μ_d, λ = d/2 … d in water and 0.025 s d at large s, a focal point
-in air, T_ex = 70 √(d/g)), plus a little noise: every analysis then has a known
-answer.  Each result is written by :func:`sedtrans.results.write_result` with the
+in air, ⟨w²⟩ = λ g over the moving grains at large s, T_ex = 70 √(d/g) over a record
+of 1000 √(d/g)), plus a little noise: every analysis then has a known answer.  Each result is written by :func:`sedtrans.results.write_result` with the
 layout of a real run, and each table by :func:`sedtrans.sweep.collect`.  It is
 **not** a simulation: nothing here says anything about the model.
 """
@@ -26,7 +27,8 @@ __all__ = ["TRUTH", "threshold_of", "write_store"]
 
 #: The values the synthetic store is made from (the paper's, Secs. III-V).
 TRUTH = {"mu_d": 1.0, "mu_s": 6.0, "phi_bed": 0.57, "exchange_time": 70.0, "exchange_ratio": 0.3,
-         "focal_velocity_over_ustar_d": 3.0, "focal_height": 10.0, "z0_bed_load": 0.08, "static_over_dynamic": 1.6}
+         "focal_velocity_over_ustar_d": 3.0, "focal_height": 10.0, "z0_bed_load": 0.08, "static_over_dynamic": 1.6,
+         "hop_ratio": 1.0, "moving_velocity": 1.5}
 
 #: The sweeps and their grids (a subset of reproduce/quick, small enough to write in a second).
 SWEEPS = {
@@ -36,12 +38,16 @@ SWEEPS = {
     "air": {"fixed": {"density_ratio": 2000.0, "length": 100.0},
             "grid": {"shields": [0.006, 0.01, 0.015, 0.02, 0.03, 0.05]},
             "walk": {"parameter": "shields", "direction": "both"}},
-    "density-s20": {"fixed": {"density_ratio": 20.0, "length": 100.0}, "grid": {"shields": [0.06, 0.08, 0.12]},
-                    "walk": {"parameter": "shields", "direction": "down"}},
-    "density-s200": {"fixed": {"density_ratio": 200.0, "length": 100.0}, "grid": {"shields": [0.02, 0.03, 0.05]},
-                     "walk": {"parameter": "shields", "direction": "down"}},
+    "density-s20": {"fixed": {"density_ratio": 20.0, "length": 100.0},
+                    "grid": {"shields": [0.05, 0.06, 0.08, 0.12]}, "walk": {"parameter": "shields", "direction": "down"}},
+    "density-s200": {"fixed": {"density_ratio": 200.0, "length": 100.0},
+                     "grid": {"shields": [0.02, 0.03, 0.05, 0.08]}, "walk": {"parameter": "shields", "direction": "down"}},
+    "density-s1000": {"fixed": {"density_ratio": 1000.0, "length": 100.0},
+                      "grid": {"shields": [0.011, 0.017, 0.025, 0.04]},
+                      "walk": {"parameter": "shields", "direction": "down"}},
+    # a record of 1000 sqrt(d/g), 14 exchange times: T_ex is measured on >= 10 (analysis.EXCHANGE_MIN_RECORD)
     "exchange": {"fixed": {"density_ratio": 2.0, "length": 100.0}, "grid": {"shields": [0.25, 0.4]},
-                 "control": {"snapshot_interval": 1.0}},
+                 "control": {"snapshot_interval": 1.0, "max_time": 1200.0, "average_time": 1000.0}},
 }
 CONTROL = {"max_time": 300.0, "average_time": 100.0}
 
@@ -107,10 +113,22 @@ def _snapshots(rng, grains: int, times, moving0: float):
     moving = rng.random(grains) < moving0
     vx = np.empty((len(times), grains), np.float32)
     for k in range(len(times)):
-        vx[k] = np.where(moving, 1.5 + 0.1 * rng.standard_normal(grains), 0.0)
+        vx[k] = np.where(moving, TRUTH["moving_velocity"] + 0.1 * rng.standard_normal(grains), 0.0)
         u = rng.random(grains)
         moving = np.where(moving, u >= stop * dt, u < start * dt)
     return vx
+
+
+def _hops(rng, grains: int, snapshots: int, moving: int, u: float, lam: float):
+    """Snapshots of ``moving`` grains at u (> √(gd)/2) whose vertical velocities have
+    ⟨w²⟩ = TRUTH["hop_ratio"] λ g (Fig. 8: the hop height ⟨w²⟩/g is λ at large s), the
+    others at rest."""
+    vx = np.zeros((snapshots, grains), np.float32)
+    vz = np.zeros((snapshots, grains), np.float32)
+    if moving and u > 0.5 and np.isfinite(lam):
+        vx[:, :moving] = u
+        vz[:, :moving] = rng.choice([-1.0, 1.0], (snapshots, moving)) * math.sqrt(TRUTH["hop_ratio"] * lam)
+    return vx, vz
 
 
 def _write_run(path: Path, scene, control: RunControl, s: float, th: float, branch: str, rng, origin: dict):
@@ -119,20 +137,23 @@ def _write_run(path: Path, scene, control: RunControl, s: float, th: float, bran
     zg = np.arange(-3.0, max(30.0, 8 * (lam if np.isfinite(lam) else 1)), 0.1)
     prof, theta, z0 = _profiles(s, th, q, lam, zf, zg)
     zbar, lam_eq30 = analysis.transport_layer(zg, theta)
-    t = np.arange(0.0, 120.0, 0.1)
+    t = np.arange(0.0, 20.0 + control.average_time, 0.1)   # to the end of the averaging window
     area = scene.area
     sum_u = np.full(len(t), n * u * area)
     ts = {"t": t, "q": q * (1 + 0.05 * rng.standard_normal(len(t))), "sum_u": sum_u,
           "sum_u2": np.full(len(t), n * u * u * area)}
     exchange = control.snapshot_interval <= 1.0
-    times = np.arange(20.0, 320.0 if exchange else 40.0, control.snapshot_interval)
+    times = np.arange(20.0, 20.0 + (control.average_time if exchange else 40.0), control.snapshot_interval)
     grains = 400 if exchange else 20
-    vx = _snapshots(rng, grains, times, min(0.9, n * area / grains)) if exchange else \
-        np.zeros((len(times), grains), np.float32)
+    if exchange:
+        vx = _snapshots(rng, grains, times, min(0.9, n * area / grains))
+        vz = np.zeros_like(vx)
+    else:
+        vx, vz = _hops(rng, grains, len(times), min(grains, int(round(n * area))), u, lam_eq30)
     snaps = {"t": times, "id": np.arange(1, grains + 1), "radius": np.full(grains, 0.5, np.float32),
              "x": np.tile(np.linspace(0, scene.length, grains, dtype=np.float32), (len(times), 1)),
              "y": np.full((len(times), grains), 0.5, np.float32), "z": np.zeros((len(times), grains), np.float32),
-             "vx": vx, "vz": np.zeros_like(vx)}
+             "vx": vx, "vz": vz}
     summary = {"q_sat": q, "q_sat_err": 0.02 * q + 1e-6, "n": n, "n_err": 0.02 * n + 1e-6, "u_bar": u,
                "u_bar_err": 0.02 * u + 1e-6, "lambda": lam_eq30, "z_bar": zbar, "z0": z0 if q > 0 else math.nan,
                "phi_bed": TRUTH["phi_bed"], "w2": 0.05 * s ** 0.8 if q > 0 else math.nan, "tau_f_bed":
