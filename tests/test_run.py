@@ -338,34 +338,55 @@ def test_a_column_missing_from_the_deck_is_named(tmp_path, cache, monkeypatch):
         run_scene(TINY, QUICK, tmp_path / "missing", progress=False, cache=cache)
 
 
-def test_a_target_error_stops_the_run_as_soon_as_it_is_reached(tmp_path, cache):
-    """Averaging stops at the first segment end where the blocking error of q_sat is within
-    the target, over at least 8 blocks; the result says why it stopped."""
+def _ar1_flux(duration: float, tau: float, mean: float = 0.5, rel: float = 0.05, seed: int = 1):
+    """A steady flux series sampled every 0.1: mean x (1 + rel AR(1) of correlation time tau)."""
+    from scipy import signal
+    rng = np.random.default_rng(seed)
+    rho = math.exp(-0.1 / tau)
+    n = int(duration / 0.1)
+    x = signal.lfilter([1.0], [1.0, -rho], rng.standard_normal(n) * math.sqrt(1 - rho * rho))
+    return np.arange(n) * 0.1, mean * (1.0 + rel * x)
+
+
+def test_the_error_target_stops_only_on_a_plateau():
+    """The stop rule (run._plan) on a steady AR(1) flux (tau = 0.5, 5% noise): after 100 of
+    averaging the error is far within 2% but its blocking has a plateau only from ~160
+    (32 blocks of 10 correlation times): before, the run asks for twice the averaging; after,
+    it stops on the target."""
     from dataclasses import replace
-    control = replace(QUICK, target_error=0.08, max_time=40.0, segment_time=1.0, snapshot_interval=1.0)
+    from sedtrans import blocking
+    from sedtrans.run import _plan
+    control = replace(RunControl(), min_transient=0.0, min_average_time=0.0, block_time=1.0)
+    t, q = _ar1_flux(1000.0, 0.5)
+    short = t < 40.0
+    t0, goal, reason = _plan(t[short], q[short], 40.0, control)
+    assert t0 == 0.0 and reason is None and not blocking.window(t[short], q[short], t0, 40.0).plateau
+    assert goal == pytest.approx(80.0)
+    t0, goal, reason = _plan(t, q, 1000.0 - 1e-6, control)
+    w = blocking.window(t, q, t0, 1000.0)
+    assert w.plateau and w.error <= 0.02 * w.mean and reason == "target_error"
+
+
+def test_error_target_waits_for_the_minimum_averaging_time():
+    """With min_average_time, a target met on a plateau does not stop the run before that long
+    after steadiness (the default 200 sqrt(d/g) is for the flux's slow wander at the paper's size)."""
+    from dataclasses import replace
+    from sedtrans.run import _plan
+    control = replace(RunControl(), min_transient=0.0, min_average_time=900.0, block_time=1.0)
+    t, q = _ar1_flux(1000.0, 0.5)
+    early = t < 500.0
+    assert _plan(t[early], q[early], 500.0, control)[2] is None
+    assert _plan(t, q, 1000.0 - 1e-6, control)[2] == "target_error"
+
+
+def test_a_run_whose_error_has_no_plateau_goes_on_to_max_time(tmp_path, cache):
+    """The tiny scene's flux is correlated over ~3 sqrt(d/g): in 40 its blocking has no plateau,
+    so even a loose target (8%) does not stop it; the result says so."""
+    from dataclasses import replace
+    control = replace(QUICK, target_error=0.08, max_time=40.0, segment_time=4.0, snapshot_interval=1.0)
     r = read_result(run_scene(TINY, control, tmp_path / "target", progress=False, cache=cache))
-    s = r.summary
-    assert r.attrs["stop_reason"] == "target_error"
-    assert s["q_sat_err"] <= 0.08 * s["q_sat"]
-    assert s["n_blocks"] >= 8
-    assert s["t_end"] < control.max_time  # it stopped early
-
-
-def test_error_target_waits_for_the_minimum_averaging_time(tmp_path, cache):
-    """With min_average_time, a target the tiny run meets within a few blocks does not stop
-    it before that long after steadiness (the default 200 sqrt(d/g) is for the flux's slow
-    wander at the paper's size, which a short window's blocking error cannot see)."""
-    from dataclasses import replace
-    control = replace(QUICK, target_error=0.5, max_time=40.0, segment_time=1.0, snapshot_interval=1.0,
-                      min_average_time=9.0)
-    r = read_result(run_scene(TINY, control, tmp_path / "min", progress=False, cache=cache))
-    s = r.summary
-    assert r.attrs["stop_reason"] == "target_error"
-    assert s["t_end"] - s["t_steady"] >= 9.0 - 1e-6        # without the minimum: ~4 (8 blocks of 0.5)
-    # it stops within a few segments of it (segments end on snapshots, 1.13 here, and the
-    # steady start is re-judged at every segment end)
-    assert s["t_end"] - s["t_steady"] < 9.0 + 3.5
-    assert s["t_end"] < control.max_time
+    assert r.attrs["stop_reason"] == "max_time" and r.summary["t_end"] >= control.max_time - 1e-6
+    assert not r.attrs["q_sat_plateau"] and r.attrs["q_sat_correlation_time"] > 0.5
 
 
 # ---------------------------------------------------------------------------

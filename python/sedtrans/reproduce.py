@@ -65,11 +65,13 @@ def campaign_specs(folder: Path) -> dict:
 def run_seconds(scene, control) -> float:
     """Expected wall time of one run in s: the steps of the transient (``min_transient``),
     the steadiness test (:data:`MIN_TARGET_BLOCKS` blocks) and the averaging
-    (``average_time``; with an error target at least ``min_average_time``), at most ``max_time``, at the engine's measured cost per step and
-    per grain-step (:data:`sedtrans.slurm.STEP_SECONDS`, ``GRAIN_STEP_SECONDS``), plus the
-    start of each segment."""
-    averaging = control.average_time if control.target_error is None else max(control.average_time,
-                                                                               control.min_average_time)
+    (``average_time``; with an error target, up to ``max_time``: the target stops a run
+    only once its error has a plateau, :mod:`sedtrans.blocking`, which needs ~320
+    correlation times of record, more than a run's ``max_time`` at the 10-30 sqrt(d/g)
+    measured in 100 d boxes), at most ``max_time``, at the engine's measured cost per
+    step and per grain-step (:data:`sedtrans.slurm.STEP_SECONDS`, ``GRAIN_STEP_SECONDS``),
+    plus the start of each segment."""
+    averaging = control.average_time if control.target_error is None else control.max_time
     simulated = min(control.max_time, control.min_transient + MIN_TARGET_BLOCKS * control.block_time + averaging)
     per_step = STEP_SECONDS + GRAIN_STEP_SECONDS * scene.n_grains / int(control.nprocs)
     segments = math.ceil(simulated / control.segment_time)
