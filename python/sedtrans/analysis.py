@@ -795,6 +795,18 @@ def fit_rescaled_flux(shields, q, q_err=None, exponent: float = 1.5, max_shields
                {"shields_threshold": te, "amplitude": math.sqrt(cov[1, 1])}, n, chi2)
 
 
+def _three_parameter_runs(form, names, law, shields, q, q_err, max_shields):
+    """The transporting runs (:func:`_moving`) of a three-parameter flux fit, or a failed
+    :class:`Fit` saying why there are too few (4 distinct Θ: one degree of freedom)."""
+    th, qq, e = _moving(shields, q, q_err, max_shields)
+    if len(qq) == 0:
+        return failed_fit(form, names, 0, "no transport: no run with q_sat > 0")
+    if len(np.unique(th)) < 4:
+        return failed_fit(form, names, len(qq), f"{len(np.unique(th))} distinct Θ with transport: {law} has three "
+                          "parameters and needs at least 4")
+    return th, qq, e
+
+
 def fit_bed_load_flux(shields, q, q_err=None, phi_bed: float = 0.57, cd_inf: float = CD_INF,
                       max_shields: float | None = None) -> Fit:
     """Θ_d, μ_d and μ_s of the bed-load model from the saturated flux, Eq. 40.
@@ -824,12 +836,10 @@ def fit_bed_load_flux(shields, q, q_err=None, phi_bed: float = 0.57, cd_inf: flo
     """
     form = "q_sat = A (Theta - Theta_d)(sqrt(Theta/Theta_d) - r) (Eq. 40)"
     names = ("shields_threshold", "mu_d", "mu_s", "mu_ratio", "amplitude", "velocity_ratio")
-    th, qq, e = _moving(shields, q, q_err, max_shields)
-    if len(qq) == 0:
-        return failed_fit(form, names, 0, "no transport: no run with q_sat > 0")
-    if len(np.unique(th)) < 4:
-        return failed_fit(form, names, len(qq), f"{len(np.unique(th))} distinct Θ with transport: Eq. 40 has three "
-                       "parameters and needs at least 4")
+    runs = _three_parameter_runs(form, names, "Eq. 40", shields, q, q_err, max_shields)
+    if isinstance(runs, Fit):
+        return runs
+    th, qq, e = runs
 
     def model(x, t, a, r):
         return a * np.clip(x - t, 0.0, None) * (np.sqrt(x / t) - r)
@@ -1128,12 +1138,10 @@ def fit_flux_law(shields, q, q_err=None) -> Fit:
     """
     form = "q_sat = A Theta^(beta-1) (Theta - Theta_d)"
     names = ("shields_threshold", "exponent", "amplitude")
-    th, qq, e = _moving(shields, q, q_err, None)
-    if len(qq) == 0:
-        return failed_fit(form, names, 0, "no transport: no run with q_sat > 0")
-    if len(np.unique(th)) < 4:
-        return failed_fit(form, names, len(qq), f"{len(np.unique(th))} distinct Θ with transport: the law has three "
-                          "parameters and needs at least 4")
+    runs = _three_parameter_runs(form, names, "the law", shields, q, q_err, None)
+    if isinstance(runs, Fit):
+        return runs
+    th, qq, e = runs
 
     def model(x, t, beta, a):
         return a * x ** (beta - 1.0) * (x - t)
