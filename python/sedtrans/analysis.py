@@ -140,7 +140,7 @@ def moving_grains_with_errors(t, sum_u, sum_u2, area: float, t0: float, t1: floa
     fluctuations, with the correlations of both sums).
     """
     t, su, su2 = (np.asarray(a, float) for a in (t, sum_u, sum_u2))
-    win = (t >= t0 - 1e-9) & (t < t1 - 1e-9)
+    win = (t >= t0 - 1e-9) & (t < t1 + 1e-9)     # the record at t1 included, as for the profiles
     if not win.any():
         return math.nan, math.nan, math.nan, math.nan
     tw, s1, s2 = t[win], su[win], su2[win]
@@ -148,8 +148,9 @@ def moving_grains_with_errors(t, sum_u, sum_u2, area: float, t0: float, t1: floa
     n, u = moving_grains(S1, S2, area)
     if S1 == 0.0 or S2 <= 0.0:
         return n, math.nan, u, math.nan
-    n_err = blocking.window(tw, n * (2.0 * s1 / S1 - s2 / S2)).error
-    u_err = blocking.window(tw, u * (s2 / S2 - s1 / S1)).error
+    dt = float(np.median(np.diff(tw))) if len(tw) > 1 else 1.0
+    n_err = blocking.window_mean(n * (2.0 * s1 / S1 - s2 / S2), dt).error
+    u_err = blocking.window_mean(u * (s2 / S2 - s1 / S1), dt).error
     return n, n_err, u, u_err
 
 

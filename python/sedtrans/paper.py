@@ -22,6 +22,7 @@ Rules used throughout (each stated where it is used):
 """
 from __future__ import annotations
 
+import functools
 import math
 import os
 from dataclasses import dataclass
@@ -31,7 +32,7 @@ import numpy as np
 
 from . import analysis, blocking
 from .column import ColumnGrid, ColumnParams, Column, clear_fluid_profile, drag_linearised
-from .results import SweepTable, read_store
+from .results import SweepTable, read_result, read_store
 from .paths import repo_root
 from .units import viscosity
 
@@ -314,10 +315,10 @@ def threshold(table: SweepTable, density_ratio: float) -> analysis.Fit:
     return analysis.fit_flux_law(t["shields"], t["q_sat"], t["q_sat_err"])
 
 
-def _plateau(path) -> bool:
+@functools.lru_cache(maxsize=4096)
+def _plateau(path: str) -> bool:
     """Whether the q_sat error of a result reached its plateau (:mod:`sedtrans.blocking`):
     its attribute, or for an older result, the window of its time series."""
-    from .results import read_result
     r = read_result(path)
     if "q_sat_plateau" in r.attrs:
         return bool(r.attrs["q_sat_plateau"])
@@ -333,7 +334,7 @@ def setup(table: SweepTable) -> str:
     avg = table["t_end"] - table["t_steady"]
     seeds = len(np.unique(table["seed"]))
     paths = [p for p in table.result_paths if p is not None]
-    plateaus = sum(_plateau(p) for p in paths)
+    plateaus = sum(_plateau(str(Path(p).resolve())) for p in paths)
     return (f"box {', '.join(lengths)}; averaging {np.nanmin(avg):.0f}-{np.nanmax(avg):.0f} sqrt(d/g); "
             f"{len(table)} runs, {seeds} seed(s); q_sat error plateau in {plateaus} of {len(paths)}")
 
@@ -538,7 +539,8 @@ def focal_crossing(results, ustar) -> analysis.Fit:
     "at about 1 d" in bed load: the dense layer and the bed, where every profile goes to
     zero together, are not a focal point) up to the lowest column top."""
     if len(results) < 3:
-        return analysis.profile_crossing(np.zeros(2), np.zeros((len(results), 2)), np.asarray(ustar)[:len(results)])
+        return analysis.failed_fit("u(H_f) = U_f for every u_* (Eq. 47)", ("height", "velocity"), len(results),
+                                   f"{len(results)} moving run(s): a crossing needs 3 profiles")
     tops = [float(r.profiles["z"][-1]) for r in results]
     zmax_transport = max(analysis.velocity_at_max_transport(r.grain_profiles["z"], r.grain_profiles["flux_density"],
                                                            r.profiles["z"], r.profiles["u"])[0] for r in results)
@@ -637,7 +639,7 @@ def headlines(store=None) -> list[Headline]:
             value = math.nan
         else:
             v = verdict(ours, err, value, pv.tolerance, at_least=at_least, reason=reason, band=band)
-        tol = (f"band {band:.2g}" if band is not None else f"{pv.tolerance:.0%}" if pv.tolerance is not None else
+        tol = (f"±{band:.2g}" if band else f"{pv.tolerance:.0%}" if pv.tolerance is not None and band is None else
                "2 sigma") + f": {pv.reason}"
         text = pv.text or (f">= {value:g}" if at_least else "")
         rows.append(Headline(key, figure, what, value, ours, err, setup_text, v, pv.where, text, KINDS[pv.kind], tol,
@@ -663,6 +665,7 @@ def headlines(store=None) -> list[Headline]:
 
     curves = flux_curves(st)
     by_s = curves["by_s"]
+    fr = friction(st, curves)
     water, air = by_s.get(2.0), by_s.get(2000.0)
     no_runs = "no runs at this density ratio"
 
@@ -678,8 +681,7 @@ def headlines(store=None) -> list[Headline]:
             caveat=(f"the line's zero (Eq. 41's Theta_d): {lin['zero']:.3g} +- {lin.error('zero'):.2g}; Eq. 40 with the "
                     f"paper's values bends it by {eq40['slope_change']:.3g} on the same Theta"
                     if lin.ok and eq40 is not None else ""))
-        fr_w = friction(st, curves).get(2.0)
-        th, mu = water["threshold"], fr_w["fit"] if fr_w else None
+        th, mu = water["threshold"], fr[2.0]["fit"] if 2.0 in fr else None
         exp = water["exponent"]
         model, model_err, why = math.nan, math.nan, exp.reason
         if th.ok and mu is not None and np.isfinite(mu["mu_ratio"]) and mu["mu_ratio"] > 1 and len(used) >= 2:
@@ -773,7 +775,6 @@ def headlines(store=None) -> list[Headline]:
                              KINDS[pv.kind], pv.reason))
 
     # Figs. 12-13: friction coefficients and the grain velocity
-    fr = friction(st, curves)
     for key, s, fig in (("mu_d_water", 2.0, "12"), ("mu_d_air", 2000.0, "12")):
         f = fr.get(s)
         add(key, fig, f"mu_d from n (Eq. 39), s = {s:g}", f["fit"]["mu_d"] if f else math.nan,
