@@ -359,11 +359,11 @@ def default_runs_summary() -> str:
     for scene in dict.fromkeys(column(rec, "scene")):
         keep = [s == scene for s in column(rec, "scene")]
         pick = lambda name: [v for v, k in zip(column(rec, name), keep) if k]  # noqa: E731
-        lines.append(f"a default {scene} run at the paper's size takes {_spread(pick('wall'), duration)} on 2 "
+        lines.append(f"A default {scene.replace(' ', '-')} run at the paper's size takes {_spread(pick('wall'), duration)} on 2 "
                      f"cores with its bed cached and reports q_sat {_spread(pick('difference'), signed)}% from the "
                      f"converged reference (total error {_spread(pick('total error'))}%, {sum(keep)} seed"
-                     f"{'s' if sum(keep) > 1 else ''})")
-    return "; ".join(lines).capitalize() + "."
+                     f"{'s' if sum(keep) > 1 else ''}).")
+    return " ".join(lines)
 
 
 def demo_summary() -> str:
