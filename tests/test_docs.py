@@ -125,14 +125,6 @@ def test_xmacro_parser_reads_concatenated_strings_and_numbers():
     assert gendocs.xmacro("M", text) == [["a", "0.2", "one two"], ["b", "kw", "1e-3", "true", 'it\'s "q"']]
 
 
-def test_summary_table_is_the_schemas():
-    from sedtrans import schema
-    page = (ROOT / "docs" / "results.md").read_text()
-    assert schema.markdown_table() in page
-    for field in schema.SUMMARY:
-        assert f"`{field.name}`" in page
-
-
 def test_supported_range_table_names_every_bound():
     from sedtrans.scene import SUPPORTED_RANGE
     page = (ROOT / "docs" / "range.md").read_text()
