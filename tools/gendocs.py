@@ -354,15 +354,23 @@ def _spread(values, fmt=number) -> str:
 
 
 def default_runs_summary() -> str:
+    """One sentence per scene of default-runs.json: its wall time (runs timed on a free machine)
+    and its flux against the reference."""
     rec = with_difference(load_result("default-runs"))
     lines = []
     for scene in dict.fromkeys(column(rec, "scene")):
         keep = [s == scene for s in column(rec, "scene")]
         pick = lambda name: [v for v, k in zip(column(rec, name), keep) if k]  # noqa: E731
-        lines.append(f"A default {scene.replace(' ', '-')} run at the paper's size takes {_spread(pick('wall'), duration)} on 2 "
-                     f"cores with its bed cached and reports q_sat {_spread(pick('difference'), signed)}% from the "
-                     f"converged reference (total error {_spread(pick('total error'))}%, {sum(keep)} seed"
-                     f"{'s' if sum(keep) > 1 else ''}).")
+        timed = [(w, b) for w, b in zip(pick("wall"), pick("bed")) if w is not None]
+        cost = (f"takes {_spread([w for w, _ in timed], duration)} on 2 cores with its bed "
+                f"{' or '.join(sorted({b for _, b in timed}))} and " if timed else "")
+        n = sum(keep)
+        text = (f"A default {scene.replace(' ', '-')} run at the paper's size {cost}reports q_sat "
+                f"{_spread(pick('difference'), signed)}% from the converged reference (total error "
+                f"{_spread(pick('total error'))}%, {n} seed{'s' if n > 1 else ''})")
+        if not timed:
+            text += "; its wall time was measured on a loaded machine only (the table's notes)"
+        lines.append(text + ".")
     return " ".join(lines)
 
 
