@@ -100,7 +100,7 @@ def test_fix_defaults_read_from_the_header_are_the_c_apis():
     """The fix's defaults table comes from the X-macro in the header; the C API (compiled from
     the same header) must give the same names and values."""
     from sedtrans.column import FIX_DEFAULTS
-    header = {name: float(value) for name, value, _doc in gendocs.xmacro("RANS_COLUMN_FIX_DEFAULTS")}
+    header = {entry[0]: float(entry[-2]) for entry in gendocs.xmacro("RANS_COLUMN_FIX_DEFAULTS")}
     assert header == FIX_DEFAULTS
 
 

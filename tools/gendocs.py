@@ -147,8 +147,14 @@ def fix_parameters_table() -> str:
 
 
 def fix_defaults_table() -> str:
-    rows = [[f"`{name}`", number(float(value)), doc] for name, value, doc in xmacro("RANS_COLUMN_FIX_DEFAULTS")]
-    return markdown(["name", "default", "what, and why"], rows)
+    """The fix's numerical defaults: entries ``X(name, "keyword", value, "doc")``, the keyword
+    empty for a default that is not a keyword of its own (or absent, as ``X(name, value, "doc")``)."""
+    rows = []
+    for entry in xmacro("RANS_COLUMN_FIX_DEFAULTS"):
+        name, *keyword, value, doc = entry
+        key = keyword[0] if keyword else ""
+        rows.append([f"`{key}`" if key else "(none)", f"`{name}`", number(float(value)), doc])
+    return markdown(["keyword", "name", "default", "what, and why"], rows)
 
 
 def supported_range_table() -> str:
