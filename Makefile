@@ -68,9 +68,9 @@ engine: $(CMAKEDIR)/build.ninja
 	@test -x $(CMAKEDIR)/liggghts || { echo "error: LIGGGHTS build failed"; exit 1; }
 	@ln -sfn liggghts-cmake/liggghts $(BUILD)/liggghts
 
-$(BUILD)/librans_column.so: $(FIXDIR)/rans_column_solver.cpp $(FIXDIR)/rans_column_capi.cpp \
-                            $(FIXDIR)/rans_column_solver.h $(FIXDIR)/rans_column_capi.h | $(BUILD)/.sysdeps
-	g++ $(SOLVER_CXXFLAGS) -shared -o $@ $(FIXDIR)/rans_column_solver.cpp $(FIXDIR)/rans_column_capi.cpp
+SOLVER_LIB_SRCS := $(FIXDIR)/rans_column_solver.cpp $(FIXDIR)/rans_column_capi.cpp $(FIXDIR)/rans_column_unsteady.cpp
+$(BUILD)/librans_column.so: $(SOLVER_LIB_SRCS) $(SOLVER_LIB_SRCS:.cpp=.h) | $(BUILD)/.sysdeps
+	g++ $(SOLVER_CXXFLAGS) -shared -o $@ $(SOLVER_LIB_SRCS)
 
 $(VENV)/.installed: python/pyproject.toml | $(BUILD)/.sysdeps
 	test -x $(PY) || python3 -m venv $(VENV)

@@ -211,4 +211,32 @@ void rc_drag_linearised(const double *p, double diameter, double u0, double vx, 
   rans_column::drag_linearised(to_params(p), diameter, u0, v, *beta, *force);
 }
 
+// ---- The fluid's inertia: the unsteady column (rans_column_unsteady.h) ----------------
+
+int rc_solve_step(rc_column *c, double dt, char *err, int errlen) {
+  try {
+    c->column.solve_step(dt);
+    return 0;
+  } catch (const std::exception &e) {
+    set_error(err, errlen, e.what());
+    return 1;
+  }
+}
+
+double rc_step_dt(const rc_column *c) { return c->column.inertia().dt(); }
+double rc_fluid_momentum(const rc_column *c) { return c->column.fluid_momentum(); }
+double rc_fluid_inertia(const rc_column *c) { return c->column.momentum_budget().inertia; }
+int rc_state_size(const rc_column *c) { return static_cast<int>(c->column.pack_state().size()); }
+void rc_pack_state(const rc_column *c, double *out) { copy_out(c->column.pack_state(), out); }
+
+int rc_unpack_state(rc_column *c, int n, const double *state, char *err, int errlen) {
+  try {
+    c->column.unpack_state(std::vector<double>(state, state + n));
+    return 0;
+  } catch (const std::exception &e) {
+    set_error(err, errlen, e.what());
+    return 1;
+  }
+}
+
 }  // extern "C"

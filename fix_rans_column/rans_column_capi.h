@@ -89,6 +89,23 @@ void rc_drag_coefficients(const double *p, int n, const double *diameter, const 
 void rc_drag_linearised(const double *p, double diameter, double u0, double vx, double vy, double vz,
                         double *beta, double *force);
 
+/* ---- The fluid's inertia: the unsteady column (rans_column_unsteady.h) ---------------- */
+/* One backward-Euler step of dt of Eq. 7 from the current profile with the current cell
+   data (Column::solve_step); dt = infinity is rc_solve. */
+int rc_solve_step(rc_column *c, double dt, char *err, int errlen);
+/* The time step of the last solve (0 after rc_solve). */
+double rc_step_dt(const rc_column *c);
+/* int rho_f (1 - phi) u dz per unit area at the current profile and cell data. */
+double rc_fluid_momentum(const rc_column *c);
+/* The fluid's momentum gain rate over the last step (Column::Budget::inertia; 0 after
+   rc_solve): rc_momentum_budget's loss = drag + archimedes + this. */
+double rc_fluid_inertia(const rc_column *c);
+/* The solver's restart state (Column::pack_state): its length, a copy, and a column set
+   from one (grid checked). */
+int rc_state_size(const rc_column *c);
+void rc_pack_state(const rc_column *c, double *out);
+int rc_unpack_state(rc_column *c, int n, const double *state, char *err, int errlen);
+
 #ifdef __cplusplus
 }
 #endif

@@ -39,8 +39,10 @@ const int kMaxNewton = 60;
 // been the limit.  An iteration costs ~1 ms on such a column, and a warm start takes a few.
 const int kMaxOuter = 4000;
 const int kMaxNodes = 10000000;
-// State layout version for restart files.
+// State layout version for restart files; after a solve_step, the step's inertia (its
+// rate and start profile) follows the version-1 layout under version 2.
 const double kStateVersion = 1.0;
+const double kStateVersionInertia = 2.0;
 
 std::string format_number(double v) {
   std::ostringstream s;
@@ -446,6 +448,18 @@ void Column::newton_velocity(double T, double rel_tol) {
 }
 
 void Column::solve() {
+  inertia_.stop();
+  solve_profile();
+}
+
+void Column::solve_step(double dt) {
+  inertia_.start(dt, u_);
+  solve_profile();
+}
+
+double Column::fluid_momentum() const { return rans_column::fluid_momentum(g_, p_.rho, phi_, u_); }
+
+void Column::solve_profile() {
   check_cells();
   prepare_bottom();
   const double T = p_.rho * p_.ustar * p_.ustar;  // Eq. 16: tau^f -> rho u_*^2 above the grains
@@ -458,6 +472,8 @@ void Column::solve() {
     src_a_[k + 1] += w * beta_[k];
     src_b_[k] += w * gamma_[k];
     src_b_[k + 1] += w * gamma_[k];
+    // the fluid's inertia over a step (rans_column_unsteady.h), joining the sink F_x
+    if (inertia_.on()) inertia_.add_sources(k, w * p_.rho * (1.0 - phi_[k]), src_a_, src_b_);
   }
   iterations_ = 0;
   std::vector<double> u_prev, ell_prev;
@@ -517,7 +533,8 @@ void Column::prepare_forces() {
   ucubic_.assign(4 * static_cast<size_t>(nc), 0.0);
   double m0 = 0.0, m1 = 0.0, m2 = 0.0;  // M_n(z_k)
   for (int k = 0; k < nc; ++k) {
-    const double fx = cell_force_density(k);
+    double fx = cell_force_density(k);
+    if (inertia_.on()) fx += inertia_.cell_rate(k, p_.rho, phi_[k], u_);  // d_z tau^f of a step
     const double g = p_.archimedes ? fx / (1.0 - phi_[k]) : fx;
     gcell_[k] = g;
     const double y0 = g_.z(k) - g_.zlo(), y1 = g_.z(k + 1) - g_.zlo();
@@ -550,7 +567,13 @@ Column::Budget Column::momentum_budget() const {
   for (int k = 0; k < g_.cells(); ++k) {
     const double fx = cell_force_density(k) * g_.h(k);
     b.drag += fx;
-    if (p_.archimedes) b.archimedes += phi_[k] * fx / (1.0 - phi_[k]);
+    if (!inertia_.on()) {
+      if (p_.archimedes) b.archimedes += phi_[k] * fx / (1.0 - phi_[k]);
+      continue;
+    }
+    const double gain = inertia_.cell_rate(k, p_.rho, phi_[k], u_) * g_.h(k);
+    b.inertia += gain;
+    if (p_.archimedes) b.archimedes += phi_[k] * (fx + gain) / (1.0 - phi_[k]);  // phi_k g_k h_k
   }
   b.loss = p_.rho * p_.ustar * p_.ustar - tauf_[0];
   return b;
@@ -564,18 +587,24 @@ void Column::finish_profile(double T) {
   }
   // tau^p (Eq. 18b) at cell centres, summed from the top over the control volumes above:
   // with the discrete balance satisfied, tau^f + tau^p = rho u_*^2 (Eq. 16) to round-off.
+  // After a step, what the grains receive only: the fluid's own momentum gain is taken out
+  // of each node's source, and tau^f + tau^p + that gain above = rho u_*^2.
+  auto grains_share = [&](int i) {
+    const double s = src_a_[i] * u_[i] - src_b_[i];
+    return inertia_.on() ? s - inertia_.node_rate(g_, i, p_.rho, phi_, u_) : s;
+  };
   std::vector<double> taupc(nc);
-  double sum = src_a_[nn - 1] * u_[nn - 1] - src_b_[nn - 1];
+  double sum = grains_share(nn - 1);
   for (int k = nc - 1; k >= 0; --k) {
     taupc[k] = sum;
-    sum += src_a_[k] * u_[k] - src_b_[k];
+    sum += grains_share(k);
   }
   // At nodes: linear interpolation between cell centres; the ends take the boundary values.
   tauf_[nn - 1] = T;
   taup_[nn - 1] = 0.0;
   const double s0 = src_a_[0] * u_[0] - src_b_[0];
   tauf_[0] = tauc_[0] - s0;
-  taup_[0] = taupc[0] + s0;
+  taup_[0] = taupc[0] + grains_share(0);
   for (int i = 1; i < nn - 1; ++i) {
     const double hl = g_.h(i - 1), hr = g_.h(i);
     tauf_[i] = (tauc_[i - 1] * hr + tauc_[i] * hl) / (hl + hr);
@@ -640,7 +669,7 @@ std::vector<double> Column::node_fx() const {
 
 std::vector<double> Column::pack_state() const {
   std::vector<double> b;
-  b.push_back(kStateVersion);
+  b.push_back(inertia_.on() ? kStateVersionInertia : kStateVersion);
   b.push_back(g_.nodes());
   b.insert(b.end(), g_.nodes_z().begin(), g_.nodes_z().end());
   b.push_back(have_average_ ? 1.0 : 0.0);
@@ -652,11 +681,16 @@ std::vector<double> Column::pack_state() const {
   b.push_back(bed_mode_ ? 1.0 : 0.0);
   b.push_back(lambda_b_);
   b.push_back(u_inf_);
+  if (inertia_.on()) {
+    b.push_back(inertia_.dt());
+    b.insert(b.end(), inertia_.u_start().begin(), inertia_.u_start().end());
+  }
   return b;
 }
 
 Grid Column::state_grid(const std::vector<double> &b) {
-  if (b.size() < 2 || b[0] != kStateVersion) throw std::invalid_argument("restart state has an unknown layout version");
+  if (b.size() < 2 || (b[0] != kStateVersion && b[0] != kStateVersionInertia))
+    throw std::invalid_argument("restart state has an unknown layout version");
   const size_t nn = static_cast<size_t>(b[1]);
   if (b.size() < 2 + nn) throw std::invalid_argument("restart state is truncated");
   return Grid(std::vector<double>(b.begin() + 2, b.begin() + 2 + nn));
@@ -668,7 +702,9 @@ void Column::unpack_state(const std::vector<double> &b) {
     if (n >= b.size()) throw std::invalid_argument("restart state is truncated");
     return b[n++];
   };
-  if (next() != kStateVersion) throw std::invalid_argument("restart state has an unknown layout version");
+  const double version = next();
+  if (version != kStateVersion && version != kStateVersionInertia)
+    throw std::invalid_argument("restart state has an unknown layout version");
   const int nn = static_cast<int>(next());
   if (nn != g_.nodes())
     throw std::invalid_argument("restart grid has " + std::to_string(nn) + " nodes, this fix's grid " +
@@ -687,6 +723,13 @@ void Column::unpack_state(const std::vector<double> &b) {
   bed_mode_ = next() != 0.0;
   lambda_b_ = next();
   u_inf_ = next();
+  inertia_.stop();
+  if (version == kStateVersionInertia) {
+    const double dt = next();
+    std::vector<double> u0(nn);
+    for (auto &x : u0) x = next();
+    inertia_.start(dt, u0);
+  }
   if (n != b.size()) throw std::invalid_argument("restart state has trailing data");
   if (solves_ > 0) prepare_forces();
 }

@@ -44,6 +44,8 @@
 #include <string>
 #include <vector>
 
+#include "rans_column_unsteady.h"
+
 namespace rans_column {
 
 enum class Mixing { differential, vandriest };
@@ -322,9 +324,11 @@ class Column {
   // and cell data (Eqs. 15-18): drag = int F_x dz, archimedes = int phi
   // dtau/dz dz (0 with archimedes off), and loss = rho u_*^2 - tau^f(zlo),
   // which equals drag + archimedes when the profile was solved with these cell
-  // data (to the Newton tolerance).
+  // data (to the Newton tolerance).  After solve_step, inertia is the fluid's own
+  // momentum gain rate over the step (rans_column_unsteady.h; 0 after solve()) and
+  // loss = drag + archimedes + inertia.
   struct Budget {
-    double drag = 0.0, archimedes = 0.0, loss = 0.0;
+    double drag = 0.0, archimedes = 0.0, loss = 0.0, inertia = 0.0;
   };
   Budget momentum_budget() const;
 
@@ -349,7 +353,20 @@ class Column {
   void unpack_state(const std::vector<double> &buf);
   static Grid state_grid(const std::vector<double> &buf);
 
+  // ---- the fluid's inertia (rans_column_unsteady.h) -----------------------
+  // One backward-Euler step of dt of Eq. 7 from the current profile, with the
+  // current cell data: solve() with the fluid's inertia added to every control
+  // volume.  dt = infinity is solve().  Throws SolverError, or std::invalid_argument
+  // naming dt when it is not > 0.
+  void solve_step(double dt);
+  // The inertia of the last solve: its rate 1/dt (0 after solve()) and start profile.
+  const Inertia &inertia() const { return inertia_; }
+  // The fluid's momentum per unit area, int rho_f (1 - phi) u dz, at the current profile
+  // and cell data (fluid_momentum in rans_column_unsteady.h).
+  double fluid_momentum() const;
+
  private:
+  void solve_profile();
   void prepare_bottom();
   void compute_mixing();
   // Newton until its step is below rel_tol of max |u|
@@ -412,6 +429,7 @@ class Column {
   bool bed_mode_ = false;
   double lambda_b_ = 0.0, u_inf_ = 0.0;
   int iterations_ = 0, solves_ = 0;
+  Inertia inertia_;  // of the last solve (solve_step); off after solve()
 };
 
 inline Column::Lookups Column::lookups() const {
