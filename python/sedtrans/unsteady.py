@@ -53,7 +53,8 @@ class UnsteadyColumn(Column):
 
     Everything of :class:`~sedtrans.column.Column` (cell data, profile, per-grain forces,
     :meth:`solve` for the steady profile), plus :meth:`step`.  ``time`` counts the time
-    stepped since creation, in the units of the parameters.
+    stepped since creation, in the units of the parameters (infinite after a step of
+    ``dt = inf``, the steady solve; :meth:`solve` leaves it).
 
     Examples
     --------
