@@ -72,9 +72,11 @@ engine: $(CMAKEDIR)/build.ninja
 	@test -x $(CMAKEDIR)/liggghts || { echo "error: LIGGGHTS build failed"; exit 1; }
 	@ln -sfn liggghts-cmake/liggghts $(BUILD)/liggghts
 
-$(BUILD)/librans_column.so: $(FIXDIR)/rans_column_solver.cpp $(FIXDIR)/rans_column_capi.cpp \
-                            $(FIXDIR)/rans_column_solver.h $(FIXDIR)/rans_column_capi.h | $(BUILD)/.sysdeps
-	g++ $(SOLVER_CXXFLAGS) -shared -o $@ $(FIXDIR)/rans_column_solver.cpp $(FIXDIR)/rans_column_capi.cpp
+# the solver library: every rans_column_*.cpp (the pure solver and its C API; sedtrans.paths.solver_sources
+# uses the same pattern for a build without make)
+SOLVER_LIB_SRCS := $(sort $(wildcard $(FIXDIR)/rans_column_*.cpp))
+$(BUILD)/librans_column.so: $(SOLVER_LIB_SRCS) $(SOLVER_LIB_SRCS:.cpp=.h) | $(BUILD)/.sysdeps
+	g++ $(SOLVER_CXXFLAGS) -shared -o $@ $(SOLVER_LIB_SRCS)
 
 $(VENV)/.installed: python/pyproject.toml | $(BUILD)/.sysdeps
 	test -x $(PY) || python3 -m venv $(VENV)

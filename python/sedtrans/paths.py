@@ -41,9 +41,11 @@ def solver_library() -> Path:
 
 
 def solver_sources() -> tuple[Path, ...]:
-    """The sources of the solver library (``fix_rans_column/rans_column_{solver,capi}.{cpp,h}``)."""
+    """The sources of the solver library: every ``fix_rans_column/rans_column_*.{cpp,h}`` (the
+    pure solver and its C API; the Makefile builds ``build/librans_column.so`` from the same
+    pattern).  The fix's LIGGGHTS-side files are named otherwise."""
     fix = repo_root() / "fix_rans_column"
-    return tuple(fix / f"rans_column_{part}.{ext}" for part in ("solver", "capi") for ext in ("cpp", "h"))
+    return tuple(sorted([*fix.glob("rans_column_*.cpp"), *fix.glob("rans_column_*.h")]))
 
 
 def cache_dir() -> Path:
