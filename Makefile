@@ -10,6 +10,7 @@
 #                 bench/results/cost-quick.json, knobs-quick.json
 #   make stress   the stability map (every corner case in a small box; resumable):
 #                 tools/stress.py into stress/out/, its table copied to docs/stress.csv
+#   make docs     the docs' generated tables (tools/gendocs.py)
 #   make clean    remove build outputs (keeps the verified source in downloads/)
 #   make distclean  also remove .venv and downloads/
 
@@ -135,3 +136,9 @@ distclean: clean
 	rm -rf $(VENV) $(DOWNLOADS)
 
 FORCE:
+
+# The docs' generated tables (README.md, docs/*.md), from the code and bench/results/*.json;
+# tests/test_docs.py fails while one is stale.
+.PHONY: docs
+docs: $(VENV)/.installed
+	$(PY) tools/gendocs.py
