@@ -68,7 +68,7 @@ engine: $(CMAKEDIR)/build.ninja
 	@test -x $(CMAKEDIR)/liggghts || { echo "error: LIGGGHTS build failed"; exit 1; }
 	@ln -sfn liggghts-cmake/liggghts $(BUILD)/liggghts
 
-SOLVER_LIB_SRCS := $(FIXDIR)/rans_column_solver.cpp $(FIXDIR)/rans_column_capi.cpp $(FIXDIR)/rans_column_unsteady.cpp
+SOLVER_LIB_SRCS := $(FIXDIR)/rans_column_solver.cpp $(FIXDIR)/rans_column_capi.cpp $(FIXDIR)/rans_column_unsteady.cpp $(FIXDIR)/rans_column_fluct.cpp
 $(BUILD)/librans_column.so: $(SOLVER_LIB_SRCS) $(SOLVER_LIB_SRCS:.cpp=.h) | $(BUILD)/.sysdeps
 	g++ $(SOLVER_CXXFLAGS) -shared -o $@ $(SOLVER_LIB_SRCS)
 

@@ -5,6 +5,7 @@
 #include <exception>
 #include <vector>
 
+#include "rans_column_fluct.h"
 #include "rans_column_solver.h"
 
 using rans_column::Column;
@@ -237,6 +238,101 @@ int rc_unpack_state(rc_column *c, int n, const double *state, char *err, int err
     set_error(err, errlen, e.what());
     return 1;
   }
+}
+
+// ---- Turbulent fluctuations seen by the grains (rans_column_fluct.h) -------------------
+
+struct rc_fluct {
+  rans_column::FluctProfile profile;
+};
+
+namespace {
+rans_column::FluctParams to_fluct_params(const double *p) {
+  rans_column::FluctParams q;
+  const std::vector<rans_column::FluctParam> &table = rans_column::fluct_params();
+  for (size_t i = 0; i < table.size(); ++i) q.*(table[i].member) = p[i];
+  return q;
+}
+}  // namespace
+
+int rc_fluct_param_count(void) { return static_cast<int>(rans_column::fluct_params().size()); }
+const char *rc_fluct_param_name(int i) { return rans_column::fluct_params()[i].name; }
+const char *rc_fluct_param_doc(int i) { return rans_column::fluct_params()[i].doc; }
+void rc_fluct_default_params(double *p) {
+  for (const rans_column::FluctParam &q : rans_column::fluct_params()) *p++ = q.value;
+}
+
+void rc_philox4x64(const unsigned long long *key, const unsigned long long *ctr, unsigned long long *out) {
+  const uint64_t k[2] = {key[0], key[1]}, c[4] = {ctr[0], ctr[1], ctr[2], ctr[3]};
+  uint64_t w[4];
+  rans_column::fluct::philox4x64(k, c, w);
+  for (int j = 0; j < 4; ++j) out[j] = w[j];
+}
+
+void rc_fluct_normals(unsigned long long seed, int n, const unsigned long long *tag, const unsigned long long *index,
+                      int stream, double *out) {
+  const auto s = stream ? rans_column::fluct::Stream::initial : rans_column::fluct::Stream::update;
+  for (int j = 0; j < n; ++j) rans_column::fluct::normals(seed, tag[j], index[j], s, out + 4 * j);
+}
+
+rc_fluct *rc_fluct_create(const double *fp, const rc_column *c, char *err, int errlen) {
+  try {
+    return new rc_fluct{rans_column::FluctProfile(to_fluct_params(fp), c->column)};
+  } catch (const std::exception &e) {
+    set_error(err, errlen, e.what());
+    return nullptr;
+  }
+}
+
+rc_fluct *rc_fluct_create_nodes(const double *fp, int n, const double *z, const double *ut, const double *dudz,
+                                char *err, int errlen) {
+  try {
+    return new rc_fluct{rans_column::FluctProfile(to_fluct_params(fp), std::vector<double>(z, z + n),
+                                                  std::vector<double>(ut, ut + n), std::vector<double>(dudz, dudz + n))};
+  } catch (const std::exception &e) {
+    set_error(err, errlen, e.what());
+    return nullptr;
+  }
+}
+
+void rc_fluct_destroy(rc_fluct *f) { delete f; }
+int rc_fluct_nodes(const rc_fluct *f) { return f->profile.grid().nodes(); }
+
+void rc_fluct_node_data(const rc_fluct *f, double *ut, double *rate) {
+  copy_out(f->profile.ut(), ut);
+  copy_out(f->profile.rate(), rate);
+}
+
+void rc_fluct_local(const rc_fluct *f, int n, const double *z, double *sigma, double *corr, double *dsigma_dz,
+                    double *rate) {
+  for (int j = 0; j < n; ++j) {
+    const rans_column::FluctLocal q = f->profile.local(z[j]);
+    double s[3], c;
+    f->profile.sigmas(q, s, c);
+    if (sigma)
+      for (int i = 0; i < 3; ++i) sigma[3 * j + i] = s[i];
+    if (corr) corr[j] = c;
+    if (dsigma_dz) dsigma_dz[j] = q.dsigma_dz;
+    if (rate) rate[j] = q.rate;
+  }
+}
+
+int rc_fluct_advance(const rc_fluct *f, int n, const double *z, double dt, unsigned long long seed,
+                     const unsigned long long *tag, const unsigned long long *index, const double *eta_in,
+                     double *eta_out, double *v, char *err, int errlen) {
+  if (!(dt > 0.0) || !std::isfinite(dt)) {
+    const std::string msg = "dt = " + std::to_string(dt) + " is out of range: the fluctuations' step must be > 0 and finite";
+    set_error(err, errlen, msg.c_str());
+    return 1;
+  }
+  for (int j = 0; j < n; ++j)
+    f->profile.advance(z[j], dt, seed, tag[j], index[j], eta_in + 3 * j, eta_out + 3 * j, v + 3 * j);
+  return 0;
+}
+
+void rc_fluct_initial(unsigned long long seed, int n, const unsigned long long *tag, const unsigned long long *index,
+                      double *eta) {
+  for (int j = 0; j < n; ++j) rans_column::FluctProfile::initial_state(seed, tag[j], index[j], eta + 3 * j);
 }
 
 }  // extern "C"

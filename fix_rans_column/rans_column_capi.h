@@ -106,6 +106,42 @@ int rc_state_size(const rc_column *c);
 void rc_pack_state(const rc_column *c, double *out);
 int rc_unpack_state(rc_column *c, int n, const double *state, char *err, int errlen);
 
+/* ---- Turbulent fluctuations seen by the grains (rans_column_fluct.h) ------------------- */
+/* Parameters travel as an array in the order rc_fluct_param_name(0 .. count - 1) gives
+   (RANS_COLUMN_FLUCT_PARAMS). */
+int rc_fluct_param_count(void);
+const char *rc_fluct_param_name(int i);
+const char *rc_fluct_param_doc(int i);
+void rc_fluct_default_params(double *p);
+/* Philox4x64-10: out[0..3] = the block of counter ctr[0..3] under key[0..1]. */
+void rc_philox4x64(const unsigned long long *key, const unsigned long long *ctr, unsigned long long *out);
+/* Four standard normals per (tag[j], index[j]) of stream 0 (updates) or 1 (first states),
+   to out[4j .. 4j + 3]. */
+void rc_fluct_normals(unsigned long long seed, int n, const unsigned long long *tag, const unsigned long long *index,
+                      int stream, double *out);
+typedef struct rc_fluct rc_fluct;
+/* The model's profile from a solved column, or from node heights z and per node
+   u_t = l du/dz and du/dz; NULL on failure (message in err). */
+rc_fluct *rc_fluct_create(const double *fp, const rc_column *c, char *err, int errlen);
+rc_fluct *rc_fluct_create_nodes(const double *fp, int n, const double *z, const double *ut, const double *dudz,
+                                char *err, int errlen);
+void rc_fluct_destroy(rc_fluct *f);
+int rc_fluct_nodes(const rc_fluct *f);
+/* Per node: u_t and 1/T_L; either pointer may be NULL. */
+void rc_fluct_node_data(const rc_fluct *f, double *ut, double *rate);
+/* At each of n heights: sigma[3j .. 3j + 2] = (sigma_x, sigma_y, sigma_z), the correlation
+   of u' with w', d sigma_z/dz and 1/T_L; any pointer may be NULL. */
+void rc_fluct_local(const rc_fluct *f, int n, const double *z, double *sigma, double *corr, double *dsigma_dz,
+                    double *rate);
+/* FluctProfile::advance for n grains at heights z (states and fluctuations 3 per grain);
+   fails naming dt unless dt > 0. */
+int rc_fluct_advance(const rc_fluct *f, int n, const double *z, double dt, unsigned long long seed,
+                     const unsigned long long *tag, const unsigned long long *index, const double *eta_in,
+                     double *eta_out, double *v, char *err, int errlen);
+/* FluctProfile::initial_state for n grains, to eta[3j .. 3j + 2]. */
+void rc_fluct_initial(unsigned long long seed, int n, const unsigned long long *tag, const unsigned long long *index,
+                      double *eta);
+
 #ifdef __cplusplus
 }
 #endif
