@@ -269,6 +269,10 @@ void rc_philox4x64(const unsigned long long *key, const unsigned long long *ctr,
   for (int j = 0; j < 4; ++j) out[j] = w[j];
 }
 
+void rc_normal_quantile(int n, const unsigned long long *words, double *out) {
+  for (int j = 0; j < n; ++j) out[j] = rans_column::fluct::normal_quantile(words[j]);
+}
+
 void rc_fluct_normals(unsigned long long seed, int n, const unsigned long long *tag, const unsigned long long *index,
                       int stream, double *out) {
   const auto s = stream ? rans_column::fluct::Stream::initial : rans_column::fluct::Stream::update;

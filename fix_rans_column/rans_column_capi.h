@@ -115,6 +115,8 @@ const char *rc_fluct_param_doc(int i);
 void rc_fluct_default_params(double *p);
 /* Philox4x64-10: out[0..3] = the block of counter ctr[0..3] under key[0..1]. */
 void rc_philox4x64(const unsigned long long *key, const unsigned long long *ctr, unsigned long long *out);
+/* The standard normal quantile of each of n words (fluct::normal_quantile) to out. */
+void rc_normal_quantile(int n, const unsigned long long *words, double *out);
 /* Four standard normals per (tag[j], index[j]) of stream 0 (updates) or 1 (first states),
    to out[4j .. 4j + 3]. */
 void rc_fluct_normals(unsigned long long seed, int n, const unsigned long long *tag, const unsigned long long *index,

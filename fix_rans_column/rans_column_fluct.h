@@ -10,8 +10,9 @@
  * layer, 0 at a wall and deep in a bed).  The normal stresses are not in a mixing-length
  * closure; they are taken proportional to u_t^2 with the constants of open-channel
  * turbulence near the bed (Nezu 1977; Nezu & Nakagawa, Turbulence in Open-Channel Flows,
- * 1993, Eq. 4.10 at z/h -> 0: sigma_u, sigma_v, sigma_w = 2.30, 1.63, 1.27 u_*; the
- * neutral atmospheric surface layer has sigma_w = 1.25 u_*, Wilson & Sawford 1996):
+ * 1993: the intensities 2.30, 1.27, 1.63 u_* exp(-z/h), streamwise, vertical, spanwise,
+ * at z/h -> 0; the neutral atmospheric surface layer has sigma_w ~ 1.25 u_*, e.g. Wilson
+ * & Sawford, Boundary-Layer Meteorol. 78, 191, 1996):
  *   sigma_x = C_x |u_t|, sigma_y = C_y |u_t|, sigma_z = C_z |u_t|,
  * and u' is correlated with w' so that <u'w'> is exactly Eq. 19's -u_t |u_t|:
  * correlation -sign(u_t)/(C_x C_z) (needs C_x C_z >= 1).
@@ -58,8 +59,9 @@
  * 64-bit words is a pure function of a 128-bit key (the seed) and a 256-bit counter (the
  * grain's tag, the draw's index and a stream word), so a grain's draws depend on neither
  * the MPI rank that holds it nor the order of the grains nor a restart.  Uniforms in
- * (0, 1] from the top 53 bits, normals by Box-Muller.  The same build gives the same bits;
- * another libm may differ in the last bits of log, sin and cos.
+ * (0, 1) from the top 52 bits of each word, normals by the inverse of the normal
+ * distribution function (Wichura's AS 241).  The same build gives the same bits; another
+ * libm may differ in the last bits of log.
  */
 #ifndef SEDTRANS_RANS_COLUMN_FLUCT_H
 #define SEDTRANS_RANS_COLUMN_FLUCT_H
@@ -104,13 +106,18 @@ namespace fluct {
 // Philox4x64-10: out = the block of counter ctr under key (Salmon et al. 2011).
 void philox4x64(const uint64_t key[2], const uint64_t ctr[4], uint64_t out[4]);
 
+// The standard normal quantile of the uniform (k + 1/2) 2^-52 in (0, 1), k the word's top 52
+// bits (exact, symmetric about 1/2): Wichura's algorithm AS 241 (PPND16, Applied Statistics
+// 37, 477, 1988), relative error ~1e-16; |result| <= 8.21.
+double normal_quantile(uint64_t word);
+
 // What a block of draws is for, the counter's third word: a grain's first state and its
 // updates never share a block, even at the same index.
 enum class Stream : uint64_t { update = 0, initial = 1 };
 
 // Four standard normals, a pure function of (seed, tag, index, stream): the Philox block
-// of key (seed, 0) and counter (index, tag, stream, 0), its words as uniforms in (0, 1]
-// (top 53 bits), two Box-Muller pairs.
+// of key (seed, 0) and counter (index, tag, stream, 0), each word's top 52 bits as a
+// uniform in (0, 1), through the normal quantile (AS 241).
 void normals(uint64_t seed, uint64_t tag, uint64_t index, Stream stream, double out[4]);
 
 }  // namespace fluct
@@ -157,6 +164,7 @@ class FluctProfile {
   FluctParams p_;
   Grid g_;
   std::vector<double> ut_, rate_;
+  double corr_ = 0.0, uncorr_ = 1.0;  // |correlation| of u' with w', 1/(C_x C_z), and sqrt(1 - its square)
 };
 
 }  // namespace rans_column

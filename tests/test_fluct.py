@@ -9,9 +9,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from scipy import stats
+from scipy.special import ndtri
 
 from sedtrans.column import Column, ColumnError, ColumnGrid, ColumnParams, drag_linearised, static_bed_profile
-from sedtrans.fluct import (FluctParams, FluctProfile, initial_state, normals, ou_dispersion, philox4x64,
+from sedtrans.fluct import (FluctParams, FluctProfile, initial_state, normal_quantile, normals, ou_dispersion, philox4x64,
                             taylor_dispersion)
 
 MASK = 2**64 - 1
@@ -43,6 +44,23 @@ def test_philox_matches_numpys_philox():
         before = counter.copy()
         before[0] -= np.uint64(1)
         assert np.array_equal(philox4x64(key, counter), np.random.Philox(key=key, counter=before).random_raw(4))
+
+
+def test_normals_are_the_normal_quantiles_of_the_philox_words():
+    """Each normal is the standard normal quantile (scipy's ndtri) of its Philox word's top 52
+    bits as the uniform (k + 1/2) 2^-52, the block being that of key (seed, 0) and counter
+    (index, tag, stream, 0): AS 241 to 2e-15 relative, tails included (down to the
+    smallest uniform, 2^-53: |x| = 8.21)."""
+    tags = np.arange(3000)
+    for stream, word in (("update", 0), ("initial", 1)):
+        x = normals(5, tags, 9, stream=stream)
+        words = np.array([philox4x64((5, 0), (9, t, word, 0)) for t in tags])
+        p = ((words >> np.uint64(12)).astype(float) + 0.5) * 2.0**-52
+        np.testing.assert_allclose(x, ndtri(p), rtol=2e-15, atol=2e-15)
+    extreme = np.array([0, 1 << 12, (1 << 64) - 1, (1 << 63) + (1 << 11), 0x6ccccccccccccccc], dtype=np.uint64)
+    p = ((extreme >> np.uint64(12)).astype(float) + 0.5) * 2.0**-52
+    np.testing.assert_allclose(normal_quantile(extreme), ndtri(p), rtol=2e-15, atol=2e-15)
+    assert ndtri(2.0**-53) == pytest.approx(-8.2095, abs=1e-4)
 
 
 N_DRAWS = 250_000  # blocks: 1e6 normals
@@ -77,7 +95,7 @@ def test_normals_are_uncorrelated_across_lanes_tags_indices_streams_and_seeds(dr
     pairs.append((draws[:, 0], normals(2024, tags, 18)[:, 0]))  # index and index + 1
     pairs.append((draws[:, 0], normals(2024, tags, 17, stream="initial")[:, 0]))
     pairs.append((draws[:, 0], normals(2025, tags, 17)[:, 0]))
-    # squares too: a dependence in the amplitude (Box-Muller's common radius) would show there
+    # squares too: a dependence in the amplitudes would show there
     pairs.append((draws[:, 0] ** 2, draws[:, 1] ** 2))
     for a, b in pairs:
         assert abs(np.corrcoef(a, b)[0, 1]) < bound
@@ -170,7 +188,7 @@ def test_a_tracer_spreads_as_the_models_ornstein_uhlenbeck_dispersion():
     Gaussians, so the sample variance scatters by sqrt(2/(M - 1)) = 0.63% relative: tolerance
     4 of those.  The discrete model is Taylor's continuous result to second order in dt/T_L
     (0.7%, 0.2%, 0.09% at the three times: below (dt/T_L)^2), and at 20 T_L its variance is 2 K (t - T_L) to 1e-9, K = sigma_z^2 T_L:
-    the tracer spreads as 2 K t.  Measured: -0.09%, -0.28%, -0.49% at the three times."""
+    the tracer spreads as 2 K t.  Measured: +0.40%, +0.69%, +0.74% at the three times."""
     fp = FluctProfile.from_nodes([0.0, 1e9], [1.0, 1.0], [1.0, 1.0])
     q = fp.local(5e8)
     sigma_z, lifetime = float(q["sigma"][2]), 1.0 / float(q["rate"])
@@ -223,9 +241,9 @@ def _near_wall_tracers(fp, drift: bool, m=10_000, dt=0.1, steps=1000, za=2.0, zb
 def test_tracers_stay_well_mixed_where_the_turbulence_is_inhomogeneous(wall):
     """Uniform tracers over the near-wall layer stay uniform after t = 100 nu/u_*^2 (the drift
     d sigma_z/dz at work): chi^2 of 10 bins below 33.7 (p = 1e-4 at 9 degrees of freedom).
-    The same draws without the drift pile up where sigma_z is small (the lowest bin: 1.7x
-    its share, chi^2 = 580 measured): the test can fail.  Measured with the drift:
-    chi^2 = 9.4, dt = 0.1 nu/u_*^2 = T_L/6 at the wall (at dt = 0.2 the lowest bin starts to
+    The same draws without the drift pile up where sigma_z is small (the lowest bin: 1.74x
+    its share, chi^2 = 615 measured): the test can fail.  Measured with the drift:
+    chi^2 = 10.9, dt = 0.1 nu/u_*^2 = T_L/6 at the wall (at dt = 0.2 the lowest bin starts to
     show the step, +9%)."""
     _, _, fp = wall
     counts = _near_wall_tracers(fp, drift=True)
@@ -245,7 +263,7 @@ def test_the_column_takes_the_drag_the_grains_receive_at_their_fluctuating_veloc
     z parts shifted by v', w') and added to the column (Eq. 8).  At the sampled profile the
     column's drag is then the sum of the grains' fluctuating drags over the area, to
     round-off (both sides: the cell sums against the grain sum; measured 0.0); it differs
-    from the drag at the mean velocity by far more than that (1.25 rho_f u_*^2 here, 17%: 40
+    from the drag at the mean velocity by far more than that (0.81 rho_f u_*^2 here, 11%: 40
     grains above a static bed, each at its own fluctuation); and the column solved with it
     closes its budget as without fluctuations."""
     params = ColumnParams(rho=1.0, nu=0.1, ustar=0.3, bed_average=1.0)

@@ -24,7 +24,7 @@ import numpy as np
 
 from .column import Column, ColumnError, _load, _ptr
 
-__all__ = ["FluctParams", "FluctProfile", "philox4x64", "normals", "initial_state", "taylor_dispersion",
+__all__ = ["FluctParams", "FluctProfile", "philox4x64", "normal_quantile", "normals", "initial_state", "taylor_dispersion",
            "ou_dispersion"]
 
 _D = ctypes.POINTER(ctypes.c_double)
@@ -44,6 +44,7 @@ def _lib():
         "rc_fluct_param_doc": (S, [I]),
         "rc_fluct_default_params": (None, [_D]),
         "rc_philox4x64": (None, [_U, _U, _U]),
+        "rc_normal_quantile": (None, [I, _U, _D]),
         "rc_fluct_normals": (None, [U64, I, _U, _U, I, _D]),
         "rc_fluct_create": (H, [_D, H, *err]),
         "rc_fluct_create_nodes": (H, [_D, I, _D, _D, _D, *err]),
@@ -102,6 +103,15 @@ def philox4x64(key, counter) -> np.ndarray:
         raise ValueError(f"philox4x64 takes a key of 2 words and a counter of 4, got {k.size} and {c.size}")
     _lib().rc_philox4x64(_uptr(k), _uptr(c), _uptr(out))
     return out
+
+
+def normal_quantile(words) -> np.ndarray:
+    """The standard normal quantile of the uniform (k + ½) 2^−52, k the top 52 bits of each
+    uint64 word (AS 241, as the draws use it)."""
+    w = _u64(words)
+    out = np.empty(w.size)
+    _lib().rc_normal_quantile(w.size, _uptr(w), _ptr(out))
+    return out.reshape(np.shape(words))
 
 
 def _tags_indices(tag, index):
