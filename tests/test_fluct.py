@@ -13,7 +13,7 @@ from scipy.special import ndtri
 
 from sedtrans.column import Column, ColumnError, ColumnGrid, ColumnParams, drag_linearised, static_bed_profile
 from sedtrans.fluct import (FluctParams, FluctProfile, initial_state, normal_quantile, normals, ou_dispersion, philox4x64,
-                            taylor_dispersion)
+                            taylor_dispersion, tracer_walk)
 
 MASK = 2**64 - 1
 
@@ -114,6 +114,26 @@ def test_draws_are_a_pure_function_of_seed_tag_and_index():
         assert not np.any(other == ref)
 
 
+def test_a_grains_updates_do_not_depend_on_the_order_the_ranks_or_a_restart(wall):
+    """advance() is state in, state out: shuffled grains, grains split over two calls (two
+    ranks) and a walk stopped after 7 updates and continued from its saved heights and states
+    (a restart) give the same bits as one uninterrupted walk."""
+    _, _, fp = wall
+    z0 = np.random.default_rng(2).uniform(1.0, 200.0, 500)
+    tags = np.arange(500)
+    eta0 = initial_state(6, tags, 0)
+    ref, ref_v = fp.advance(z0, 0.3, 6, tags, 40, eta0)
+    perm = np.random.default_rng(3).permutation(500)
+    eta, v = fp.advance(z0[perm], 0.3, 6, tags[perm], 40, eta0[perm])
+    assert np.array_equal(eta, ref[perm]) and np.array_equal(v, ref_v[perm])
+    halves = [fp.advance(z0[s], 0.3, 6, tags[s], 40, eta0[s]) for s in (slice(0, 170), slice(170, None))]
+    assert np.array_equal(np.concatenate([h[0] for h in halves]), ref)
+    whole = tracer_walk(fp, z0, 0.3, 20, 6)
+    z, eta = tracer_walk(fp, z0, 0.3, 7, 6)
+    restarted = tracer_walk(fp, z.copy(), 0.3, 13, 6, eta=eta.copy(), first_index=8)
+    assert np.array_equal(restarted[0], whole[0]) and np.array_equal(restarted[1], whole[1])
+
+
 # ---------------------------------------------------------------------------
 # the model's coefficients from a clear-fluid column (wall units)
 
@@ -196,17 +216,14 @@ def test_a_tracer_spreads_as_the_models_ornstein_uhlenbeck_dispersion():
     K = float(fp.diffusivity(5e8))
     assert K == pytest.approx(1.0)  # nu_t = l^2 |du/dz| = u_t^2/|du/dz|
     m, dt = 50_000, lifetime / 10
-    tags = np.arange(m)
-    eta = initial_state(11, tags, 0)
-    z = np.full(m, 5e8)
-    for n in range(1, 201):
-        eta, v = fp.advance(z, dt, 11, tags, n, eta)
-        z = z + v[:, 2] * dt
-        if n in (5, 20, 200):
-            var = np.var(z - 5e8, ddof=1)
-            exact = ou_dispersion(n, dt, sigma_z, lifetime)
-            assert var / exact - 1 == pytest.approx(0, abs=4 * np.sqrt(2 / (m - 1)))
-            assert abs(exact / taylor_dispersion(n * dt, sigma_z, lifetime) - 1) < (dt / lifetime) ** 2
+    z, eta, done = np.full(m, 5e8), None, 0
+    for n in (5, 20, 200):
+        z, eta = tracer_walk(fp, z, dt, n - done, 11, eta=eta, first_index=done + 1)
+        done = n
+        var = np.var(z - 5e8, ddof=1)
+        exact = ou_dispersion(n, dt, sigma_z, lifetime)
+        assert var / exact - 1 == pytest.approx(0, abs=4 * np.sqrt(2 / (m - 1)))
+        assert abs(exact / taylor_dispersion(n * dt, sigma_z, lifetime) - 1) < (dt / lifetime) ** 2
     t = 200 * dt
     assert taylor_dispersion(t, sigma_z, lifetime) == pytest.approx(2 * K * (t - lifetime), rel=1e-9)
 
@@ -216,24 +233,23 @@ def test_a_tracer_spreads_as_the_models_ornstein_uhlenbeck_dispersion():
 
 def _near_wall_tracers(fp, drift: bool, m=10_000, dt=0.1, steps=1000, za=2.0, zb=60.0):
     """m tracers spread uniformly over [za, zb] (wall units: viscous sub-layer to log layer,
-    sigma_z from 0.025 to 1.24 u_*), between reflecting walls, after `steps` updates of dt.
-    Without the drift: the same draws and Ornstein-Uhlenbeck step with d sigma_z/dz = 0."""
+    sigma_z from 0.025 to 1.24 u_*), between reflecting walls, after `steps` updates of dt:
+    their counts in 10 bins.  Without the drift: the same draws and Ornstein-Uhlenbeck step
+    with d sigma_z/dz = 0."""
     z = np.random.default_rng(1).uniform(za, zb, m)
-    tags = np.arange(m)
-    eta = initial_state(3, tags, 0)
-    for n in range(1, steps + 1):
-        if drift:
-            eta, v = fp.advance(z, dt, 3, tags, n, eta)
-            w = v[:, 2]
-        else:
+    if drift:
+        z, _ = tracer_walk(fp, z, dt, steps, 3, walls=(za, zb))
+    else:
+        tags = np.arange(m)
+        eta = initial_state(3, tags, 0)
+        for n in range(1, steps + 1):
             q, xi = fp.local(z), normals(3, tags, n)[:, :3]
             a = np.exp(-q["rate"] * dt)[:, None]
             eta = a * eta + np.sqrt(1 - a**2) * xi
-            w = q["sigma"][:, 2] * eta[:, 2]
-        z = z + w * dt
-        for wall_z, out in ((za, z < za), (zb, z > zb)):  # perfect reflection
-            z[out] = 2 * wall_z - z[out]
-            eta[out, 2] *= -1
+            z = z + q["sigma"][:, 2] * eta[:, 2] * dt
+            for wall_z, out in ((za, z < za), (zb, z > zb)):
+                z[out] = 2 * wall_z - z[out]
+                eta[out, 2] *= -1
     counts, _ = np.histogram(z, bins=10, range=(za, zb))
     return counts
 
@@ -322,3 +338,40 @@ def test_a_fluctuation_step_that_is_not_positive_and_finite_is_an_error_naming_i
 def test_a_profile_needs_one_value_per_node():
     with pytest.raises(ColumnError, match=r"one value per node \(3\)"):
         FluctProfile.from_nodes([0.0, 1.0, 2.0], [1.0, 1.0], [1.0, 1.0, 1.0])
+
+
+# ---------------------------------------------------------------------------
+# settling tracers: the model's own Rouse profile
+
+@pytest.mark.slow
+def test_settling_tracers_keep_the_rouse_profile_of_the_models_diffusivity(wall):
+    """2e4 tracers settling at w_s = 0.2 u_* through the clear fluid's log layer (reflecting
+    walls at z = 30 and 1000 nu/u_*), started on the diffusion limit of the model's own K,
+    c ∝ exp(-int w_s/K dz), and walked for t = 2000 nu/u_*^2 (about the diffusion time of the
+    column's top half): the interior bins (12 log-spaced, the two next to the walls left out:
+    within a Lagrangian length sigma_z T_L of a wall the diffusion limit does not hold,
+    measured +12% and -10% there) keep that profile (chi^2 of 10 bins below 29.6, p = 1e-3),
+    and the Rouse number fitted to them (sedtrans.suspension, Poisson weights) is the one of
+    the diffusion limit to 3 standard errors.  Measured: chi^2 = 8.3, 0.535 +- 0.010 against
+    0.538; both
+    above w_s/(kappa u_*) = 0.5 because the column's l is below kappa z there (0.73 to 0.98)."""
+    from scipy.integrate import cumulative_trapezoid
+    from sedtrans.suspension import fit_rouse
+
+    _, _, fp = wall
+    za, zb, ws, m = 30.0, 1000.0, 0.2, 20_000
+    zz = np.geomspace(za, zb, 20001)
+    c = np.exp(-cumulative_trapezoid(ws / fp.diffusivity(zz), zz, initial=0))
+    cdf = cumulative_trapezoid(c, zz, initial=0)
+    cdf /= cdf[-1]
+    z0 = np.interp(np.random.default_rng(1).uniform(0, 1, m), cdf, zz)
+    z, _ = tracer_walk(fp, z0, 0.5, 4000, 3, settling_velocity=ws, walls=(za, zb))
+    edges = np.geomspace(za, zb, 13)
+    zc = np.sqrt(edges[1:] * edges[:-1])
+    counts = np.histogram(z, edges)[0]
+    expected = np.diff(np.interp(edges, zz, cdf)) * m
+    inner = slice(1, -1)
+    assert np.sum((counts - expected)[inner] ** 2 / expected[inner]) < stats.chi2.ppf(1 - 1e-3, 10)
+    fit = fit_rouse(zc[inner], (counts / np.diff(edges))[inner], counts=counts[inner])
+    limit = fit_rouse(zc[inner], (expected / np.diff(edges))[inner])
+    assert fit["exponent"] == pytest.approx(limit["exponent"], abs=3 * fit.error("exponent"))

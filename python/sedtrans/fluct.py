@@ -24,8 +24,8 @@ import numpy as np
 
 from .column import Column, ColumnError, _load, _ptr
 
-__all__ = ["FluctParams", "FluctProfile", "philox4x64", "normal_quantile", "normals", "initial_state", "taylor_dispersion",
-           "ou_dispersion"]
+__all__ = ["FluctParams", "FluctProfile", "philox4x64", "normal_quantile", "normals", "initial_state", "tracer_walk",
+           "taylor_dispersion", "ou_dispersion"]
 
 _D = ctypes.POINTER(ctypes.c_double)
 _U = ctypes.POINTER(ctypes.c_ulonglong)
@@ -234,6 +234,48 @@ class FluctProfile:
                                       _ptr(eta_out), _ptr(v), err, 512):
             raise ColumnError(err.value.decode())
         return eta_out, v
+
+
+def tracer_walk(profile: FluctProfile, z, dt: float, steps: int, seed: int, *, eta=None, first_index: int = 1,
+                settling_velocity: float = 0.0, walls=None):
+    """Tracers of negligible inertia carried by the model's vertical fluctuation.
+
+    Each of ``steps`` updates advances every tracer's state over ``dt`` at its height
+    (:meth:`FluctProfile.advance`, draw index ``first_index``, ``first_index + 1``, ...;
+    tag = the tracer's position in ``z``), then moves it by (w′ − w_s) dt.  With ``walls``
+    (z_a, z_b) a tracer that crosses one is reflected, its height mirrored and η_z reversed
+    (perfect reflection, consistent with the well-mixed condition for a Gaussian velocity).
+
+    Parameters
+    ----------
+    profile : FluctProfile
+    z : array_like
+        Starting heights.
+    dt, steps, seed :
+        Update interval, number of updates, the draws' seed.
+    eta : array_like (n, 3), optional
+        Starting states; by default each tracer's first state (:func:`initial_state`, index 0).
+    settling_velocity : float
+        w_s, downwards (0: fluid tracers).
+    walls : (float, float), optional
+
+    Returns
+    -------
+    (z, eta) : ndarray, ndarray
+        Heights and states after the last update (pass them back, with ``first_index``
+        advanced by ``steps``, to continue the same walk).
+    """
+    z = np.array(z, dtype=float).ravel()
+    tags = np.arange(z.size, dtype=np.uint64)
+    eta = initial_state(seed, tags, 0) if eta is None else np.array(eta, dtype=float)
+    for n in range(first_index, first_index + int(steps)):
+        eta, v = profile.advance(z, dt, seed, tags, n, eta)
+        z += (v[:, 2] - settling_velocity) * dt
+        if walls is not None:
+            for wall, out in ((walls[0], z < walls[0]), (walls[1], z > walls[1])):
+                z[out] = 2.0 * wall - z[out]
+                eta[out, 2] *= -1.0
+    return z, eta
 
 
 def taylor_dispersion(t, sigma, lifetime):
