@@ -353,8 +353,8 @@ def test_settling_tracers_keep_the_rouse_profile_of_the_models_diffusivity(wall)
     measured +12% and -10% there) keep that profile (chi^2 of 10 bins below 29.6, p = 1e-3),
     and the Rouse number fitted to them (sedtrans.suspension, Poisson weights) is the one of
     the diffusion limit to 3 standard errors.  Measured: chi^2 = 8.3, 0.535 +- 0.010 against
-    0.538; both
-    above w_s/(kappa u_*) = 0.5 because the column's l is below kappa z there (0.73 to 0.98)."""
+    0.538; both above w_s/(kappa u_*) = 0.5 because the column's l is below kappa z there
+    (0.73 to 0.98 of it)."""
     from scipy.integrate import cumulative_trapezoid
     from sedtrans.suspension import fit_rouse
 
