@@ -291,8 +291,8 @@ rc_fluct *rc_fluct_create(const double *fp, const rc_column *c, char *err, int e
 rc_fluct *rc_fluct_create_nodes(const double *fp, int n, const double *z, const double *ut, const double *dudz,
                                 char *err, int errlen) {
   try {
-    return new rc_fluct{rans_column::FluctProfile(to_fluct_params(fp), std::vector<double>(z, z + n),
-                                                  std::vector<double>(ut, ut + n), std::vector<double>(dudz, dudz + n))};
+    const std::vector<double> zv(z, z + n), utv(ut, ut + n), dudzv(dudz, dudz + n);
+    return new rc_fluct{rans_column::FluctProfile(to_fluct_params(fp), zv, utv, dudzv)};
   } catch (const std::exception &e) {
     set_error(err, errlen, e.what());
     return nullptr;
@@ -325,7 +325,8 @@ int rc_fluct_advance(const rc_fluct *f, int n, const double *z, double dt, unsig
                      const unsigned long long *tag, const unsigned long long *index, const double *eta_in,
                      double *eta_out, double *v, char *err, int errlen) {
   if (!(dt > 0.0) || !std::isfinite(dt)) {
-    const std::string msg = "dt = " + std::to_string(dt) + " is out of range: the fluctuations' step must be > 0 and finite";
+    const std::string msg =
+        "dt = " + rans_column::format_number(dt) + " is out of range: the fluctuations' step must be > 0 and finite";
     set_error(err, errlen, msg.c_str());
     return 1;
   }

@@ -2,22 +2,10 @@
 #include "rans_column_fluct.h"
 
 #include <cmath>
-#include <sstream>
 #include <stdexcept>
 #include <string>
 
 namespace rans_column {
-
-namespace {
-
-std::string number(double v) {
-  std::ostringstream s;
-  s.precision(10);
-  s << v;
-  return s.str();
-}
-
-}  // namespace
 
 const std::vector<FluctParam> &fluct_params() {
   static const std::vector<FluctParam> table = {
@@ -32,12 +20,12 @@ void validate(const FluctParams &p) {
   for (const FluctParam &q : fluct_params()) {
     const double v = p.*q.member;
     if (!(std::isfinite(v) && (q.lower_allowed ? v >= q.lower : v > q.lower)))
-      throw std::invalid_argument(std::string(q.name) + " = " + number(v) + " is out of range: must be " +
-                                  (q.lower_allowed ? ">= " : "> ") + number(q.lower));
+      throw std::invalid_argument(std::string(q.name) + " = " + format_number(v) + " is out of range: must be " +
+                                  (q.lower_allowed ? ">= " : "> ") + format_number(q.lower));
   }
   if (!(p.sigma_x * p.sigma_z >= 1.0))
-    throw std::invalid_argument("sigma_x sigma_z = " + number(p.sigma_x) + " x " + number(p.sigma_z) + " = " +
-                                number(p.sigma_x * p.sigma_z) +
+    throw std::invalid_argument("sigma_x sigma_z = " + format_number(p.sigma_x) + " x " + format_number(p.sigma_z) +
+                                " = " + format_number(p.sigma_x * p.sigma_z) +
                                 " is out of range: must be >= 1, or no correlation of u' and w' gives Eq. 19's "
                                 "shear stress");
 }
@@ -158,7 +146,7 @@ FluctProfile::FluctProfile(const FluctParams &p, const std::vector<double> &z, c
   const double c = p_.schmidt * p_.sigma_z * p_.sigma_z;
   for (size_t i = 0; i < z.size(); ++i) {
     if (!std::isfinite(ut[i]) || !std::isfinite(dudz[i]))
-      throw std::invalid_argument("fluctuation profile: non-finite u_t or du/dz at z = " + number(z[i]));
+      throw std::invalid_argument("fluctuation profile: non-finite u_t or du/dz at z = " + format_number(z[i]));
     rate_[i] = c * std::fabs(dudz[i]);  // 1/T_L = Sc C_z^2 |du/dz|
   }
 }

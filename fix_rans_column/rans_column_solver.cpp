@@ -44,14 +44,14 @@ const int kMaxNodes = 10000000;
 const double kStateVersion = 1.0;
 const double kStateVersionInertia = 2.0;
 
+}  // namespace
+
 std::string format_number(double v) {
   std::ostringstream s;
   s.precision(10);
   s << v;
   return s.str();
 }
-
-}  // namespace
 
 const std::vector<RealParam> &real_params() {
   static const std::vector<RealParam> table = {

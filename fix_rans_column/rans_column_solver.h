@@ -94,6 +94,8 @@ const std::vector<RealParam> &real_params();
 // Throws std::invalid_argument "KEYWORD = VALUE is out of range: must be > LOWER" for the
 // first parameter outside its range (the one place the ranges are checked).
 void validate(const Params &p);
+// v as every error message prints it (10 significant digits).
+std::string format_number(double v);
 
 // Defaults of the fix's numerical keywords, declared once with their reasons (see
 // fix_rans_column/README.md); reach Python through the C API.

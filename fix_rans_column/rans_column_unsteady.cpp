@@ -2,7 +2,6 @@
 #include "rans_column_unsteady.h"
 
 #include <cmath>
-#include <sstream>
 #include <stdexcept>
 
 #include "rans_column_solver.h"
@@ -10,12 +9,9 @@
 namespace rans_column {
 
 void Inertia::start(double dt, const std::vector<double> &u0) {
-  if (!(dt > 0.0)) {
-    std::ostringstream s;
-    s.precision(10);
-    s << "dt = " << dt << " is out of range: the fluid's time step must be > 0 (infinity: the steady solve)";
-    throw std::invalid_argument(s.str());
-  }
+  if (!(dt > 0.0))
+    throw std::invalid_argument("dt = " + format_number(dt) +
+                                " is out of range: the fluid's time step must be > 0 (infinity: the steady solve)");
   if (std::isinf(dt)) {
     stop();
     return;

@@ -12,8 +12,8 @@ from scipy import stats
 from scipy.special import ndtri
 
 from sedtrans.column import Column, ColumnError, ColumnGrid, ColumnParams, drag_linearised, static_bed_profile
-from sedtrans.fluct import (FluctParams, FluctProfile, initial_state, normal_quantile, normals, ou_dispersion, philox4x64,
-                            taylor_dispersion, tracer_walk)
+from sedtrans.fluct import (FluctParams, FluctProfile, initial_state, normal_quantile, normals, ou_dispersion,
+                            philox4x64, taylor_dispersion, tracer_walk)
 
 MASK = 2**64 - 1
 
@@ -207,8 +207,9 @@ def test_a_tracer_spreads_as_the_models_ornstein_uhlenbeck_dispersion():
     model (ou_dispersion) at t = T_L/2, 2 T_L and 20 T_L.  The displacement is a sum of
     Gaussians, so the sample variance scatters by sqrt(2/(M - 1)) = 0.63% relative: tolerance
     4 of those.  The discrete model is Taylor's continuous result to second order in dt/T_L
-    (0.7%, 0.2%, 0.09% at the three times: below (dt/T_L)^2), and at 20 T_L its variance is 2 K (t - T_L) to 1e-9, K = sigma_z^2 T_L:
-    the tracer spreads as 2 K t.  Measured: +0.40%, +0.69%, +0.74% at the three times."""
+    (0.7%, 0.2%, 0.09% at the three times: below (dt/T_L)^2), and at 20 T_L its variance is
+    2 K (t - T_L) to 1e-9, K = sigma_z^2 T_L: the tracer spreads as 2 K t.  Measured: +0.40%,
+    +0.69%, +0.74% at the three times."""
     fp = FluctProfile.from_nodes([0.0, 1e9], [1.0, 1.0], [1.0, 1.0])
     q = fp.local(5e8)
     sigma_z, lifetime = float(q["sigma"][2]), 1.0 / float(q["rate"])

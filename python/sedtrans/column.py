@@ -433,3 +433,19 @@ def static_bed_profile(column: Column, z, radius, area: float, *, max_iterations
             return prof
         prev = prof.u
     raise ColumnError(f"static bed: drag coefficients did not settle in {max_iterations} iterations")
+
+
+# ---- the library's later blocks (the unsteady column, the fluctuations) -------------------
+
+def _bind_block(signatures: dict):
+    """The solver library with the ctypes signatures ``{name: (restype, argtypes)}`` of one of
+    its later C API blocks set; ColumnError naming the first function a library built before
+    that block lacks."""
+    lib = _load()
+    for name, (res, args) in signatures.items():
+        fn = getattr(lib, name, None)
+        if fn is None:
+            raise ColumnError(f"the column solver library has no {name}: it is older than this package "
+                              "(run `make` to rebuild it)")
+        fn.restype, fn.argtypes = res, args
+    return lib

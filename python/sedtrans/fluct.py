@@ -22,7 +22,7 @@ from dataclasses import field, make_dataclass
 
 import numpy as np
 
-from .column import Column, ColumnError, _load, _ptr
+from .column import Column, ColumnError, _bind_block, _ptr
 
 __all__ = ["FluctParams", "FluctProfile", "philox4x64", "normal_quantile", "normals", "initial_state", "tracer_walk",
            "taylor_dispersion", "ou_dispersion"]
@@ -35,7 +35,6 @@ _STREAMS = ("update", "initial")
 @functools.cache
 def _lib():
     """The solver library with the signatures of its fluctuation block (rans_column_capi.h)."""
-    lib = _load()
     H, I, S, U64 = ctypes.c_void_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_ulonglong
     err = (ctypes.c_char_p, ctypes.c_int)
     sig = {
@@ -55,13 +54,7 @@ def _lib():
         "rc_fluct_advance": (I, [H, I, _D, ctypes.c_double, U64, _U, _U, _D, _D, _D, *err]),
         "rc_fluct_initial": (None, [U64, I, _U, _U, _D]),
     }
-    for name, (res, args) in sig.items():
-        fn = getattr(lib, name, None)
-        if fn is None:
-            raise ColumnError(f"the column solver library has no {name}: it is older than this package "
-                              "(run `make` to rebuild it)")
-        fn.restype, fn.argtypes = res, args
-    return lib
+    return _bind_block(sig)
 
 
 def _param_table():
