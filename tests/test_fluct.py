@@ -74,7 +74,8 @@ def draws():
 def test_normals_have_the_moments_of_a_standard_normal(draws):
     """Mean, variance, skewness and excess kurtosis of 1e6 normals within 5 standard errors
     (sqrt(1/N), sqrt(2/N), sqrt(6/N), sqrt(24/N)), and the Kolmogorov-Smirnov statistic
-    below its p = 1e-4 critical value 1.95/sqrt(N)."""
+    below its p = 1e-3 critical value 1.95/sqrt(N).  Measured: -0.26, -0.86, -0.40, +0.71
+    standard errors, KS 0.50/sqrt(N) (p = 0.96)."""
     x = draws.ravel()
     n = x.size
     assert abs(x.mean()) < 5 * np.sqrt(1 / n)
