@@ -337,6 +337,12 @@ def test_a_fluctuation_step_that_is_not_positive_and_finite_is_an_error_naming_i
         fp.advance([0.5], dt, 1, [1], 1, np.zeros((1, 3)))
 
 
+@pytest.mark.parametrize("seed", [-1, 2**64, 1.5])
+def test_a_seed_that_is_not_a_64_bit_word_is_an_error_naming_it(seed):
+    with pytest.raises(ValueError, match=r"seed = .* is out of range: must be an integer in \[0, 2\^64\)"):
+        normals(seed, [1], [1])
+
+
 def test_a_profile_needs_one_value_per_node():
     with pytest.raises(ColumnError, match=r"one value per node \(3\)"):
         FluctProfile.from_nodes([0.0, 1.0, 2.0], [1.0, 1.0], [1.0, 1.0, 1.0])

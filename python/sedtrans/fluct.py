@@ -81,8 +81,15 @@ FluctParams.__doc__ = ("Constants of the fluctuation model; fields, defaults and
 
 
 def _u64(a, n=None) -> np.ndarray:
-    out = np.ascontiguousarray(a, dtype=np.uint64).ravel()
-    return out if n is None else np.ascontiguousarray(np.broadcast_to(out, (n,)) if out.size == 1 else out)
+    """``a`` as contiguous uint64 words, flat, or broadcast to n (ValueError if it cannot be)."""
+    out = np.asarray(a, dtype=np.uint64)
+    return np.ascontiguousarray(out.ravel() if n is None else np.broadcast_to(out.ravel(), (n,)))
+
+
+def _seed(seed) -> int:
+    if not (isinstance(seed, (int, np.integer)) and 0 <= seed < 2**64):
+        raise ValueError(f"seed = {seed!r} is out of range: must be an integer in [0, 2^64)")
+    return int(seed)
 
 
 def _uptr(a: np.ndarray):
@@ -121,7 +128,7 @@ def normals(seed: int, tag, index, stream: str = "update") -> np.ndarray:
         raise ValueError(f"stream = {stream!r} is not one of {_STREAMS}")
     shape, t, i = _tags_indices(tag, index)
     out = np.empty((t.size, 4))
-    _lib().rc_fluct_normals(int(seed), t.size, _uptr(t), _uptr(i), _STREAMS.index(stream), _ptr(out))
+    _lib().rc_fluct_normals(_seed(seed), t.size, _uptr(t), _uptr(i), _STREAMS.index(stream), _ptr(out))
     return out.reshape(shape + (4,))
 
 
@@ -129,7 +136,7 @@ def initial_state(seed: int, tag, index) -> np.ndarray:
     """A grain's first normalised state η (three standard normals of the initial stream)."""
     shape, t, i = _tags_indices(tag, index)
     out = np.empty((t.size, 3))
-    _lib().rc_fluct_initial(int(seed), t.size, _uptr(t), _uptr(i), _ptr(out))
+    _lib().rc_fluct_initial(_seed(seed), t.size, _uptr(t), _uptr(i), _ptr(out))
     return out.reshape(shape + (3,))
 
 
@@ -223,7 +230,7 @@ class FluctProfile:
         e = np.ascontiguousarray(np.broadcast_to(np.asarray(eta, float), (n, 3)))
         eta_out, v = np.empty((n, 3)), np.empty((n, 3))
         err = ctypes.create_string_buffer(512)
-        if self._lib.rc_fluct_advance(self._h, n, _ptr(zz), float(dt), int(seed), _uptr(t), _uptr(i), _ptr(e),
+        if self._lib.rc_fluct_advance(self._h, n, _ptr(zz), float(dt), _seed(seed), _uptr(t), _uptr(i), _ptr(e),
                                       _ptr(eta_out), _ptr(v), err, 512):
             raise ColumnError(err.value.decode())
         return eta_out, v
