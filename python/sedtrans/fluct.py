@@ -57,27 +57,38 @@ def _lib():
     return _bind_block(sig)
 
 
+@functools.cache
 def _param_table():
+    """(name, default, doc) of every constant of the model, from the solver."""
     lib = _lib()
     n = lib.rc_fluct_param_count()
     defaults = np.empty(n)
     lib.rc_fluct_default_params(_ptr(defaults))
-    return [(lib.rc_fluct_param_name(i).decode(), float(defaults[i]), lib.rc_fluct_param_doc(i).decode())
-            for i in range(n)]
+    return tuple((lib.rc_fluct_param_name(i).decode(), float(defaults[i]), lib.rc_fluct_param_doc(i).decode())
+                 for i in range(n))
 
 
 def _fluct_params_c(self) -> np.ndarray:
-    return np.array([float(getattr(self, name)) for name, _, _ in _FLUCT_PARAMS])
+    return np.array([float(getattr(self, name)) for name, _, _ in _param_table()])
 
 
-_FLUCT_PARAMS = _param_table()
-FluctParams = make_dataclass("FluctParams", [(n, float, field(default=v)) for n, v, _ in _FLUCT_PARAMS],
-                             frozen=True, namespace={"_c": _fluct_params_c})
-FluctParams.__module__ = __name__
-FluctParams.__doc__ = ("Constants of the fluctuation model; fields, defaults and descriptions come from the\n"
-                       "solver's list (RANS_COLUMN_FLUCT_PARAMS in rans_column_fluct.h).\n\n"
-                       "Parameters\n----------\n"
-                       + "\n".join(f"{n} : default {v!r}\n    {doc}" for n, v, doc in _FLUCT_PARAMS))
+@functools.cache
+def _params_class():
+    table = _param_table()
+    cls = make_dataclass("FluctParams", [(n, float, field(default=v)) for n, v, _ in table], frozen=True,
+                         namespace={"_c": _fluct_params_c})
+    cls.__module__ = __name__
+    cls.__doc__ = ("Constants of the fluctuation model; fields, defaults and descriptions come from the\n"
+                   "solver's list (RANS_COLUMN_FLUCT_PARAMS in rans_column_fluct.h).\n\n"
+                   "Parameters\n----------\n" + "\n".join(f"{n} : default {v!r}\n    {doc}" for n, v, doc in table))
+    return cls
+
+
+def __getattr__(name: str):
+    """``FluctParams`` comes from the solver library, loaded when first asked for."""
+    if name == "FluctParams":
+        return _params_class()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def _u64(a, n=None) -> np.ndarray:
@@ -162,7 +173,7 @@ class FluctProfile:
     @classmethod
     def from_column(cls, column: Column, params: FluctParams | None = None) -> "FluctProfile":
         """From the column's l and ∂z u at its nodes (its last solve)."""
-        params = FluctParams() if params is None else params
+        params = _params_class()() if params is None else params
         err = ctypes.create_string_buffer(512)
         h = _lib().rc_fluct_create(_ptr(params._c()), column._h, err, 512)
         if not h:
@@ -174,7 +185,7 @@ class FluctProfile:
     @classmethod
     def from_nodes(cls, z, ut, dudz, params: FluctParams | None = None) -> "FluctProfile":
         """From node heights and, per node, u_t = l ∂z u and ∂z u."""
-        params = FluctParams() if params is None else params
+        params = _params_class()() if params is None else params
         arrs = [np.ascontiguousarray(np.ravel(a), dtype=float) for a in (z, ut, dudz)]
         if not len(arrs[0]) == len(arrs[1]) == len(arrs[2]):
             raise ColumnError(f"fluctuation profile: u_t and du/dz need one value per node ({len(arrs[0])}), "

@@ -20,7 +20,7 @@ import numpy as np
 
 from .analysis import Fit, failed_fit, weighted_line
 
-__all__ = ["rouse_exponent", "rouse_profile", "fit_rouse", "rouse_range"]
+__all__ = ["PHI_MAX", "STRESS_FRACTION", "rouse_exponent", "rouse_profile", "fit_rouse", "rouse_range"]
 
 #: Rouse's dilute limit: hindered settling (Richardson & Zaki 1954, w = w_s (1 − φ)^n with
 #: n ≈ 4.5 at small grain Reynolds numbers) slows the grains by 4.5% at φ = 0.01.
