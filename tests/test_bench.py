@@ -30,7 +30,7 @@ def test_engines_times_the_same_deck_on_each_engine_with_the_fix_timing_itself(l
             parts = t["fix_parts"]
             assert sum(parts.values()) == pytest.approx(t["fix_own"], rel=1e-4)
             assert parts["forces"] > 0.0 and parts["solves"] > 0.0
-            assert TINY.hold_every > 1 and parts["samples"] == 0.0
+            assert TINY.resolved.hold_every > 1 and parts["samples"] == 0.0
             assert parts["files"] >= 0.0
         assert r["best"][name]["loop"] == min(t["loop"] for t in runs)
         assert r["best"][name]["fix_own"] == min(t["fix_own"] for t in runs)
@@ -114,6 +114,35 @@ def test_paired_refuses_bad_input_by_name(tiny_result, cache):
         paired([tiny_result.parent], {}, steps=100, cache=cache)
     with pytest.raises(SystemExit):
         bench.main(["paired", str(tiny_result.parent), "--variant", "hold10"])  # no JSON
+
+
+def test_knob_cases_set_each_knob_where_it_lives():
+    """bench knobs: a numerical knob (a field of Numerics) or a physical one (bed_depth) changes
+    the scene, any other the run control, each alone from the defaults; the reference runs the
+    landed numerics; a knob of neither (a retired one) is refused by name."""
+    from dataclasses import fields
+
+    from sedtrans.numerics import Numerics
+    from sedtrans.scene import RunControl, Scene
+    cases = bench.knob_cases("bedload", "quick")
+    label, knob, _, ref_scene, ref_control = cases[0]
+    assert (label, knob) == ("reference", None) and ref_scene.numerics == Numerics(**bench.LANDED)
+    assert ref_control.target_error is None and ref_control.max_time == bench.REFERENCE_TIME["quick"][1]
+    assert [c[0] for c in cases[1:]] == [f"{k}={v}" for k, values in bench.KNOBS.items() for v in values]
+    default = Scene(**bench.REFERENCES["bedload"]["scene"], **bench.REFERENCES["bedload"]["quick"])
+    default_control = RunControl(target_error=bench.CASE_ERROR["quick"], max_time=1500.0)
+    numerical = {f.name for f in fields(Numerics)}
+    for label, knob, value, scene, control in cases[1:]:
+        if knob in numerical:
+            assert getattr(scene.numerics, knob) == value and control == default_control, label
+            if knob == "fluid_update":  # its samples a tenth of it
+                assert scene.numerics.fluid_sample == max(1, value // 10)
+        elif knob == "bed_depth":
+            assert scene == default.replace(bed_depth=value) and control == default_control
+        else:
+            assert scene == default and getattr(control, knob) == value, label
+    with pytest.raises(ValueError, match="knob 'fluid_follow' is neither a scene value nor a RunControl field"):
+        bench.knob_cases("bedload", "quick", knobs={"fluid_follow": [1e-3]})
 
 
 #: A made-up two-column result: a label, a time in ms, and a value that was not measured.

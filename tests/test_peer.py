@@ -49,8 +49,8 @@ def test_ours_per_grain_is_per_grain_in_code_units():
 
 
 def test_the_issues_measurement_yade_is_1_7_times_faster_per_contact_time():
-    scene = Scene(density_ratio=2.0, shields=0.3, steps_per_contact=50.0)  # the landed t_c/50
-    ours = peer.ours_per_grain(0.9e-3, 3000, scene.timestep, scene.contact_time)
+    scene = Scene.from_dict({"density_ratio": 2.0, "shields": 0.3, "steps_per_contact": 50.0})  # the landed t_c/50
+    ours = peer.ours_per_grain(0.9e-3, 3000, scene.resolved.timestep, scene.contact_time)
     yade = peer.per_grain(4.05e-3, 3000, dt=1.0, t_c=6.5, d=1.0, g=1.0)
     assert ours["wall_per_contact_time"] == pytest.approx(0.045)
     assert yade["wall_per_contact_time"] == pytest.approx(0.026, rel=0.02)

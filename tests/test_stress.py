@@ -48,7 +48,7 @@ def test_the_bed_stays_at_rest_in_a_still_fluid(quick_map):
 def test_momentum_budget_holds_to_round_off_at_the_corners(quick_map):
     for name in INSIDE:
         m = quick_map[1][name]["measures"]
-        theta = Scene(**{**stress.BASE, **next(c for c in stress.CASES if c.name == name).values}).shields
+        theta = next(c for c in stress.CASES if c.name == name).scene().shields
         assert m["stress_sum_error"] <= 1e-8 * max(theta, 1e-3), name
 
 
@@ -73,7 +73,7 @@ def test_an_unguarded_case_runs_what_the_rules_refuse(quick_map):
     with pytest.raises(SceneError, match=r"^fluid_hold = "):
         case.scene().validate()
     row = quick_map[1]["hold100_unguarded"]
-    assert row["status"] == "ok" and row["hold_time"] == pytest.approx(100 * case.scene().timestep)
+    assert row["status"] == "ok" and row["hold_time"] == pytest.approx(100 * case.scene().resolved.timestep)
 
 
 @pytest.mark.slow
@@ -112,8 +112,8 @@ def test_overlap_is_found_across_the_periodic_boundary():
 def test_a_time_step_beyond_the_drag_time_is_refused():
     """The drag is explicit in the grain velocity from one step to the next: a step beyond
     HOLD_FRACTION x the drag relaxation time is refused, naming steps_per_contact."""
-    viscous = Scene(density_ratio=1.1, shields=0.3, reynolds=0.05, steps_per_contact=10.0)
-    assert viscous.timestep > HOLD_FRACTION * stress.drag_relaxation_time(viscous)
+    viscous = Scene.from_dict({"density_ratio": 1.1, "shields": 0.3, "reynolds": 0.05, "steps_per_contact": 10.0})
+    assert viscous.resolved.timestep > HOLD_FRACTION * stress.drag_relaxation_time(viscous)
     with pytest.raises(SceneError, match=r"^steps_per_contact = 10.0 is out of range: the time step"):
         viscous.validate()
 
@@ -133,14 +133,20 @@ def test_a_scene_outside_the_supported_range_is_warned_about_with_the_reason(nam
 
 
 def test_the_skips_at_a_high_shields_number_are_warned_about():
-    """Above SKIPS_MAX_SHIELDS a time step above t_c/50 costs the exchange a few per cent of
-    Theta (make stress at Theta = 3): warned about, and not once the skip is off."""
-    from sedtrans.scene import SKIPS_MAX_SHIELDS
-    with pytest.warns(UserWarning, match=r"^shields = 3 with .*steps_per_contact = 15"):
-        Scene(density_ratio=2.0, shields=3.0).validate()
+    """Above SKIPS_MAX_SHIELDS fewer than SKIPS_STEPS_PER_CONTACT steps per contact cost the
+    exchange a few per cent of Theta (make stress at Theta = 3): warned about, naming the
+    Shields number and the steps per contact, with the hold or without; not at
+    SKIPS_STEPS_PER_CONTACT steps, nor at SKIPS_MAX_SHIELDS itself."""
+    from sedtrans.scene import SKIPS_MAX_SHIELDS, SKIPS_STEPS_PER_CONTACT
+    text = (rf"^shields = 3 with steps_per_contact = 15: above Theta = {SKIPS_MAX_SHIELDS:g} fewer than "
+            rf"{SKIPS_STEPS_PER_CONTACT:g} steps per contact cost the grain-fluid exchange a few per cent of Theta")
+    steep = Scene(density_ratio=2.0, shields=3.0)
+    for scene in (steep, steep.replace(fluid_hold=1)):
+        with pytest.warns(UserWarning, match=text):
+            scene.validate()
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        Scene(density_ratio=2.0, shields=3.0, steps_per_contact=50.0).validate()
+        steep.replace(steps_per_contact=SKIPS_STEPS_PER_CONTACT).validate()
         Scene(density_ratio=2.0, shields=SKIPS_MAX_SHIELDS).validate()
 
 

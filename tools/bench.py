@@ -60,6 +60,7 @@ from sedtrans.deckvalues import transport_values
 from sedtrans.paths import inputs_dir, liggghts_binary, repo_root
 from sedtrans.results import git_commit, read_result
 from sedtrans.run import intervals, run_scene, source_state
+from sedtrans.numerics import Numerics
 from sedtrans.scene import RunControl, Scene
 
 __all__ = ["loop_times", "cost", "engines", "paired", "PAIRED_NULL", "REFERENCES", "knob_cases", "case_key",
@@ -211,8 +212,8 @@ def paired(run_dirs, variants: dict, steps: int, nprocs: int = 1, cache: Path | 
             scenes = {}
             for name, overrides in {"reference": {}, **names}.items():  # every variant checked first
                 try:
-                    scenes[name] = dataclasses.replace(reference, **overrides)
-                except TypeError as exc:
+                    scenes[name] = reference.replace(**overrides)
+                except (TypeError, ValueError) as exc:  # a name no scene has, or a retired one
                     raise ValueError(f"paired: variant {name}: {exc}") from None
                 scenes[name].validate()
             every = intervals(reference, RunControl()).timeseries
@@ -278,7 +279,12 @@ KNOBS = {
     "target_error": [0.05, 0.03, 0.02, 0.01],
     "min_average_time": [0.0, 50.0, 150.0, 200.0, 250.0],
 }
-SCENE_KNOBS = {f.name for f in dataclasses.fields(Scene)}
+#: The knobs that are scene values (flat names, :meth:`Scene.replace`): the numerical ones,
+#: the fields of :class:`Numerics`, and the physical ones (bed_depth); the rest are
+#: :class:`RunControl`'s (CONTROL_KNOBS); a knob in neither is refused by name.
+SCENE_KNOBS = ({f.name for f in dataclasses.fields(Numerics)}
+               | {f.name for f in dataclasses.fields(Scene) if f.name != "numerics"})
+CONTROL_KNOBS = {f.name for f in dataclasses.fields(RunControl)}
 
 
 def knob_cases(reference: str, size: str = "quick", defaults: dict | None = None, knobs: dict | None = None,
@@ -287,12 +293,12 @@ def knob_cases(reference: str, size: str = "quick", defaults: dict | None = None
     setting, as (label, knob, value, scene, control)."""
     ref = REFERENCES[reference]
     base = Scene(**ref["scene"], **ref[size])
-    ref_scene = dataclasses.replace(base, **LANDED)
+    ref_scene = base.replace(**LANDED)
     t0, t1 = window or REFERENCE_TIME[size]
     # fixed averaging over [t0, t1] (no error target: it would stop the reference early)
     control = RunControl(min_transient=t0, max_time=t1, average_time=t1 - t0, target_error=None)
     cases = [("reference", None, None, ref_scene, control)]
-    default_scene = dataclasses.replace(base, **(defaults or {}))
+    default_scene = base.replace(**(defaults or {}))
     # with a window, every run averages over the same [t0, t1], so that differences are the
     # knobs' and not those of the slowly relaxing flux; else each averages to the target error
     default_control = control if window else RunControl(target_error=CASE_ERROR[size], max_time=1500.0)
@@ -302,12 +308,15 @@ def knob_cases(reference: str, size: str = "quick", defaults: dict | None = None
                 kw = {knob: value}
                 if knob == "fluid_update":
                     kw["fluid_sample"] = max(1, int(value) // 10)
-                scene, ctrl = dataclasses.replace(default_scene, **kw), default_control
-            else:
+                scene, ctrl = default_scene.replace(**kw), default_control
+            elif knob in CONTROL_KNOBS:
                 kw = {knob: value}
                 if knob == "target_error":  # the target alone, without the minimum averaging time
                     kw["min_average_time"] = 0.0
                 scene, ctrl = default_scene, dataclasses.replace(default_control, **kw)
+            else:
+                raise ValueError(f"knob {knob!r} is neither a scene value nor a RunControl field; known: "
+                                 f"{', '.join(sorted(SCENE_KNOBS | CONTROL_KNOBS))}")
             cases.append((f"{knob}={value}", knob, value, scene, ctrl))
     return cases
 
@@ -534,7 +543,7 @@ def peer_comparison(grains: int = 3000, steps: int = 3000) -> dict:
     timed during transport (continuing a 40 sqrt(d/g) run of the bed-load reference scene),
     both put per grain per contact time and per grain per sqrt(d/g) by one formula."""
     probe = Scene(density_ratio=2.0, shields=0.3, length=100.0)
-    scene = dataclasses.replace(probe, length=float(round(100.0 * grains / probe.n_grains)))
+    scene = probe.replace(length=float(round(100.0 * grains / probe.n_grains)))
     with tempfile.TemporaryDirectory() as tmp:
         control = RunControl(max_time=40.0, min_transient=10.0, average_time=30.0, segment_time=40.0,
                              target_error=None)
@@ -542,7 +551,7 @@ def peer_comparison(grains: int = 3000, steps: int = 3000) -> dict:
         restart, _, _ = source_state(scene, Path(tmp) / "moving")
         bed = prepare_bed(scene)
         t = _time_deck(scene, bed, steps, 1, Path(tmp) / "timed", restart=restart)
-    ours = peer.ours_per_grain(t["loop"] / steps, bed.info["n_mobile"], scene.timestep, scene.contact_time)
+    ours = peer.ours_per_grain(t["loop"] / steps, bed.info["n_mobile"], scene.resolved.timestep, scene.contact_time)
     yade = peer.yade_timing(n_grains=grains)
     return {"ours": ours, "yade": yade, "ours_grains": bed.info["n_mobile"],
             "speedup": peer.speedup(ours, yade)}

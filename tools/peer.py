@@ -303,8 +303,8 @@ def ours_per_grain(per_step_seconds: float, grains: int, dt: float, t_c: float, 
     Examples
     --------
     >>> from sedtrans.scene import Scene
-    >>> s = Scene(density_ratio=2.0, shields=0.3, steps_per_contact=50.0)
-    >>> r = ours_per_grain(0.9e-3, 2969, s.timestep, s.contact_time)   # the issue's 0.9 ms/step at t_c/50
+    >>> s = Scene.from_dict({"density_ratio": 2.0, "shields": 0.3, "steps_per_contact": 50.0})
+    >>> r = ours_per_grain(0.9e-3, 2969, s.resolved.timestep, s.contact_time)   # the issue's 0.9 ms/step at t_c/50
     >>> round(r["wall_per_contact_time"], 3)
     0.045
     """

@@ -120,7 +120,7 @@ class Case:
     unguarded: bool = False
 
     def scene(self) -> Scene:
-        return Scene(**{**BASE, **self.values})
+        return Scene.from_dict({**BASE, **self.values})
 
     def key(self) -> str:
         # the resolved scene (Scene.key: every parameter, the defaults included), so that a
@@ -221,7 +221,7 @@ def control(scene: Scene | None = None, run_time: float | None = None) -> RunCon
     error target; ``run_time`` instead of 12), recording intervals as in the tests' tiny runs; with fluid solves more
     than 0.2 sqrt(d/g) apart, 60 solves (the time series is recorded on solves, and the
     exchange's error needs blocks of several records)."""
-    solve = scene.timestep * scene.update_every if scene is not None else 0.0
+    solve = scene.resolved.timestep * scene.resolved.update_every if scene is not None else 0.0
     length = max(run_time or 12.0, 60.0 * solve)
     return replace(RunControl(), max_time=length, average_time=length / 2, min_transient=2.0,
                    segment_time=max(4.0, 10 * solve), block_time=max(0.5, 4 * solve), snapshot_interval=1.0,
@@ -266,14 +266,14 @@ def run_probe(scene: Scene, bed, restart: Path, directory: Path, probe_time: flo
     profile file when ``nodes`` is None), ``ts`` (steps, the time series), ``fluid`` (the
     profiles), ``seconds``."""
     directory.mkdir(parents=True, exist_ok=True)
-    dt, update = scene.timestep, scene.update_every
+    dt, update = scene.resolved.timestep, scene.resolved.update_every
     solves = min(max(PROBE_SOLVES, math.ceil(probe_time / (dt * update))), max(1, int(PROBE_MAX / (dt * update))))
     steps = solves * update
     profile_every = update if nodes is None else steps
     iv = records.Intervals(dt, update, profile_every, steps, steps)
     values = transport_values(scene, bed, iv, restart, steps, surface)
     values.update(restart_out="probe.restart", prefix="probe_")
-    dump_every = max(1, int(round(scene.steps_per_contact / 10)))
+    dump_every = max(1, int(round(scene.numerics.steps_per_contact / 10)))
     (directory / "probe_records.in").write_text(_probe_records(dump_every, nodes))
     decks.write_deck(directory / "probe.in", "transport.in", values, "sedtrans stress probe",
                      records="probe_records.in", fix_keywords=fix_keywords.split())
@@ -409,12 +409,12 @@ def measure(scene: Scene, bed, result, probe: dict) -> dict:
     fx_steps, fx = probe["applied"]
     per_area = 1.0 / (scene.area * units.stress_unit(scene.density_ratio))
     loss = dict(zip(bu_steps.tolist(), bu["loss_column"]))
-    update = scene.update_every
+    update = scene.resolved.update_every
     pairs = [(s, f, loss[s - update]) for s, f in zip(fx_steps.tolist(), fx) if s - update in loss]
     if len(pairs) >= 2:
         steps_, got, lost = (np.array(x, float) for x in zip(*pairs))
-        tt = steps_ * scene.timestep
-        block = max(4 * update * scene.timestep, 0.25)
+        tt = steps_ * scene.resolved.timestep
+        block = max(4 * update * scene.resolved.timestep, 0.25)
         mean, err, _ = analysis.mean_and_error(tt, (got - lost) * per_area, block, tt[0] - 1e-9, tt[-1] + 1e-9)
         m["exchange_mismatch"], m["exchange_mismatch_err"] = float(mean), float(err)
         m["exchange_received"] = float(np.mean(got) * per_area)
@@ -520,6 +520,7 @@ def run_case(case: Case, out: Path, cache: Path, retry_failed: bool = False, war
             pass
     d.mkdir(parents=True, exist_ok=True)
     scene = case.scene()
+    resolved = scene.resolved
     # a run of an earlier definition of the case (other defaults) is not resumed; the probe is redone
     old = d / "run" / "scene.json"
     if old.exists() and json.loads(old.read_text()).get("scene") != scene.to_dict():
@@ -527,8 +528,8 @@ def run_case(case: Case, out: Path, cache: Path, retry_failed: bool = False, war
     shutil.rmtree(d / "probe", ignore_errors=True)
     row = {"case": case.name, "axis": case.axis, "case_key": case.key(), "values": case.values,
            "fix_keywords": case.fix_keywords, "scene": scene.to_dict(), "status": "ok", "message": "",
-           "timestep": scene.timestep, "update_time": scene.timestep * scene.update_every,
-           "hold_time": scene.timestep * scene.hold_every}
+           "timestep": resolved.timestep, "update_time": resolved.timestep * resolved.update_every,
+           "hold_time": resolved.timestep * resolved.hold_every}
     t0 = time.monotonic()
     try:
         row["warnings"] = _warnings_of(scene) if warned is None else warned
