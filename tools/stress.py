@@ -8,8 +8,10 @@ definition is not run again), then writes the table ``DIR/stress.csv`` and the m
 ``docs/stress.csv`` is the map's data, ``docs/stress_map.png`` its picture).  It uses
 sedtrans's public API only.
 
-A case is the tiny scene of the tests, :data:`BASE`, with a few values changed; every
-other value is the current default of :class:`sedtrans.scene.Scene`.  Each case is run
+A case is the tiny scene of the tests, :data:`BASE`, with a few values changed (flat names,
+:meth:`sedtrans.scene.Scene.from_dict`); every other value is the current default of
+:class:`sedtrans.scene.Scene` and of its :class:`sedtrans.numerics.Numerics`, the numerics a
+run uses read from ``scene.resolved``.  Each case is run
 by :func:`sedtrans.run.run_scene` with the short :func:`control`, then continued from its
 final state for a *probe* (:func:`run_probe`): the same transport deck, with records at
 every fluid update, a dump of every grain (base included) a tenth of a contact time apart,
