@@ -447,8 +447,9 @@ def measure(scene: Scene, bed, result, probe: dict) -> dict:
     scale = lambda x: max(abs(float(np.mean(x))), scene.shear_velocity, 1e-9)  # noqa: E731
     spread = [float(np.std(u[:, j]) / scale(u[:, j])) for j in range(u.shape[1])]
     m["u_spread"] = float(np.max(spread)) if spread else math.nan
-    m["alternation_u"] = float(np.nanmax([a if sp > QUIET_SPREAD else np.nan for a, sp in zip(a_u, spread)]
-                                         + [np.nan]))
+    # NaN when no probe height moves (a still column) or none has enough solves
+    evaluated = [a for a, sp in zip(a_u, spread) if sp > QUIET_SPREAD and not math.isnan(a)]
+    m["alternation_u"] = max(evaluated) if evaluated else math.nan
     # the grains' series at the solves (the time series is recorded on every solve)
     m["alternation_grains"] = alternation(q) if np.std(q) > QUIET_SPREAD * max(abs(np.mean(q)), 1e-12) else math.nan
     m["u_finite"] = bool(np.all(np.isfinite(u)))
