@@ -98,7 +98,7 @@ def _transport(directory, bed, nprocs=1, **extensions):
 
     from conftest import QUICK, TINY
     directory.mkdir()
-    values = transport_values(TINY, bed, intervals(TINY, QUICK), bed.restart, 4 * TINY.update_every)
+    values = transport_values(TINY, bed, intervals(TINY, QUICK), bed.restart, 4 * TINY.resolved.update_every)
     decks.write_deck(directory / "transport.in", "transport.in", values, **extensions)
     engine.run_deck("transport.in", directory, nprocs=nprocs)
     return directory
@@ -119,7 +119,7 @@ def test_the_extension_points_add_to_a_run_and_leave_its_records_alone(tmp_path,
     for name in ("seg_timeseries.txt", "seg_budget.txt", "seg_fluid.txt", "seg_grains.txt", "segment.restart"):
         assert (plain / name).read_bytes() == (more / name).read_bytes(), name
     steps, ke = rawio.read_ave_time(more / "more.txt")
-    assert list(steps) == [TINY.update_every * k for k in range(5)] and (ke[1:] > 0).all()  # from the bed's step 0
+    assert list(steps) == [TINY.resolved.update_every * k for k in range(5)] and (ke[1:] > 0).all()  # from the bed's step 0
     assert not (plain / "more.txt").exists()
     grid = _transport(tmp_path / "grid", bed, nprocs=2, records=tmp_path / "more.in", fix_keywords=["dz", 1.0, "dzmax", 1.0])
     _, _, fluid = rawio.read_fluid_profiles(grid / "seg_fluid.txt")

@@ -204,9 +204,12 @@ def stress_counts() -> str:
     warned = sum(bool(r["warnings"].strip()) for r in rows)
     retired = [r for r in rows if uses_retired(r)]
     flagged_retired = sum(r["status"] != "ok" for r in retired)
-    return (f"The committed map has {len(rows)} cases: {', '.join(parts)}. {warned} of them are scenes "
-            f"`Scene.validate` warns about; {len(retired)} ({flagged_retired} of them flagged) use a knob retired "
-            f"since (`fluid_forces_every`, `fluid_follow`, `fluid_hold_order`), which `make stress` no longer runs.")
+    text = (f"The committed map has {len(rows)} cases: {', '.join(parts)}. {warned} of them are scenes "
+            f"`Scene.validate` warns about.")
+    if retired:
+        text += (f" {len(retired)} ({flagged_retired} of them flagged) use a knob retired since (`fluid_forces_every`, "
+                 f"`fluid_follow`, `fluid_hold_order`), which `make stress` no longer runs.")
+    return text
 
 
 def _f(row: dict, name: str) -> float:
