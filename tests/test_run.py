@@ -386,7 +386,7 @@ def test_error_target_waits_for_the_minimum_averaging_time():
     assert _plan(t, q, 1000.0 - 1e-6, control)[2] == "target_error"
 
 
-def test_a_run_whose_error_has_no_plateau_goes_on_to_max_time(tmp_path, cache):
+def test_a_run_whose_error_has_no_plateau_goes_on_to_max_time(tmp_path, cache, capsys):
     """The tiny scene's flux is correlated over ~3 sqrt(d/g): in 40 its blocking has no plateau,
     so even a loose target (8%) does not stop it; the result says so."""
     from dataclasses import replace
@@ -394,6 +394,22 @@ def test_a_run_whose_error_has_no_plateau_goes_on_to_max_time(tmp_path, cache):
     r = read_result(run_scene(TINY, control, tmp_path / "target", progress=False, cache=cache))
     assert r.attrs["stop_reason"] == "max_time" and r.summary["t_end"] >= control.max_time - 1e-6
     assert not r.attrs["q_sat_plateau"] and r.attrs["q_sat_correlation_time"] > 0.5
+    from sedtrans import cli
+    capsys.readouterr()
+    assert cli.main(["show", str(r.path)]) == 0
+    assert "q_sat error: no blocking plateau, so a lower bound" in capsys.readouterr().out
+
+
+def test_the_summary_says_whether_the_error_reached_its_plateau_and_the_correlation_time(tmp_path, capsys):
+    """What `sedtrans run`, `show` and `make demo` print of q_sat's error: with a plateau the
+    correlation time; without one that the error is a lower bound and the correlation time at
+    least that, with the window a plateau needs (blocks of 10 of them, 32 blocks: 320)."""
+    from sedtrans import cli
+    assert cli.error_line({"q_sat_plateau": True, "q_sat_correlation_time": 3.14159}) == \
+        "  q_sat error: blocking plateau reached; correlation time 3.14 sqrt(d/g)"
+    line = cli.error_line({"q_sat_plateau": False, "q_sat_correlation_time": 2.306})
+    assert "no blocking plateau, so a lower bound" in line and ">= 2.31 sqrt(d/g)" in line and "~320 " in line
+    assert cli.error_line({"status": "steady"}) == ""  # a result without the two attributes: no line
 
 
 # ---------------------------------------------------------------------------

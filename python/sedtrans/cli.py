@@ -25,7 +25,7 @@ from pathlib import Path
 from . import __version__, engine, schema
 from .scene import RunControl, SceneError
 
-__all__ = ["main", "DEMO_SCENE", "DEMO_CONTROL", "PHYSICAL_OPTIONS", "SUMMARY_ORDER"]
+__all__ = ["main", "error_line", "DEMO_SCENE", "DEMO_CONTROL", "PHYSICAL_OPTIONS", "SUMMARY_ORDER"]
 
 DEMO_SCENE = {"density_ratio": 2.0, "shields": 0.3, "length": 120.0, "bed_depth": 8.0}
 DEMO_CONTROL = {"max_time": 160.0, "average_time": 100.0, "min_transient": 20.0, "segment_time": 20.0,
@@ -106,6 +106,21 @@ def _fmt(v, err=None) -> str:
     return f"{v:.4g}" if isinstance(v, float) else f"{v}"
 
 
+def error_line(attrs) -> str:
+    """What the summary says of q_sat's error (:mod:`sedtrans.blocking`): whether its blocking
+    reached a plateau, else that it is a lower bound, and the flux's integrated correlation
+    time (at least that, without a plateau).  Empty for a result without the two attributes."""
+    if "q_sat_plateau" not in attrs or "q_sat_correlation_time" not in attrs:
+        return ""
+    from .blocking import BLOCKS_PER_CORRELATION, MIN_BLOCKS, PLATEAU_LEVELS
+    tau = float(attrs["q_sat_correlation_time"])
+    need = BLOCKS_PER_CORRELATION * MIN_BLOCKS * 2 ** PLATEAU_LEVELS  # blocks of 10 tau, 32 of them
+    if bool(attrs["q_sat_plateau"]):
+        return f"  q_sat error: blocking plateau reached; correlation time {tau:.3g} sqrt(d/g)"
+    return (f"  q_sat error: no blocking plateau, so a lower bound; correlation time >= {tau:.3g} sqrt(d/g) "
+            f"(a plateau needs a window of ~{need:.0f} of them)")
+
+
 def _print_summary(res, scale=None) -> None:
     """The summary: the short code-unit block, then every summary value in code units and
     in SI when the physical scale is known (``scale`` = (PhysicalScale, record))."""
@@ -117,6 +132,9 @@ def _print_summary(res, scale=None) -> None:
     print(f"  lambda  = {s['lambda']:.4g} d  (Eq. 30),  z_bar = {s['z_bar']:.4g} d")
     print(f"  z0      = {s['z0']:.4g} d,  phi_b = {s['phi_bed']:.4g},  tau_f(z=0) = {s['tau_f_bed']:.4g} (rho_p-rho_f) g d")
     print(f"  averaged over t = {s['t_steady']:.1f} .. {s['t_end']:.1f} sqrt(d/g) ({int(s['n_blocks'])} blocks)")
+    line = error_line(res.attrs)
+    if line:
+        print(line)
     code_units = {k.split("/", 1)[1]: v for k, v in res.units.items() if k.startswith("summary/")}
     si = {}
     if scale is not None:
