@@ -2,7 +2,7 @@
 
 The fluid column is horizontally averaged, so a bed thicker over part of the box
 exposes its grains to faster fluid there: a thickness step made the flux of a poured
-1000 d bed 15% too high for hundreds of sqrt(d/g) (README, "Speed and accuracy").
+1000 d bed 15% too high for hundreds of sqrt(d/g) (docs/numerics.md, "The bed").
 """
 from __future__ import annotations
 

@@ -193,8 +193,8 @@ def paired(run_dirs, variants: dict, steps: int, nprocs: int = 1, cache: Path | 
     Per state and variant the relative difference of the mean flux sum V u (Eq. 29) over the
     window (the records after the first) from the reference's; per variant their mean over
     the states and its standard error.  Independent runs of a 200 d box scatter by ~3% over
-    190 sqrt(d/g), where paired windows of 10 sqrt(d/g) resolve ~0.1% (README, "Holding the
-    whole fluid force"); what they measure is the scheme's effect over the window (a slow
+    190 sqrt(d/g), where paired windows of 10 sqrt(d/g) resolve ~0.1% (docs/accuracy.md,
+    "The default hold"); what they measure is the scheme's effect over the window (a slow
     drift of the bed would not show)."""
     if steps < 2:
         raise ValueError(f"paired: steps = {steps} must be >= 2")

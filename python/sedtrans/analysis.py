@@ -334,8 +334,8 @@ def bed_sorting(z, diameter, top_fraction: float = 0.15):
     """How a polydisperse bed has sorted and packed, from one snapshot: the mean diameter
     of the highest ``top_fraction`` of the grains (by centre height) and the median
     centre height.  Over a run, a rising first value is a surface coarsening (larger
-    grains sorted upwards, as in bed load), a falling second one a compaction (README,
-    "Speed and accuracy": both drift for hundreds of sqrt(d/g), while the bed-load flux of
+    grains sorted upwards, as in bed load), a falling second one a compaction (docs/numerics.md,
+    "The bed": both drift for hundreds of sqrt(d/g), while the bed-load flux of
     a flat bed stays level).
 
     Parameters

@@ -110,7 +110,7 @@ def initial_packing(scene: Scene):
     # the top layer, when partial, takes sites spread evenly along the whole length: filled
     # from x = 0 it made the poured bed one layer thicker over part of the box (a 1000 d
     # bed +4% over x < 600, -3 to -6% beyond), a step the flux then took ~500 sqrt(d/g) of
-    # transport to smooth out, raising it by up to 15% meanwhile (README, "Speed and accuracy")
+    # transport to smooth out, raising it by up to 15% meanwhile (docs/numerics.md, "The bed")
     full = (layers - 1) * per_layer
     m = n - full
     if m < per_layer:

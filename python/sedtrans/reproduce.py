@@ -216,7 +216,7 @@ def write_report(store: Path, output: Path, figure_dir: Path, campaign: str = ""
 
 # ---- the coverage of the error bars -------------------------------------------------
 
-#: Window lengths of the coverage check (√(d/g)): the README's window table's 50-200 and
+#: Window lengths of the coverage check (√(d/g)): the window table's 50-200 (docs/accuracy.md, "How long to average") and
 #: the longer windows a plateau needs.
 COVERAGE_WINDOWS = (50.0, 100.0, 200.0, 400.0, 800.0)
 

@@ -1,6 +1,6 @@
 """The results store: ``result.h5`` of one run and ``sweep.h5`` of a sweep.
 
-Layout of ``result.h5`` (also in README.md, "The result file"; the summary in :mod:`sedtrans.schema`):
+Layout of ``result.h5`` (also in docs/results.md; the summary in :mod:`sedtrans.schema`):
 
 - root attributes: every scene parameter (``scene.<name>``, the flat table of
   :meth:`sedtrans.scene.Scene.to_dict`), every run-control parameter

@@ -525,9 +525,11 @@ class RunControl:
     The run goes on in segments of ``segment_time`` until the flux is steady
     (see :func:`sedtrans.analysis.steady_start`), then for ``average_time`` more,
     and stops at ``max_time`` whatever happens.  With ``target_error`` set, it
-    averages instead until the relative standard error of q_sat (by blocking) is
-    at most that, over at least :data:`MIN_TARGET_BLOCKS` blocks and for at least
-    ``min_average_time``, or until ``max_time``.  Per-grain snapshots are taken
+    averages instead until the relative standard error of q_sat has reached its
+    blocking plateau (:mod:`sedtrans.blocking`) and is at most that, over at least
+    :data:`MIN_TARGET_BLOCKS` blocks and for at least ``min_average_time``, or until
+    ``max_time``; a plateau needs ~320 correlation times of the flux, more than
+    ``max_time`` at the paper's defaults, so such a run goes on to ``max_time``.  Per-grain snapshots are taken
     every ``snapshot_interval``: 14 per exchange time T_ex ~ 70 sqrt(d/g) (Sec. V.B),
     and the result keeps those of the steady window.
     """
@@ -544,7 +546,7 @@ class RunControl:
     #: the poured beds of layout 3, whose thickness step made the bed-load flux overshoot and
     #: relax for ~100 (200 d box) to ~500 (1000 d); on the flat beds of layout 4 the paper-size
     #: bed-load flux is level from t ~ 50 (50-sqrt(d/g) means 0.549-0.570 over t = 50-500 at
-    #: t_c/50, while the surface coarsens and the bed compacts), README "Speed and accuracy"
+    #: t_c/50, while the surface coarsens and the bed compacts): docs/accuracy.md, "150 sqrt(d/g) of transient"
     min_transient: float = 150.0
     #: a killed run loses at most one segment
     segment_time: float = 50.0
@@ -562,17 +564,16 @@ class RunControl:
     nprocs: int = 1
     #: relative standard error of q_sat at which to stop averaging; None: average for
     #: average_time.  0.02: with the flux's slow fluctuations a smaller statistical error buys
-    #: little.  Caution: the blocking error of a short window sees only the fast fluctuations;
-    #: at 1000 d (s = 2, Theta = 0.3) 50 sqrt(d/g) means scatter by ~1.5% while it reports
-    #: 0.3-0.6% (issue 9)
+    #: little.  It stops a run only on a plateau of the blocking error: without one the error
+    #: is a lower bound (docs/accuracy.md, "How long to average")
     target_error: float | None = 0.02
     #: with target_error: average for at least this long after steadiness, whatever the
     #: blocking error says (0: no minimum).  At 1000 d in bed load (s = 2, Theta = 0.3, flat
     #: beds, eight long runs on four beds) a window's mean is off the converged flux by 1.5%
     #: rms over 50 sqrt(d/g), 1.2% over 100, 1.0% over 150 and 0.9% over 200 (95% of windows
     #: within 2.9%, 2.6%, 2.3% and 2.0%; the worst 6.6%, 5.5%, 4.1% and 2.8%), while its
-    #: blocking error says 0.3-0.7%: the flux wanders for up to ~250 sqrt(d/g), which a short
-    #: window cannot see (README "Speed and accuracy")
+    #: blocking error of fixed 5 sqrt(d/g) blocks said 0.3-0.7%: the flux wanders for up to
+    #: ~250 sqrt(d/g), which a short window cannot see (docs/accuracy.md, "How long to average")
     min_average_time: float = 200.0
 
     def __post_init__(self):

@@ -2,7 +2,7 @@
 
 This table drives the writer (:func:`sedtrans.run.build_result` writes exactly these
 datasets, with these units), the sweep table (``sweep.h5``/``sweep.csv`` columns),
-``sedtrans show`` and the README's table of ``/summary`` (a test checks it).  Units
+``sedtrans show`` and the table of ``/summary`` in docs/results.md (a test checks it).  Units
 are code units (Table I of Durán, Andreotti & Claudin 2012: d, g, ρ_p).  A value
 with an error has a sibling ``<name>_err`` (its standard error, same units).
 """
@@ -25,7 +25,7 @@ class Field:
 
 
 SUMMARY = (
-    Field("q_sat", "d sqrt((s-1) g d)", "Eq. 29", "saturated flux; error by blocking", True),
+    Field("q_sat", "d sqrt((s-1) g d)", "Eq. 29", "saturated flux; error by blocking grown to a plateau (a lower bound without one: attribute q_sat_plateau)", True),
     Field("n", "1/d^2", "Eq. 32", "moving grains per unit area, over every grain (Eq. 29 = Eq. 31)", True),
     Field("u_bar", "sqrt(g d)", "Eq. 33", "mean grain velocity, over every grain", True),
     Field("n_above", "1/d^2", "Eq. 32", "n over the grains centred above the dry bed's surface less 0.5 d", True),
@@ -38,7 +38,7 @@ SUMMARY = (
     Field("tau_f_bed", STRESS, "Eq. 16", "fluid shear stress at z = 0"),
     Field("t_steady", "sqrt(d/g)", "", "start of the averaging window (steady flux)"),
     Field("t_end", "sqrt(d/g)", "", "end of the run"),
-    Field("n_blocks", "1", "", "blocks of the averaging window"),
+    Field("n_blocks", "1", "", "whole blocks of block_time in the averaging window (the unit of the steadiness test)"),
     Field("fluid_force_grains", STRESS, "Eqs. 3, 14", "drag + Archimedes applied to the grains, per unit area", True),
     Field("fluid_force_column", STRESS, "Eqs. 15, 18b", "what the fluid column lost to the grains, per unit area", True),
     Field("fluid_force_mismatch", STRESS, "", "fluid_force_grains - fluid_force_column", True),
@@ -74,7 +74,7 @@ def summary_units() -> dict:
 
 
 def markdown_table() -> str:
-    """The README's table of ``/summary`` (``python -m sedtrans.schema`` prints it)."""
+    """The table of ``/summary`` in docs/results.md (``python -m sedtrans.schema`` prints it)."""
     rows = ["| name | units | equation | what |", "|---|---|---|---|"]
     for f in SUMMARY:
         name = f"`{f.name}`" + (f", `{f.name}_err`" if f.has_error else "")
