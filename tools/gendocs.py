@@ -12,6 +12,7 @@ A generated block is the text between two marker lines::
 and SOURCE says what it is made from (the keys of :data:`SOURCES`, or a data file):
 
 - ``sedtrans.schema``: the summary of a result (``python/sedtrans/schema.py``);
+- ``sedtrans.paper.PAPER``: the paper's headline values, their kinds and verdict bands;
 - ``rans_column_solver.h parameters`` and ``rans_column_solver.h defaults``: the fix's
   column parameters and numerical defaults, read from their X-macro declarations
   (``RANS_COLUMN_REAL_PARAMS``, ``RANS_COLUMN_FIX_DEFAULTS``), so no build is needed;
@@ -97,6 +98,23 @@ def markdown(header, rows) -> str:
 def schema_table() -> str:
     from sedtrans import schema
     return schema.markdown_table()
+
+
+def paper_table() -> str:
+    """The paper's headline values of :data:`sedtrans.paper.PAPER`: each as the paper states it,
+    its kind, where it stands, and the band of the verdict with its reason."""
+    from sedtrans.paper import KINDS, PAPER
+    rows = []
+    for key, v in PAPER.items():
+        value = v.text or ("computed from the paper's model" if v.value is None else number(v.value))
+        if v.band is not None:
+            band = f"± {number(v.band)}"
+        elif v.tolerance is not None:
+            band = f"{100 * v.tolerance:g}%"
+        else:  # made for each store from the paper's model, or 2σ alone: the reason says which
+            band = "computed"
+        rows.append([f"`{key}`", value, KINDS[v.kind], v.where, f"{band}: {v.reason}"])
+    return markdown(["row", "paper", "kind", "where, and what we measure", "band (never below 2σ of ours), and why"], rows)
 
 
 def xmacro(macro: str, text: str | None = None) -> list[list[str]]:
@@ -368,10 +386,10 @@ def default_runs_summary() -> str:
         keep = [s == scene for s in column(rec, "scene")]
         pick = lambda name: [v for v, k in zip(column(rec, name), keep) if k]  # noqa: E731
         timed = [(w, b) for w, b in zip(pick("wall"), pick("bed")) if w is not None]
-        cost = (f"takes {_spread([w for w, _ in timed], duration)} on 2 cores with its bed "
+        cost = (f"took {_spread([w for w, _ in timed], duration)} on 2 cores with its bed "
                 f"{' or '.join(sorted({b for _, b in timed}))} and " if timed else "")
         n = sum(keep)
-        text = (f"A default {scene.replace(' ', '-')} run at the paper's size {cost}reports q_sat "
+        text = (f"A default {scene.replace(' ', '-')} run at the paper's size {cost}reported q_sat "
                 f"{_spread(pick('difference'), signed)}% from the converged reference (total error "
                 f"{_spread(pick('total error'))}%, {n} seed{'s' if n > 1 else ''})")
         if not timed:
@@ -399,6 +417,7 @@ SUMMARIES = {"default-runs": default_runs_summary, "demo": demo_summary}
 
 SOURCES = {
     "sedtrans.schema": lambda doc_dir: schema_table(),
+    "sedtrans.paper.PAPER": lambda doc_dir: paper_table(),
     "rans_column_solver.h parameters": lambda doc_dir: fix_parameters_table(),
     "rans_column_solver.h defaults": lambda doc_dir: fix_defaults_table(),
     "sedtrans.scene.SUPPORTED_RANGE": lambda doc_dir: supported_range_table(),
