@@ -54,6 +54,8 @@ FixRansColumn::FixRansColumn(LAMMPS *lmp, int narg, char **arg)
     if (q.required) params_.*q.member = NAN;  // "missing" until given
   moving_bit_ = groupbit;
   parse(narg, arg);
+  clock_step_ = update->ntimestep;  // a fresh fix's clock origin (restart() restores the first one's)
+  clock_dt_ = update->dt;
 
   // The grid's defaults need the grains' radii already here, so this check cannot wait for init().
   if (!atom->radius_flag || !atom->rmass_flag)
@@ -85,7 +87,9 @@ FixRansColumn::FixRansColumn(LAMMPS *lmp, int narg, char **arg)
   extarray = 0;
   vector_flag = 1;
   size_vector = kBudget;
-  extvector = 1;
+  extvector = -1;  // the sums are extensive, the applied u_* (vector 9) is not
+  extlist = new int[kBudget];
+  for (int k = 0; k < kBudget; ++k) extlist[k] = k == kBudget - 1 ? 0 : 1;
   global_freq = budget_every_;
   restart_global = 1;
 
@@ -105,6 +109,7 @@ FixRansColumn::~FixRansColumn() {
   delete column_;
   delete[] output_name_;
   delete[] hold_id_;
+  delete[] extlist;
   if (out_) fclose(out_);
 }
 
@@ -267,6 +272,40 @@ void FixRansColumn::parse(int narg, char **arg) {
       } else {
         bad(std::string("keyword mixing takes differential or vandriest, got '") + arg[iarg + 1] + "'");
       }
+    } else if (strcmp(k, "schedule") == 0) {
+      // schedule steady | table N t1 u1 ... tN uN | periodic PERIOD AMPLITUDE PHASE (rans_column_forcing.h)
+      if (iarg + 1 >= narg) bad("keyword schedule needs steady, table N t1 u1 ... or periodic PERIOD AMPLITUDE PHASE");
+      const char *kind = arg[iarg + 1];
+      try {
+        if (strcmp(kind, "steady") == 0) {
+          forcing_ = rans_column::Forcing();
+          iarg += 2;
+        } else if (strcmp(kind, "table") == 0) {
+          const int n = positive(iarg + 1, "schedule table N");
+          if (iarg + 2 + 2 * n >= narg)
+            bad("keyword schedule table " + std::to_string(n) + " needs " + std::to_string(n) + " pairs t u_*");
+          std::vector<double> t(n), u(n);
+          for (int j = 0; j < n; ++j) {
+            t[j] = keyword_number(narg, arg, iarg + 2 + 2 * j, "schedule table t");
+            u[j] = keyword_number(narg, arg, iarg + 3 + 2 * j, "schedule table u_*");
+          }
+          forcing_ = rans_column::Forcing::table(t, u);
+          iarg += 3 + 2 * n;
+        } else if (strcmp(kind, "periodic") == 0) {
+          if (iarg + 4 >= narg) bad("keyword schedule periodic needs PERIOD AMPLITUDE PHASE");
+          forcing_ = rans_column::Forcing::periodic(keyword_number(narg, arg, iarg + 1, "schedule periodic PERIOD"),
+                                                    keyword_number(narg, arg, iarg + 2, "schedule periodic AMPLITUDE"),
+                                                    keyword_number(narg, arg, iarg + 3, "schedule periodic PHASE"));
+          iarg += 5;
+        } else {
+          bad(std::string("keyword schedule takes steady, table or periodic, got '") + kind + "'");
+        }
+      } catch (const std::invalid_argument &e) {
+        bad(e.what());
+      }
+    } else if (strcmp(k, "inertia") == 0) {
+      inertia_ = onoff(iarg, k);
+      iarg += 2;
     } else if (strcmp(k, "archimedes") == 0) {
       params_.archimedes = onoff(iarg, k);
       iarg += 2;
@@ -294,7 +333,7 @@ void FixRansColumn::parse(int narg, char **arg) {
       if (iarg + 1 < narg) strtod(arg[iarg + 1], &end);
       if (iarg + 1 < narg && (end == arg[iarg + 1] || *end != '\0'))
         bad(std::string("keyword budget takes N, the steps between the momentum budget's sums (its values are "
-                        "written by fix ave/time on f_ID[1..7]), got '") + arg[iarg + 1] + "'");
+                        "written by fix ave/time on f_ID[1..9]), got '") + arg[iarg + 1] + "'");
       budget_every_ = positive(iarg, k);
       iarg += 2;
     } else {
@@ -378,12 +417,18 @@ void FixRansColumn::setup(int /*vflag*/) {
     gravity_fix_->get_gravity(gravity_);
   }
   list_nlocal_ = -1;  // setup may have renumbered the atoms at an unchanged step
-  // A fresh fix starts from a profile solved on the grains as they are; a restarted
-  // one continues with the fluid of its restart file.
+  if (update->dt != clock_dt_) {  // a new time step: the clock goes on from now at the new rate
+    clock_time_ = fluid_time(update->ntimestep);
+    clock_step_ = update->ntimestep;
+    clock_dt_ = update->dt;
+  }
+  // A fresh fix starts from a profile solved on the grains as they are (the steady solve,
+  // with inertia on too: the fluid starts in equilibrium with the forcing of its first
+  // time); a restarted one continues with the fluid of its restart file.
   if (column_->solves() == 0) {
     sample();
     close_block(1.0);
-    solve_fluid();
+    solve_fluid(false);
     if (output_every_ > 0 && update->ntimestep % output_every_ == 0) write_profile();
   }
   apply_forces(false);
@@ -416,7 +461,7 @@ void FixRansColumn::post_force(int /*vflag*/) {
   if (solve)
     timed(1, [this] {
       close_block(1.0 / window_);
-      solve_fluid();
+      solve_fluid(inertia_);
     });
   if (output_every_ > 0 && step % output_every_ == 0) timed(2, [this] { write_profile(); });
   if (evaluate)
@@ -512,9 +557,25 @@ void FixRansColumn::close_block(double weight) {
   column_->end_block(weight);
 }
 
-void FixRansColumn::solve_fluid() {
+// The fix's clock: the simulated time since the fix was first created (restart() keeps it).
+double FixRansColumn::fluid_time(bigint step) const {
+  return clock_time_ + static_cast<double>(step - clock_step_) * clock_dt_;
+}
+
+// The fluid at this step: u_* from the schedule at the fix's clock (Eq. 16), then the steady
+// solve (Eqs. 15-20) or, with step, one backward-Euler step of Eq. 7 over the update
+// interval (Column::solve_step).
+void FixRansColumn::solve_fluid(bool step) {
   try {
-    column_->solve();
+    if (!forcing_.steady()) column_->set_ustar(forcing_.ustar(fluid_time(update->ntimestep), params_.ustar));
+    if (step)
+      column_->solve_step(update_every_ * update->dt);
+    else
+      column_->solve();
+  } catch (const std::invalid_argument &e) {  // u_* of the schedule or dt out of range
+    char buf[600];
+    snprintf(buf, sizeof(buf), "fix rans/column: step " BIGINT_FORMAT ": %s", update->ntimestep, e.what());
+    error->all(FLERR, buf);
   } catch (const rans_column::SolverError &e) {
     // Keep the solver's input, so a failure can be replayed (sedtrans.column.replay_failure).
     char name[128];
@@ -527,7 +588,7 @@ void FixRansColumn::solve_fluid() {
         // header: every parameter of the solver's list by name (sedtrans.column.replay_failure)
         fprintf(fp, "#");
         for (const rans_column::RealParam &q : rans_column::real_params())
-          fprintf(fp, " %s %.17g", q.name, params_.*q.member);
+          fprintf(fp, " %s %.17g", q.name, column_->params().*q.member);  // u_* as applied
         fprintf(fp, " mixing %d archimedes %d\n", params_.mixing == rans_column::Mixing::vandriest ? 1 : 0,
                 params_.archimedes ? 1 : 0);
         fprintf(fp, "z_lo z_hi phi beta gamma\n");
@@ -825,8 +886,11 @@ void FixRansColumn::apply_held() {
 //     before this fix added its own (contacts, walls and fixes that come before it)
 //   7 sum of the x fluid force (drag + Archimedes) applied to the group's grains that are not
 //     moving (a frozen bed: they pass it on to what holds them; 0 by default)
+//   8 A (P - P0)/dt, the fluid's own momentum gain rate over the last step (inertia on; 0
+//     after a steady solve): 5 = 3 + 4 + 8
+//   9 the u_* of the last solve (the schedule's, or the ustar keyword; intensive)
 // 1 + 2 = 3 + 4 exactly when the drag was linearised at the current profile (a bed at
-// rest after convergence), on time average otherwise; 3 + 4 = 5 to the solver tolerance.
+// rest after convergence), on time average otherwise; 3 + 4 + 8 = 5 to the solver tolerance.
 double FixRansColumn::compute_vector(int i) {
   if (summed_step_ != update->ntimestep) {
     if (sums_step_ != update->ntimestep) {
@@ -848,6 +912,8 @@ double FixRansColumn::compute_vector(int i) {
     case 4: return a * b.loss;
     case 5: return global_sums_[2];
     case 6: return global_sums_[3];
+    case 7: return a * b.inertia;
+    case 8: return column_->params().ustar;
     default: return 0.0;
   }
 }
@@ -875,7 +941,16 @@ double FixRansColumn::compute_array(int i, int j) {
 void FixRansColumn::write_restart(FILE *fp) {
   finish_sample();
   std::vector<double> state = column_->pack_state();
-  state.insert(state.begin(), static_cast<double>(state.size()));
+  // the solver's state, its length first; with a schedule the length is negated and the clock
+  // and the applied u_* follow (the layout without a schedule is unchanged)
+  const bool clock = !forcing_.steady();
+  state.insert(state.begin(), (clock ? -1.0 : 1.0) * static_cast<double>(state.size()));
+  if (clock) {
+    state.push_back(static_cast<double>(clock_step_));
+    state.push_back(clock_time_);
+    state.push_back(clock_dt_);
+    state.push_back(column_->params().ustar);
+  }
   if (comm->me == 0) {
     const int size = static_cast<int>(state.size() * sizeof(double));
     fwrite(&size, sizeof(int), 1, fp);
@@ -885,12 +960,21 @@ void FixRansColumn::write_restart(FILE *fp) {
 
 void FixRansColumn::restart(char *buf) {
   const double *list = reinterpret_cast<const double *>(buf);
-  const size_t n = static_cast<size_t>(list[0]);
+  const bool clock = list[0] < 0.0;  // written with a schedule: the clock follows the state
+  const size_t n = static_cast<size_t>(std::fabs(list[0]));
   const std::vector<double> state(list + 1, list + 1 + n);
   try {
     // The stored grid wins: defaults derived from the restarted grains may differ.
     build_column(rans_column::Column::state_grid(state));
     column_->unpack_state(state);
+    if (clock) {
+      // the schedule continues on the first fix's clock, the fluid at the u_* it was solved with
+      const double *c = list + 1 + n;
+      clock_step_ = static_cast<bigint>(c[0]);
+      clock_time_ = c[1];
+      clock_dt_ = c[2];
+      if (!forcing_.steady()) column_->set_ustar(c[3]);
+    }
   } catch (const std::exception &e) {
     fail((std::string("cannot restore the fluid from the restart file: ") + e.what()).c_str());
   }

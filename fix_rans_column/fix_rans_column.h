@@ -15,6 +15,7 @@ FixStyle(rans/column,FixRansColumn)
 #include <vector>
 
 #include "fix.h"
+#include "rans_column_forcing.h"
 #include "rans_column_solver.h"
 
 namespace LAMMPS_NS {
@@ -37,8 +38,8 @@ class FixRansColumn : public Fix {
 
   // Number of columns of the global array and the output table.
   static const int kColumns = 7;
-  // Length of the global vector (the momentum budget, see compute_vector).
-  static const int kBudget = 7;
+  // Length of the global vector (the momentum budget and the applied u_*, see compute_vector).
+  static const int kBudget = 9;
 
  private:
   void parse(int narg, char **arg);
@@ -53,7 +54,8 @@ class FixRansColumn : public Fix {
   void refresh_list();
   bool atoms_changed() const;
   bool sums_due(bigint step) const;
-  void solve_fluid();
+  void solve_fluid(bool step);
+  double fluid_time(bigint step) const;
   void refresh_table();
   void non_finite(int i, double u);
   void apply_forces(bool feed_sample);
@@ -64,6 +66,15 @@ class FixRansColumn : public Fix {
   void fail(const char *what);
 
   rans_column::Params params_;
+  // schedule: u_*(t) of the fluid time t (rans_column_forcing.h; steady: the ustar keyword)
+  rans_column::Forcing forcing_;
+  // the fix's clock: t = clock_time_ + (step - clock_step_) clock_dt_, from the step the fix
+  // was first created on (kept in the restart file with a schedule; rebased when dt changes)
+  bigint clock_step_ = 0;
+  double clock_time_ = 0.0, clock_dt_ = 0.0;
+  // inertia on: each solve after setup is one backward-Euler step of update x dt (Eq. 7,
+  // Column::solve_step); off: the steady solve (Eqs. 15-20), the paper's
+  bool inertia_ = false;
   rans_column::Column *column_;
   // grid keywords (negative = derive the default in the constructor)
   double zlo_, zhi_, dz_, dz_fraction_, fine_, stretch_, dzmax_;

@@ -6,6 +6,7 @@
 #include <string>
 #include <vector>
 
+#include "rans_column_forcing.h"
 #include "rans_column_solver.h"
 
 using rans_column::Column;
@@ -246,6 +247,44 @@ void rc_pack_state(const rc_column *c, double *out) { copy_out(c->column.pack_st
 int rc_unpack_state(rc_column *c, int n, const double *state, char *err, int errlen) {
   try {
     c->column.unpack_state(std::vector<double>(state, state + n));
+    return 0;
+  } catch (const std::exception &e) {
+    set_error(err, errlen, e.what());
+    return 1;
+  }
+}
+
+// ---- unsteady forcing (rans_column_forcing.h) ----------------------------------------
+
+int rc_set_ustar(rc_column *c, double ustar, char *err, int errlen) {
+  try {
+    c->column.set_ustar(ustar);
+    return 0;
+  } catch (const std::exception &e) {
+    set_error(err, errlen, e.what());
+    return 1;
+  }
+}
+
+int rc_forcing_ustar(int kind, int nvalues, const double *values, double ustar_keyword, int n, const double *t,
+                     double *out, char *err, int errlen) {
+  try {
+    rans_column::Forcing f;
+    if (kind == 1) {
+      if (nvalues < 2 || nvalues % 2) throw std::invalid_argument("schedule: table needs N >= 1 points (t u_*)");
+      std::vector<double> tt, uu;
+      for (int j = 0; j < nvalues; j += 2) {
+        tt.push_back(values[j]);
+        uu.push_back(values[j + 1]);
+      }
+      f = rans_column::Forcing::table(tt, uu);
+    } else if (kind == 2) {
+      if (nvalues != 3) throw std::invalid_argument("schedule: periodic needs PERIOD AMPLITUDE PHASE");
+      f = rans_column::Forcing::periodic(values[0], values[1], values[2]);
+    } else if (kind != 0) {
+      throw std::invalid_argument("schedule: kind " + std::to_string(kind) + " is not 0, 1 or 2");
+    }
+    for (int j = 0; j < n; ++j) out[j] = f.ustar(t[j], ustar_keyword);
     return 0;
   } catch (const std::exception &e) {
     set_error(err, errlen, e.what());

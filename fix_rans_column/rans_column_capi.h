@@ -116,6 +116,16 @@ int rc_state_size(const rc_column *c);
 void rc_pack_state(const rc_column *c, double *out);
 int rc_unpack_state(rc_column *c, int n, const double *state, char *err, int errlen);
 
+/* ---- Unsteady forcing: u_* as a function of time (rans_column_forcing.h) ------------ */
+/* Sets u_* imposed at zhi (Eq. 16) on a live column, for its next solve and its budget
+   (Column::set_ustar).  Returns 1 with a message naming ustar when it is out of range. */
+int rc_set_ustar(rc_column *c, double ustar, char *err, int errlen);
+/* u_* of a schedule at n times t (out[j]): kind 0 steady (the ustar keyword), 1 table
+   (values t_1 u_1 ... t_N u_N, nvalues = 2N), 2 periodic (values PERIOD AMPLITUDE PHASE), as
+   fix rans/column's keyword schedule.  Returns 1 with a message naming the bad value. */
+int rc_forcing_ustar(int kind, int nvalues, const double *values, double ustar_keyword, int n, const double *t,
+                     double *out, char *err, int errlen);
+
 #ifdef __cplusplus
 }
 #endif

@@ -373,6 +373,12 @@ class Column {
   // and cell data (fluid_momentum in rans_column_unsteady.h).
   double fluid_momentum() const;
 
+  // ---- unsteady forcing (rans_column_forcing.h) -----------------------------
+  // Sets the shear velocity u_* imposed at zhi (Eq. 16) for the next solve and the budget;
+  // the profile changes at the next solve.  Throws std::invalid_argument naming ustar when
+  // it is out of its range (validate).
+  void set_ustar(double ustar);
+
  private:
   void solve_profile();
   void prepare_bottom();

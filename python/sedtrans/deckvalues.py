@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from . import records
+from . import forcing, records
 from .scene import Scene
 
 __all__ = ["contact_values", "bed_values", "fluid_values", "fluid_extent", "transport_values", "ABOVE_CUT"]
@@ -33,8 +33,11 @@ def bed_values(scene: Scene, steps: int) -> dict:
 
 
 def fluid_values(scene: Scene) -> dict:
-    """The fluid of fix rans/column: density, viscosity, shear velocity (Table I, Eqs. 27-28)."""
-    return {"rho_f": scene.fluid_density, "nu": scene.viscosity, "ustar": scene.shear_velocity}
+    """The fluid of fix rans/column: density, viscosity, shear velocity (Table I, Eqs. 27-28),
+    its schedule u_*(t) (:mod:`sedtrans.forcing`) and whether it has its inertia (Eq. 7)."""
+    return {"rho_f": scene.fluid_density, "nu": scene.viscosity, "ustar": scene.shear_velocity,
+            "fluid_schedule": forcing.fix_keywords(scene.forcing, scene.density_ratio, scene.shields),
+            "fluid_inertia": "on" if scene.resolved.fluid_inertia else "off"}
 
 
 def fluid_extent(scene: Scene, bed) -> tuple[float, float]:

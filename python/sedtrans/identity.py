@@ -40,6 +40,16 @@ _BED_FIELDS = ("stiffness", "damping", "friction", "tangential_stiffness", "tang
                "polydispersity", "geometry", "length", "width", "steps_per_contact", "seed", "bed_unit")
 
 
+#: Fields added after schema 2 with a default that renders the run of schema 2 exactly (the
+#: fix's steady column): they enter a key only when not at that default, so the keys of
+#: every earlier run stay valid.
+_ADDED_DEFAULTS = {"forcing": "", "fluid_inertia": False}
+
+
+def _drop_added_defaults(values: dict) -> dict:
+    return {k: v for k, v in values.items() if not (k in _ADDED_DEFAULTS and v == _ADDED_DEFAULTS[k])}
+
+
 def _hash(values: dict) -> str:
     return hashlib.sha256(json.dumps(values, sort_keys=True).encode()).hexdigest()[:16]
 
@@ -50,14 +60,14 @@ def scene_values(scene) -> dict:
     values = {f.name: getattr(scene, f.name) for f in dataclasses.fields(scene)
               if f.name not in ("numerics", "bed_depth", "bed_grains", "height")}
     values.update({name: getattr(scene, name) for name in _RESOLVED_BOX})
-    return values
+    return _drop_added_defaults(values)
 
 
 def key(scene) -> str:
     """Identity of a scene's run (run directories, sweep rows): a hash of the schema version,
     :func:`scene_values` and the resolved numerics (:func:`sedtrans.numerics.resolve`)."""
     return _hash({"schema": SCHEMA_VERSION, "scene": scene_values(scene),
-                  "numerics": dataclasses.asdict(scene.resolved)})
+                  "numerics": _drop_added_defaults(dataclasses.asdict(scene.resolved))})
 
 
 def bed_dict(scene) -> dict:

@@ -124,6 +124,11 @@ class Numerics:
         0.002 and the long reference 0.628 over the same window (ten copies repeat one
         100 d bed's disorder, which a 1000 d bed should average out), for a saving of
         20 s of a 40 s preparation.  Hence off by default.
+    fluid_inertia : bool
+        The fluid's inertia (fix keyword ``inertia``): each fluid solve after the first is one
+        backward-Euler step of Eq. 7 over the solve interval (``Column::solve_step``), so the
+        column lags a change of the forcing or of the grains by its own spin-up.  ``False``
+        (default): the steady solve of Eqs. 15-20 at every update, the paper's.
     """
 
     steps_per_contact: float = 15.0
@@ -136,6 +141,7 @@ class Numerics:
     neighbor_skin: float | None = None
     frozen_depth: float | None = None
     bed_unit: float | None = None
+    fluid_inertia: bool = False  # the paper's steady column
 
     def __post_init__(self):
         normalise_numbers(self)
@@ -163,6 +169,8 @@ class ResolvedNumerics:
     column_depth: float
     frozen_depth: float | None
     bed_unit: float | None
+    #: fix keyword ``inertia``: each solve a step of Eq. 7 (True) or the steady solve
+    fluid_inertia: bool = False
 
 
 def _update_every(n: Numerics) -> int:
@@ -227,4 +235,5 @@ def resolve(scene) -> ResolvedNumerics:
         hold_every=hold, window=defaults["window"] if n.fluid_window is None else n.fluid_window,
         grid_fraction=defaults["dz_fraction"] if n.grid_fraction is None else n.grid_fraction,
         skin=float(n.neighbor_skin) if n.neighbor_skin is not None else (0.3 if scene.density_ratio < 10.0 else 1.0),
-        column_depth=n.column_depth, frozen_depth=n.frozen_depth, bed_unit=n.bed_unit)
+        column_depth=n.column_depth, frozen_depth=n.frozen_depth, bed_unit=n.bed_unit,
+        fluid_inertia=bool(n.fluid_inertia))

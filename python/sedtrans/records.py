@@ -58,6 +58,9 @@ BUDGET = (
              "x force on the mobile grains before the fluid's (contacts and walls), summed"),
     Quantity("f_fluid[7]", "fluid_force_held", "m g",
              "fluid x force on the grains held at rest (frozen bed), summed: they pass it to the base"),
+    Quantity("f_fluid[8]", "inertia_column", "m g",
+             "A (P - P0)/dt: the fluid's own momentum gain rate over the last step (0 without inertia)"),
+    Quantity("f_fluid[9]", "shear_velocity", "sqrt(g d)", "u_* of the last fluid solve (Eq. 16; the forcing's)"),
 )
 #: Values of the grain profiles (``fix gp ave/spatial``, centre-binned, norm all: per bin
 #: the mean count over the samples and the per-grain means of the values).

@@ -24,7 +24,7 @@ import re
 import warnings
 from dataclasses import dataclass, field, fields
 
-from . import column, identity, numerics, units
+from . import column, forcing, identity, numerics, units
 from .decks import template_parameters
 from .numerics import Numerics, ResolvedNumerics, normalise_numbers
 
@@ -192,6 +192,11 @@ class Scene:
         Number of mobile grains; overrides ``bed_depth`` when given.
     seed : int
         Seed of the random bed (diameters and initial positions).
+    forcing : str
+        The driving Shields number as a function of time (:mod:`sedtrans.forcing`): ``""``
+        (default, the paper's) steady at ``shields``; ``"step T THETA"``, ``"ramp T0 T1 THETA"``,
+        ``"periodic PERIOD AMPLITUDE [PHASE]"`` or ``"table t1 THETA1 t2 THETA2 ..."``, times in
+        sqrt(d/g) from the start of the transport run.  The fix applies it at every fluid solve.
     numerics : Numerics
         How the scene is integrated (:class:`sedtrans.numerics.Numerics`; its fields are
         named in the flat table of :meth:`to_dict` and ``--param`` like the others).
@@ -219,6 +224,7 @@ class Scene:
     bed_depth: float = 10.0
     bed_grains: int | None = None
     seed: int = 1
+    forcing: str = ""  # steady: the paper's constant u_*
     numerics: Numerics = field(default_factory=Numerics)
 
     def __post_init__(self):
@@ -345,11 +351,17 @@ class Scene:
         optional = {"height", "bed_grains", *(f.name for f in fields(Numerics) if "None" in str(f.type))}
         for name in self.to_dict():
             v = self._value(name)
-            if name == "geometry" or (v is None and name in optional):
+            if name in ("geometry", "forcing", "fluid_inertia") or (v is None and name in optional):
                 continue
             need(name, _finite(v), "must be a finite number")
         need("density_ratio", self.density_ratio > 1.0, "must be > 1 (grains denser than the fluid)")
         need("shields", self.shields >= 0.0, "must be >= 0")
+        need("forcing", isinstance(self.forcing, str), "must be a string (sedtrans.forcing)")
+        try:
+            forcing.parse(self.forcing, self.shields)
+        except forcing.ForcingError as e:
+            raise SceneError("forcing", self.forcing, str(e), f"forcing = {self.forcing!r} is refused: {e}") from None
+        need("fluid_inertia", isinstance(n.fluid_inertia, bool), "must be true or false")
         need("reynolds", self.reynolds > 0.0, "must be > 0")
         need("stiffness", self.stiffness > 0.0, "must be > 0 (mg/d)")
         need("damping", self.damping >= 0.0, "must be >= 0 (m sqrt(g/d))")
