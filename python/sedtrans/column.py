@@ -161,6 +161,19 @@ def _load():
     return lib
 
 
+def _bound(sig: dict):
+    """The solver library with the signatures ``sig`` (name -> (restype, argtypes)) of one of
+    its C API blocks set; a ColumnError names a function the library lacks (it is older)."""
+    lib = _load()
+    for name, (res, args) in sig.items():
+        fn = getattr(lib, name, None)
+        if fn is None:
+            raise ColumnError(f"the column solver library has no {name}: it is older than this package "
+                              "(run `make` to rebuild it)")
+        fn.restype, fn.argtypes = res, args
+    return lib
+
+
 def _function(name: str):
     """A function of the solver library, or a ColumnError naming it when the library is older."""
     fn = getattr(_load(), name, None)

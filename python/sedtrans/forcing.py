@@ -29,7 +29,7 @@ import math
 import numpy as np
 
 from . import units
-from .column import ColumnError, _load
+from .column import ColumnError, _bound
 
 __all__ = ["KINDS", "ForcingError", "parse", "is_steady", "fix_keywords", "shields_at", "ustar_at", "set_ustar"]
 
@@ -48,18 +48,11 @@ _DOUBLE_P = ctypes.POINTER(ctypes.c_double)
 @functools.cache
 def _lib():
     """The solver library with the signatures of its forcing block (rans_column_capi.h)."""
-    lib = _load()
     H, D, err = ctypes.c_void_p, ctypes.c_double, (ctypes.c_char_p, ctypes.c_int)
     sig = {"rc_set_ustar": (ctypes.c_int, [H, D, *err]),
            "rc_forcing_ustar": (ctypes.c_int, [ctypes.c_int, ctypes.c_int, _DOUBLE_P, D, ctypes.c_int, _DOUBLE_P,
                                                _DOUBLE_P, *err])}
-    for name, (res, args) in sig.items():
-        fn = getattr(lib, name, None)
-        if fn is None:
-            raise ColumnError(f"the column solver library has no {name}: it is older than this package "
-                              "(run `make` to rebuild it)")
-        fn.restype, fn.argtypes = res, args
-    return lib
+    return _bound(sig)
 
 
 def is_steady(spec: str) -> bool:

@@ -18,7 +18,7 @@ import functools
 
 import numpy as np
 
-from .column import Column, ColumnError, Profile, _load, _ptr
+from .column import Column, ColumnError, Profile, _bound, _ptr
 
 __all__ = ["UnsteadyColumn", "laminar_startup"]
 
@@ -28,7 +28,6 @@ _DOUBLE_P = ctypes.POINTER(ctypes.c_double)
 @functools.cache
 def _lib():
     """The solver library with the signatures of its unsteady block (rans_column_capi.h)."""
-    lib = _load()
     H, D, err = ctypes.c_void_p, ctypes.c_double, (ctypes.c_char_p, ctypes.c_int)
     sig = {
         "rc_solve_step": (ctypes.c_int, [H, D, *err]),
@@ -39,13 +38,7 @@ def _lib():
         "rc_pack_state": (None, [H, _DOUBLE_P]),
         "rc_unpack_state": (ctypes.c_int, [H, ctypes.c_int, _DOUBLE_P, *err]),
     }
-    for name, (res, args) in sig.items():
-        fn = getattr(lib, name, None)
-        if fn is None:
-            raise ColumnError(f"the column solver library has no {name}: it is older than this package "
-                              "(run `make` to rebuild it)")
-        fn.restype, fn.argtypes = res, args
-    return lib
+    return _bound(sig)
 
 
 class UnsteadyColumn(Column):
