@@ -207,3 +207,22 @@ def test_inertia_spin_up_on_a_frozen_bed_matches_the_python_column_and_closes_it
     np.testing.assert_allclose(drag_c + arch_c + inertia, loss, rtol=1e-9, atol=1e-12 * T)
     np.testing.assert_allclose(inertia[1:], area * np.diff(momentum) / (update * dt), rtol=1e-6, atol=1e-9 * T)
     assert cols["f_fluid[8]"][0] == 0.0  # the setup solve: steady
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("words,message", [
+    ("schedule table 2 0 0.5 -1 0.6", "schedule: point 2: t = -1 is below the time before it, 0"),
+    ("schedule table 2 0 0.5 1 x", "keyword schedule table u_* needs a finite number, got 'x'"),
+    ("schedule table 1 0 -0.5", "schedule: point 1: u_* = -0.5 is out of range"),
+    ("schedule periodic 10 2 0", "schedule: amplitude = 2 is out of range: must be between 0 and 1"),
+    ("schedule periodic 10 x 0", "keyword schedule periodic AMPLITUDE needs a finite number, got 'x'"),
+    ("schedule gust 1", "keyword schedule takes steady, table or periodic, got 'gust'"),
+    ("inertia maybe", "keyword inertia takes on or off, got 'maybe'"),
+])
+def test_bad_schedule_or_inertia_keyword_is_named_by_the_fix(tmp_path, words, message):
+    text = decks.render("smooth_wall.in", {"height": 100.0})
+    assert "buoyancy off" in text
+    (tmp_path / "bad.in").write_text(text.replace("buoyancy off", f"buoyancy off {words}", 1))
+    with pytest.raises(engine.LiggghtsError) as info:
+        engine.run_deck("bad.in", tmp_path)
+    assert "fix rans/column" in str(info.value) and message in str(info.value)
