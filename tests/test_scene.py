@@ -274,15 +274,15 @@ NAMES_BEFORE = ("density_ratio", "shields", "reynolds", "stiffness", "damping", 
 def test_the_flat_table_keeps_every_name_and_goes_both_ways():
     scene = Scene(density_ratio=2.0, shields=0.3, length=120.0, numerics=Numerics(fluid_hold=1, frozen_depth=3.0))
     table = scene.to_dict()
-    assert set(table) == set(NAMES_BEFORE)
+    assert set(table) == set(NAMES_BEFORE) | {"forcing", "fluid_inertia"}  # (the unsteady forcing added two)
     assert Scene.from_dict(table) == scene
     assert Scene.from_dict({**dataclasses.asdict(scene)}) == scene       # numerics nested: taken too
     assert scene.replace(seed=2, fluid_update=45) == Scene.from_dict({**table, "seed": 2, "fluid_update": 45})
     numerical = {f.name for f in dataclasses.fields(Numerics)}
     assert numerical == {"steps_per_contact", "column_depth", "grid_fraction", "fluid_update", "fluid_sample",
-                         "fluid_hold", "fluid_window", "neighbor_skin", "frozen_depth", "bed_unit"}
+                         "fluid_hold", "fluid_window", "neighbor_skin", "frozen_depth", "bed_unit", "fluid_inertia"}
     assert all(v is None for k, v in dataclasses.asdict(Numerics()).items()
-               if k not in ("steps_per_contact", "column_depth"))   # every other one chosen from the scene
+               if k not in ("steps_per_contact", "column_depth", "fluid_inertia"))   # every other one chosen from the scene
 
 
 def test_a_moved_name_still_works_with_a_deprecation_warning_naming_its_new_place():
