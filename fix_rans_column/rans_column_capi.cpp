@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "rans_column_fluct.h"
+#include "rans_column_forcing.h"
 #include "rans_column_solver.h"
 
 using rans_column::Column;
@@ -352,6 +353,44 @@ int rc_fluct_advance(const rc_fluct *f, int n, const double *z, double dt, unsig
 void rc_fluct_initial(unsigned long long seed, int n, const unsigned long long *tag, const unsigned long long *index,
                       double *eta) {
   for (int j = 0; j < n; ++j) rans_column::FluctProfile::initial_state(seed, tag[j], index[j], eta + 3 * j);
+}
+
+// ---- unsteady forcing (rans_column_forcing.h) ----------------------------------------
+
+int rc_set_ustar(rc_column *c, double ustar, char *err, int errlen) {
+  try {
+    c->column.set_ustar(ustar);
+    return 0;
+  } catch (const std::exception &e) {
+    set_error(err, errlen, e.what());
+    return 1;
+  }
+}
+
+int rc_forcing_ustar(int kind, int nvalues, const double *values, double ustar_keyword, int n, const double *t,
+                     double *out, char *err, int errlen) {
+  try {
+    rans_column::Forcing f;
+    if (kind == 1) {
+      if (nvalues < 2 || nvalues % 2) throw std::invalid_argument("schedule: table needs N >= 1 points (t u_*)");
+      std::vector<double> tt, uu;
+      for (int j = 0; j < nvalues; j += 2) {
+        tt.push_back(values[j]);
+        uu.push_back(values[j + 1]);
+      }
+      f = rans_column::Forcing::table(tt, uu);
+    } else if (kind == 2) {
+      if (nvalues != 3) throw std::invalid_argument("schedule: periodic needs PERIOD AMPLITUDE PHASE");
+      f = rans_column::Forcing::periodic(values[0], values[1], values[2]);
+    } else if (kind != 0) {
+      throw std::invalid_argument("schedule: kind " + std::to_string(kind) + " is not 0, 1 or 2");
+    }
+    for (int j = 0; j < n; ++j) out[j] = f.ustar(t[j], ustar_keyword);
+    return 0;
+  } catch (const std::exception &e) {
+    set_error(err, errlen, e.what());
+    return 1;
+  }
 }
 
 }  // extern "C"

@@ -28,7 +28,8 @@ __all__ = ["SCHEMA_VERSION", "SCHEMA_CHANGES", "key", "bed_key", "bed_dict", "sc
 #: (fluid_forces_every, fluid_follow, fluid_hold_order, fluid_sample_offset), the samples
 #: offset by the hold whenever the hold is longer than one step and shorter than the sample
 #: interval (a hold given in a scene was sampled on the multiples before), and the key a hash
-#: of this version and the resolved values.
+#: of this version and the resolved values (with the forcing and the fluid's inertia, steady
+#: and off by default).
 SCHEMA_VERSION = 2
 #: What changed at each version, for the message that refuses an older run directory.
 SCHEMA_CHANGES = {2: "the held-fluid knobs were retired and the fix offsets the samples of every hold by itself"}
