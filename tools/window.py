@@ -1,0 +1,173 @@
+#!/usr/bin/env python3
+"""The fluid's time average, measured: q_sat, u_bar, lambda and n against ``fluid_window``.
+
+Eq. 8's force on the fluid is an ensemble average, "and also time averaging" (Sec. II.C).
+The fix averages the grains' data over ``fluid_window`` solve intervals (a running average
+with weight 1/window per block of ``update_every * timestep`` sqrt(d/g); see the fix's
+README, ``window``).  This tool runs, for each medium, the same scene with the default
+window (1 block) and with windows of about one and of several hop times, each started
+from the final state of a moving run at higher Shields number (a bed at rest does not
+start near threshold in air), on two beds (seeds), and tabulates the results.
+
+    python tools/window.py run --out DIR [--jobs 2]    # runs (resumable), ~50 min on 2 cores
+    python tools/window.py summary --out DIR --csv reproduce/window/summary.csv
+
+The hop time of each medium is measured from the default-window runs' snapshots as
+T_hop = 2 sqrt(<w^2>)/g over the moving grains (|v| > 0.3 sqrt(g d), centred above
+z = -0.5 d), the flight time of a ballistic hop with that vertical speed.
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import datetime
+import math
+import os
+import subprocess
+import sys
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+#: Per medium: the moving state it starts from, the Shields numbers measured, the windows
+#: (in blocks of 90 steps x 0.0021 = 0.189 sqrt(d/g)) and the run control (sqrt(d/g)).
+#: Air: 2 sqrt(<w^2>)/g of the moving grains is 7 sqrt(d/g) at Theta = 0.1 and a hop to
+#: the transport layer's height (lambda ~ 40 d) lasts 2 sqrt(2 lambda/g) ~ 18, so 90 blocks
+#: (17 sqrt(d/g)) ~ one to two hops and 270 ~ three to seven.  Water: 2 sqrt(<w^2>)/g ~
+#: 0.5 sqrt(d/g) at Theta = 0.3, so 3 blocks ~ one hop, 15 ~ five and 50 ~ twenty.  The transient is the same for every window of a medium and
+#: is at least twice the longest window's memory.
+MEDIA = {
+    "air": {"density_ratio": 2000.0, "start_shields": 0.1, "shields": [0.03, 0.05, 0.02], "windows": [1, 90, 270],
+            "start": ["--max-time", "80", "--min-transient", "30", "--average-time", "40",
+                      "--min-average-time", "0"],
+            "control": ["--min-transient", "110", "--average-time", "150", "--min-average-time", "150",
+                        "--max-time", "260"]},
+    "water": {"density_ratio": 2.0, "start_shields": 0.3, "shields": [0.12], "windows": [1, 3, 15, 50],
+              "start": ["--max-time", "60", "--min-transient", "20", "--average-time", "30",
+                        "--min-average-time", "0"],
+              "control": ["--min-transient", "40", "--average-time", "150", "--min-average-time", "150",
+                          "--max-time", "190"]},
+}
+SEEDS = [1, 2]
+LENGTH = 100.0  # d: the quick campaign's box (the paper's: 1000 d)
+#: sqrt(g d): a grain faster than this is moving (the bed's grains creep at < 0.1; the
+#: hop time changes by ~10% between 0.1 and 1).
+MOVING_SPEED = 0.3
+FIELDS = ["q_sat", "n", "u_bar", "lambda", "z_bar", "w2"]
+
+
+def _run(args: list[str], log: Path) -> int:
+    with open(log, "a") as fh:
+        return subprocess.run(["nice", "sedtrans", "run", "--no-plot", "--no-progress", *args],
+                              stdout=fh, stderr=subprocess.STDOUT).returncode
+
+
+def start_dir(out: Path, medium: str, seed: int) -> Path:
+    return out / f"start-{medium}-s{seed}"
+
+
+def run_dir(out: Path, medium: str, shields: float, window: float, seed: int) -> Path:
+    return out / f"{medium}-th{shields:g}-w{window:g}-s{seed}"
+
+
+def scene_args(medium: str, shields: float, seed: int) -> list[str]:
+    return ["--density-ratio", f"{MEDIA[medium]['density_ratio']:g}", "--shields", f"{shields:g}",
+            "--param", f"length={LENGTH:g}", "--param", f"seed={seed}"]
+
+
+def run_all(out: Path, jobs: int) -> None:
+    out.mkdir(parents=True, exist_ok=True)
+    with ThreadPoolExecutor(jobs) as pool:
+        starts = {(m, s): pool.submit(_run, [*scene_args(m, spec["start_shields"], s), *spec["start"],
+                                             "--out", str(start_dir(out, m, s))], out / f"start-{m}-s{s}.log")
+                  for m, spec in MEDIA.items() for s in SEEDS}
+        for k, f in starts.items():
+            if f.result() != 0:
+                sys.exit(f"start run {k} failed: see its log in {out}")
+        tasks = []
+        # by rank of Shields number, then seed: an interrupted campaign has whole, paired points
+        for i in range(max(len(spec["shields"]) for spec in MEDIA.values())):
+            for seed in SEEDS:
+                for m, spec in MEDIA.items():
+                    if i >= len(spec["shields"]):
+                        continue
+                    th = spec["shields"][i]
+                    for w in spec["windows"]:
+                        d = run_dir(out, m, th, w, seed)
+                        tasks.append(pool.submit(_run, [*scene_args(m, th, seed), "--param", f"fluid_window={w:g}",
+                                                        *spec["control"], "--start-from",
+                                                        str(start_dir(out, m, seed)), "--out", str(d)],
+                                                 Path(str(d) + ".log")))
+        failed = sum(f.result() != 0 for f in tasks)
+    if failed:
+        sys.exit(f"{failed} runs failed: see their logs in {out}")
+
+
+def hop_time(res) -> float:
+    """2 sqrt(<w^2>)/g over the moving grains of a run's snapshots (sqrt(d/g))."""
+    snap = res.snapshots()
+    t0 = float(res.summary["t_steady"])
+    keep = np.asarray(snap["t"]) >= t0
+    z, vx, vz = (np.asarray(snap[k])[keep] for k in ("z", "vx", "vz"))
+    moving = (np.hypot(vx, vz) > MOVING_SPEED) & (z > -0.5)  # snapshot z is from the reference height
+    return 2.0 * math.sqrt(float(np.mean(vz[moving] ** 2))) if moving.any() else math.nan
+
+
+def summarize(out: Path, csv_path: Path | None) -> list[dict]:
+    from sedtrans.results import read_result
+    rows = []
+    for m, spec in MEDIA.items():
+        block = None
+        for th in spec["shields"]:
+            for w in spec["windows"]:
+                for seed in SEEDS:
+                    p = run_dir(out, m, th, w, seed) / "result.h5"
+                    if not p.exists():
+                        continue
+                    r = read_result(p)
+                    s, a = r.summary, r.attrs
+                    block = 90 * float(a["timestep"])  # 90 steps per solve (resolved update_every)
+                    row = {"medium": m, "density_ratio": spec["density_ratio"], "shields": th, "seed": seed,
+                           "fluid_window": w, "window_time": w * block, "start_from_shields": spec["start_shields"],
+                           "t_steady": float(s["t_steady"]), "t_end": float(s["t_end"]), "status": a["status"],
+                           "q_sat_plateau": bool(a.get("q_sat_plateau", False)),
+                           "q_sat_correlation_time": float(a.get("q_sat_correlation_time", math.nan)),
+                           "hop_time": hop_time(r)}
+                    for f in FIELDS:
+                        row[f] = float(s[f])
+                        row[f + "_err"] = float(s.get(f + "_err", math.nan))
+                    row["git_commit"] = a["git_commit"]
+                    row["created"] = a["created"]
+                    rows.append(row)
+    if csv_path is not None and rows:
+        csv_path.parent.mkdir(parents=True, exist_ok=True)
+        with open(csv_path, "w", newline="") as fh:
+            fh.write(f"# tools/window.py summary, {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC; "
+                     f"box {LENGTH:g} d x 1 d; window_time = fluid_window x one solve interval (sqrt(d/g))\n")
+            wr = csv.DictWriter(fh, fieldnames=list(rows[0]))
+            wr.writeheader()
+            for row in rows:
+                wr.writerow({k: (f"{v:.5g}" if isinstance(v, float) else v) for k, v in row.items()})
+    return rows
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("what", choices=["run", "summary"])
+    ap.add_argument("--out", type=Path, required=True, help="directory of the runs (never committed)")
+    ap.add_argument("--jobs", type=int, default=2, help="concurrent runs (default 2)")
+    ap.add_argument("--csv", type=Path, help="summary table to write")
+    a = ap.parse_args(argv)
+    if a.what == "run":
+        run_all(a.out, a.jobs)
+    for row in summarize(a.out, a.csv):
+        print(f"{row['medium']:5s} Theta={row['shields']:<5g} seed={row['seed']} window={row['fluid_window']:<4g}"
+              f" ({row['window_time']:5.1f}) q={row['q_sat']:.4g}+-{row['q_sat_err']:.2g}"
+              f"{'' if row['q_sat_plateau'] else '(no plateau)'} u={row['u_bar']:.4g}+-{row['u_bar_err']:.2g}"
+              f" lambda={row['lambda']:.4g} n={row['n']:.3g}+-{row['n_err']:.2g} T_hop={row['hop_time']:.3g}"
+              f" [{row['status']}, t={row['t_steady']:.0f}-{row['t_end']:.0f}]")
+
+
+if __name__ == "__main__":
+    main()
