@@ -10,7 +10,8 @@ from the final state of a moving run at higher Shields number (a bed at rest doe
 start near threshold in air), on two beds (seeds), and tabulates the results.
 
     python tools/window.py run --out DIR [--jobs 2]    # runs (resumable), ~50 min on 2 cores
-    python tools/window.py summary --out DIR --csv reproduce/window/summary.csv
+    python tools/window.py summary --out DIR --csv reproduce/window/summary.csv \
+        --compare reproduce/window/compare.csv
 
 The hop time of each medium is measured from the default-window runs' snapshots as
 T_hop = 2 sqrt(<w^2>)/g over the moving grains (|v| > 0.3 sqrt(g d), centred above
@@ -35,7 +36,7 @@ import numpy as np
 #: Air: 2 sqrt(<w^2>)/g of the moving grains is 7 sqrt(d/g) at Theta = 0.1 and a hop to
 #: the transport layer's height (lambda ~ 40 d) lasts 2 sqrt(2 lambda/g) ~ 18, so 90 blocks
 #: (17 sqrt(d/g)) ~ one to two hops and 270 ~ three to seven.  Water: 2 sqrt(<w^2>)/g ~
-#: 0.5 sqrt(d/g) at Theta = 0.3, so 3 blocks ~ one hop, 15 ~ five and 50 ~ twenty.  The transient is the same for every window of a medium and
+#: 0.5 sqrt(d/g) at Theta = 0.3 (bed load), so 3 blocks ~ one hop, 15 ~ five and 50 ~ twenty.  The transient is the same for every window of a medium and
 #: is at least twice the longest window's memory.
 MEDIA = {
     "air": {"density_ratio": 2000.0, "start_shields": 0.1, "shields": [0.03, 0.05, 0.02], "windows": [1, 90, 270],
@@ -43,7 +44,7 @@ MEDIA = {
                       "--min-average-time", "0"],
             "control": ["--min-transient", "110", "--average-time", "150", "--min-average-time", "150",
                         "--max-time", "260"]},
-    "water": {"density_ratio": 2.0, "start_shields": 0.3, "shields": [0.12], "windows": [1, 3, 15, 50],
+    "water": {"density_ratio": 2.0, "start_shields": 0.3, "shields": [0.14], "windows": [1, 3, 15, 50],
               "start": ["--max-time", "60", "--min-transient", "20", "--average-time", "30",
                         "--min-average-time", "0"],
               "control": ["--min-transient", "40", "--average-time", "150", "--min-average-time", "150",
@@ -141,15 +142,60 @@ def summarize(out: Path, csv_path: Path | None) -> list[dict]:
                     row["created"] = a["created"]
                     rows.append(row)
     if csv_path is not None and rows:
-        csv_path.parent.mkdir(parents=True, exist_ok=True)
-        with open(csv_path, "w", newline="") as fh:
-            fh.write(f"# tools/window.py summary, {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC; "
-                     f"box {LENGTH:g} d x 1 d; window_time = fluid_window x one solve interval (sqrt(d/g))\n")
-            wr = csv.DictWriter(fh, fieldnames=list(rows[0]))
-            wr.writeheader()
-            for row in rows:
-                wr.writerow({k: (f"{v:.5g}" if isinstance(v, float) else v) for k, v in row.items()})
+        write_csv(csv_path, rows, "one row per run")
     return rows
+
+
+def _mean_err(values, errors) -> tuple[float, float, float]:
+    """Mean over beds, its error (the larger of the runs' own errors combined and the
+    bed-to-bed spread, std/sqrt(n); the spread alone where a run has no error), and the spread."""
+    v, e = np.asarray(values, float), np.asarray(errors, float)
+    n = len(v)
+    spread = float(np.std(v, ddof=1) / math.sqrt(n)) if n > 1 else math.nan
+    own = float(math.sqrt(np.sum(e ** 2)) / n)
+    err = spread if math.isnan(own) else (own if math.isnan(spread) else max(own, spread))
+    return float(np.mean(v)), err, spread
+
+
+def compare(rows: list[dict]) -> list[dict]:
+    """Per medium, Shields number and window: the mean over beds of each field, and its
+    difference from the default window (1 block) on the same beds (paired by seed)."""
+    out = []
+    keys = sorted({(r["medium"], r["shields"]) for r in rows})
+    for m, th in keys:
+        sub = [r for r in rows if r["medium"] == m and r["shields"] == th]
+        base = {r["seed"]: r for r in sub if r["fluid_window"] == 1}
+        for w in sorted({r["fluid_window"] for r in sub}):
+            runs = [r for r in sub if r["fluid_window"] == w]
+            row = {"medium": m, "shields": th, "fluid_window": w, "window_time": runs[0]["window_time"],
+                   "seeds": " ".join(str(r["seed"]) for r in runs),
+                   "hop_time": float(np.nanmean([r["hop_time"] for r in runs])),
+                   "plateau": " ".join("y" if r["q_sat_plateau"] else "n" for r in runs)}
+            for f in ("q_sat", "u_bar", "lambda", "n"):
+                row[f], row[f + "_err"], _ = _mean_err([r[f] for r in runs], [r[f + "_err"] for r in runs])
+                paired = [(r, base[r["seed"]]) for r in runs if r["seed"] in base]
+                if w != 1 and paired:
+                    d, e, _ = _mean_err([a[f] - b[f] for a, b in paired],
+                                        [math.hypot(a[f + "_err"], b[f + "_err"]) for a, b in paired])
+                    ref = float(np.mean([b[f] for _, b in paired]))
+                    row[f + "_diff_pct"], row[f + "_diff_pct_err"] = 100 * d / ref, 100 * e / ref
+                else:
+                    row[f + "_diff_pct"], row[f + "_diff_pct_err"] = math.nan, math.nan
+            out.append(row)
+    return out
+
+
+def write_csv(path: Path, rows: list[dict], what: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    commits = sorted({r.get("git_commit", "") for r in rows} - {""})
+    with open(path, "w", newline="") as fh:
+        fh.write(f"# tools/window.py: {what}; made {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC"
+                 f"{'; runs at ' + ' '.join(commits) if commits else ''}; box {LENGTH:g} d x 1 d; "
+                 "window_time = fluid_window x one solve interval (sqrt(d/g))\n")
+        wr = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        wr.writeheader()
+        for row in rows:
+            wr.writerow({k: (f"{v:.5g}" if isinstance(v, float) else v) for k, v in row.items()})
 
 
 def main(argv=None) -> None:
@@ -157,16 +203,26 @@ def main(argv=None) -> None:
     ap.add_argument("what", choices=["run", "summary"])
     ap.add_argument("--out", type=Path, required=True, help="directory of the runs (never committed)")
     ap.add_argument("--jobs", type=int, default=2, help="concurrent runs (default 2)")
-    ap.add_argument("--csv", type=Path, help="summary table to write")
+    ap.add_argument("--csv", type=Path, help="table of the runs to write")
+    ap.add_argument("--compare", type=Path, help="table of the windows compared to write")
     a = ap.parse_args(argv)
     if a.what == "run":
         run_all(a.out, a.jobs)
-    for row in summarize(a.out, a.csv):
+    rows = summarize(a.out, a.csv)
+    for row in rows:
         print(f"{row['medium']:5s} Theta={row['shields']:<5g} seed={row['seed']} window={row['fluid_window']:<4g}"
               f" ({row['window_time']:5.1f}) q={row['q_sat']:.4g}+-{row['q_sat_err']:.2g}"
               f"{'' if row['q_sat_plateau'] else '(no plateau)'} u={row['u_bar']:.4g}+-{row['u_bar_err']:.2g}"
               f" lambda={row['lambda']:.4g} n={row['n']:.3g}+-{row['n_err']:.2g} T_hop={row['hop_time']:.3g}"
               f" [{row['status']}, t={row['t_steady']:.0f}-{row['t_end']:.0f}]")
+    table = compare(rows) if rows else []
+    if a.compare is not None and table:
+        write_csv(a.compare, table, "mean over beds per window; *_diff_pct: paired difference from window 1")
+    for c in table:
+        print(f"{c['medium']:5s} Theta={c['shields']:<5g} window={c['fluid_window']:<4g} ({c['window_time']:5.1f},"
+              f" T_hop {c['hop_time']:.2g}) seeds {c['seeds']} plateau {c['plateau']}: "
+              + "  ".join(f"{f}={c[f]:.4g}+-{c[f + '_err']:.2g} ({c[f + '_diff_pct']:+.1f}+-{c[f + '_diff_pct_err']:.1f}%)"
+                          for f in ("q_sat", "u_bar", "lambda", "n")))
 
 
 if __name__ == "__main__":
