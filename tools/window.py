@@ -14,8 +14,9 @@ start near threshold in air), on two beds (seeds), and tabulates the results.
         --compare reproduce/window/compare.csv
 
 The hop time of each medium is measured from the default-window runs' snapshots as
-T_hop = 2 sqrt(<w^2>)/g over the moving grains (|v| > 0.3 sqrt(g d), centred above
-z = -0.5 d), the flight time of a ballistic hop with that vertical speed.
+T_hop = 2 sqrt(<w^2>)/g over the moving grains (u > sqrt(g d)/2, the paper's criterion of
+Sec. V.B), the flight time of a ballistic hop with that vertical speed.  Every run of a
+medium is also averaged over one common window (FIXED_FROM to its end) for q, n and u_bar.
 """
 from __future__ import annotations
 
@@ -30,6 +31,8 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
+
+from sedtrans import analysis, blocking
 
 #: Per medium: the moving state it starts from, the Shields numbers measured, the windows
 #: (in blocks of 90 steps x 0.0021 = 0.189 sqrt(d/g)) and the run control (sqrt(d/g)).
@@ -50,11 +53,12 @@ MEDIA = {
               "control": ["--min-transient", "40", "--average-time", "150", "--min-average-time", "150",
                           "--max-time", "190"]},
 }
+#: sqrt(d/g): start of the common averaging window; the flux has relaxed from the start
+#: state by then in every run (air: by t ~ 80, Theta = 0.03; water within ~10).
+FIXED_FROM = {"air": 100.0, "water": 40.0}
 SEEDS = [1, 2]
 LENGTH = 100.0  # d: the quick campaign's box (the paper's: 1000 d)
-#: sqrt(g d): a grain faster than this is moving (the bed's grains creep at < 0.1; the
-#: hop time changes by ~10% between 0.1 and 1).
-MOVING_SPEED = 0.3
+COMPARED = ("q_fix", "u_bar_fix", "lambda", "n_fix", "q_sat")
 FIELDS = ["q_sat", "n", "u_bar", "lambda", "z_bar", "w2"]
 
 
@@ -106,13 +110,24 @@ def run_all(out: Path, jobs: int) -> None:
 
 
 def hop_time(res) -> float:
-    """2 sqrt(<w^2>)/g over the moving grains of a run's snapshots (sqrt(d/g))."""
+    """2 sqrt(<w^2>)/g over the moving grains (u > sqrt(g d)/2, Sec. V.B) of a run's
+    snapshots in its steady window (sqrt(d/g)): the flight time of a ballistic hop."""
     snap = res.snapshots()
-    t0 = float(res.summary["t_steady"])
-    keep = np.asarray(snap["t"]) >= t0
-    z, vx, vz = (np.asarray(snap[k])[keep] for k in ("z", "vx", "vz"))
-    moving = (np.hypot(vx, vz) > MOVING_SPEED) & (z > -0.5)  # snapshot z is from the reference height
-    return 2.0 * math.sqrt(float(np.mean(vz[moving] ** 2))) if moving.any() else math.nan
+    w2, _, _ = analysis.moving_vertical_energy(snap["t"], snap["vx"], snap["vz"])
+    return 2.0 * math.sqrt(w2) if w2 > 0 else math.nan
+
+
+def fixed_window(res, t0: float) -> dict:
+    """q (Eq. 29), n and u_bar (Eqs. 32-33) over [t0, t_end] of the run's records, with the
+    blocking errors of sedtrans.blocking: one window for every run of a medium, where the
+    steady start each run finds for itself differs by up to ~100 sqrt(d/g) near threshold."""
+    ts, s = res.timeseries, res.summary
+    t1 = float(s["t_end"]) + 1e-6
+    q = blocking.window(ts["t"], ts["q"], t0, t1)
+    n, n_err, u, u_err = analysis.moving_grains_with_errors(ts["t"], ts["sum_u"], ts["sum_u2"],
+                                                            float(res.attrs["area"]), t0, t1)
+    return {"q_fix": q.mean, "q_fix_err": q.error, "q_fix_plateau": bool(q.plateau),
+            "n_fix": n, "n_fix_err": n_err, "u_bar_fix": u, "u_bar_fix_err": u_err}
 
 
 def summarize(out: Path, csv_path: Path | None) -> list[dict]:
@@ -134,7 +149,7 @@ def summarize(out: Path, csv_path: Path | None) -> list[dict]:
                            "t_steady": float(s["t_steady"]), "t_end": float(s["t_end"]), "status": a["status"],
                            "q_sat_plateau": bool(a.get("q_sat_plateau", False)),
                            "q_sat_correlation_time": float(a.get("q_sat_correlation_time", math.nan)),
-                           "hop_time": hop_time(r)}
+                           "hop_time": hop_time(r), **fixed_window(r, FIXED_FROM[m])}
                     for f in FIELDS:
                         row[f] = float(s[f])
                         row[f + "_err"] = float(s.get(f + "_err", math.nan))
@@ -171,7 +186,7 @@ def compare(rows: list[dict]) -> list[dict]:
                    "seeds": " ".join(str(r["seed"]) for r in runs),
                    "hop_time": float(np.nanmean([r["hop_time"] for r in runs])),
                    "plateau": " ".join("y" if r["q_sat_plateau"] else "n" for r in runs)}
-            for f in ("q_sat", "u_bar", "lambda", "n"):
+            for f in COMPARED:
                 row[f], row[f + "_err"], _ = _mean_err([r[f] for r in runs], [r[f + "_err"] for r in runs])
                 paired = [(r, base[r["seed"]]) for r in runs if r["seed"] in base]
                 if w != 1 and paired:
@@ -222,7 +237,7 @@ def main(argv=None) -> None:
         print(f"{c['medium']:5s} Theta={c['shields']:<5g} window={c['fluid_window']:<4g} ({c['window_time']:5.1f},"
               f" T_hop {c['hop_time']:.2g}) seeds {c['seeds']} plateau {c['plateau']}: "
               + "  ".join(f"{f}={c[f]:.4g}+-{c[f + '_err']:.2g} ({c[f + '_diff_pct']:+.1f}+-{c[f + '_diff_pct_err']:.1f}%)"
-                          for f in ("q_sat", "u_bar", "lambda", "n")))
+                          for f in COMPARED))
 
 
 if __name__ == "__main__":
