@@ -27,6 +27,7 @@ import math
 import os
 import subprocess
 import sys
+import threading
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -42,12 +43,12 @@ from sedtrans import analysis, blocking
 #: 0.5 sqrt(d/g) at Theta = 0.3 (bed load), so 3 blocks ~ one hop, 15 ~ five and 50 ~ twenty.  The transient is the same for every window of a medium and
 #: is at least twice the longest window's memory.
 MEDIA = {
-    "air": {"density_ratio": 2000.0, "start_shields": 0.1, "shields": [0.03, 0.05, 0.02], "windows": [1, 90, 270],
+    "air": {"density_ratio": 2000.0, "start_shields": 0.1, "windows": [1, 90, 270],
             "start": ["--max-time", "80", "--min-transient", "30", "--average-time", "40",
                       "--min-average-time", "0"],
             "control": ["--min-transient", "110", "--average-time", "150", "--min-average-time", "150",
                         "--max-time", "260"]},
-    "water": {"density_ratio": 2.0, "start_shields": 0.3, "shields": [0.14], "windows": [1, 3, 15, 50],
+    "water": {"density_ratio": 2.0, "start_shields": 0.3, "windows": [1, 3, 15, 50],
               "start": ["--max-time", "60", "--min-transient", "20", "--average-time", "30",
                         "--min-average-time", "0"],
               "control": ["--min-transient", "40", "--average-time", "150", "--min-average-time", "150",
@@ -56,7 +57,10 @@ MEDIA = {
 #: sqrt(d/g): start of the common averaging window; the flux has relaxed from the start
 #: state by then in every run (air: by t ~ 80, Theta = 0.03; water within ~10).
 FIXED_FROM = {"air": 100.0, "water": 40.0}
-SEEDS = [1, 2]
+#: (medium, Shields number, seeds) in the order run: whole, paired points first, so that an
+#: interrupted campaign still compares; more beds where the flux is intermittent.
+PLAN = [("air", 0.03, [1, 2]), ("water", 0.14, [1, 2]), ("air", 0.03, [3, 4]), ("water", 0.14, [3, 4]),
+        ("air", 0.05, [1, 2])]
 LENGTH = 100.0  # d: the quick campaign's box (the paper's: 1000 d)
 COMPARED = ("q_fix", "u_bar_fix", "lambda", "n_fix", "q_sat")
 FIELDS = ["q_sat", "n", "u_bar", "lambda", "z_bar", "w2"]
@@ -82,28 +86,26 @@ def scene_args(medium: str, shields: float, seed: int) -> list[str]:
 
 
 def run_all(out: Path, jobs: int) -> None:
+    """Every run of PLAN, ``jobs`` at a time, each after its bed's start run (made once)."""
     out.mkdir(parents=True, exist_ok=True)
+    locks = {(m, s): threading.Lock() for m, _, seeds in PLAN for s in seeds}
+
+    def one(m: str, th: float, w: float, seed: int) -> int:
+        spec, d = MEDIA[m], run_dir(out, m, th, w, seed)
+        if (d / "result.h5").exists():
+            return 0
+        with locks[(m, seed)]:  # two runs of one bed never make its start run twice
+            if not (start_dir(out, m, seed) / "result.h5").exists():
+                rc = _run([*scene_args(m, spec["start_shields"], seed), *spec["start"],
+                           "--out", str(start_dir(out, m, seed))], out / f"start-{m}-s{seed}.log")
+                if rc != 0:
+                    return rc
+        return _run([*scene_args(m, th, seed), "--param", f"fluid_window={w:g}", *spec["control"],
+                     "--start-from", str(start_dir(out, m, seed)), "--out", str(d)], Path(str(d) + ".log"))
+
     with ThreadPoolExecutor(jobs) as pool:
-        starts = {(m, s): pool.submit(_run, [*scene_args(m, spec["start_shields"], s), *spec["start"],
-                                             "--out", str(start_dir(out, m, s))], out / f"start-{m}-s{s}.log")
-                  for m, spec in MEDIA.items() for s in SEEDS}
-        for k, f in starts.items():
-            if f.result() != 0:
-                sys.exit(f"start run {k} failed: see its log in {out}")
-        tasks = []
-        # by rank of Shields number, then seed: an interrupted campaign has whole, paired points
-        for i in range(max(len(spec["shields"]) for spec in MEDIA.values())):
-            for seed in SEEDS:
-                for m, spec in MEDIA.items():
-                    if i >= len(spec["shields"]):
-                        continue
-                    th = spec["shields"][i]
-                    for w in spec["windows"]:
-                        d = run_dir(out, m, th, w, seed)
-                        tasks.append(pool.submit(_run, [*scene_args(m, th, seed), "--param", f"fluid_window={w:g}",
-                                                        *spec["control"], "--start-from",
-                                                        str(start_dir(out, m, seed)), "--out", str(d)],
-                                                 Path(str(d) + ".log")))
+        tasks = [pool.submit(one, m, th, w, seed) for m, th, seeds in PLAN for seed in seeds
+                 for w in MEDIA[m]["windows"]]
         failed = sum(f.result() != 0 for f in tasks)
     if failed:
         sys.exit(f"{failed} runs failed: see their logs in {out}")
@@ -133,29 +135,28 @@ def fixed_window(res, t0: float) -> dict:
 def summarize(out: Path, csv_path: Path | None) -> list[dict]:
     from sedtrans.results import read_result
     rows = []
-    for m, spec in MEDIA.items():
-        block = None
-        for th in spec["shields"]:
-            for w in spec["windows"]:
-                for seed in SEEDS:
-                    p = run_dir(out, m, th, w, seed) / "result.h5"
-                    if not p.exists():
-                        continue
-                    r = read_result(p)
-                    s, a = r.summary, r.attrs
-                    block = 90 * float(a["timestep"])  # 90 steps per solve (resolved update_every)
-                    row = {"medium": m, "density_ratio": spec["density_ratio"], "shields": th, "seed": seed,
-                           "fluid_window": w, "window_time": w * block, "start_from_shields": spec["start_shields"],
-                           "t_steady": float(s["t_steady"]), "t_end": float(s["t_end"]), "status": a["status"],
-                           "q_sat_plateau": bool(a.get("q_sat_plateau", False)),
-                           "q_sat_correlation_time": float(a.get("q_sat_correlation_time", math.nan)),
-                           "hop_time": hop_time(r), **fixed_window(r, FIXED_FROM[m])}
-                    for f in FIELDS:
-                        row[f] = float(s[f])
-                        row[f + "_err"] = float(s.get(f + "_err", math.nan))
-                    row["git_commit"] = a["git_commit"]
-                    row["created"] = a["created"]
-                    rows.append(row)
+    for m, th, seeds in PLAN:
+        spec = MEDIA[m]
+        for w in spec["windows"]:
+            for seed in seeds:
+                p = run_dir(out, m, th, w, seed) / "result.h5"
+                if not p.exists():
+                    continue
+                r = read_result(p)
+                s, a = r.summary, r.attrs
+                block = 90 * float(a["timestep"])  # 90 steps per solve (resolved update_every)
+                row = {"medium": m, "density_ratio": spec["density_ratio"], "shields": th, "seed": seed,
+                       "fluid_window": w, "window_time": w * block, "start_from_shields": spec["start_shields"],
+                       "t_steady": float(s["t_steady"]), "t_end": float(s["t_end"]), "status": a["status"],
+                       "q_sat_plateau": bool(a.get("q_sat_plateau", False)),
+                       "q_sat_correlation_time": float(a.get("q_sat_correlation_time", math.nan)),
+                       "hop_time": hop_time(r), **fixed_window(r, FIXED_FROM[m])}
+                for f in FIELDS:
+                    row[f] = float(s[f])
+                    row[f + "_err"] = float(s.get(f + "_err", math.nan))
+                row["git_commit"] = a["git_commit"]
+                row["created"] = a["created"]
+                rows.append(row)
     if csv_path is not None and rows:
         write_csv(csv_path, rows, "one row per run")
     return rows
