@@ -55,12 +55,14 @@ MEDIA = {
                           "--max-time", "190"]},
 }
 #: sqrt(d/g): start of the common averaging window; the flux has relaxed from the start
-#: state by then in every run (air: by t ~ 80, Theta = 0.03; water within ~10).
-FIXED_FROM = {"air": 100.0, "water": 40.0}
-#: (medium, Shields number, seeds) in the order run: whole, paired points first, so that an
-#: interrupted campaign still compares; more beds where the flux is intermittent.
-PLAN = [("air", 0.03, [1, 2]), ("water", 0.14, [1, 2]), ("air", 0.03, [3, 4]), ("water", 0.14, [3, 4]),
-        ("air", 0.05, [1, 2])]
+#: state by then in every run (air: by t ~ 80 at Theta = 0.03, water by ~40 at 0.14, the
+#: longest windows the latest; both beyond twice the longest window).
+FIXED_FROM = {"air": 120.0, "water": 60.0}
+#: (medium, Shields number, seeds, windows) in the order run: whole, paired points first, so
+#: that an interrupted campaign still compares; more beds where the flux is intermittent.
+#: The last entry places a window of one rms hop time (30 blocks = 5.7 sqrt(d/g)) in air.
+PLAN = [("air", 0.03, [1, 2], None), ("water", 0.14, [1, 2], None), ("air", 0.03, [3, 4], None),
+        ("water", 0.14, [3, 4], None), ("air", 0.05, [1, 2], None), ("air", 0.03, [1, 2], [30])]
 LENGTH = 100.0  # d: the quick campaign's box (the paper's: 1000 d)
 COMPARED = ("q_fix", "u_bar_fix", "lambda", "n_fix", "q_sat")
 FIELDS = ["q_sat", "n", "u_bar", "lambda", "z_bar", "w2"]
@@ -88,7 +90,7 @@ def scene_args(medium: str, shields: float, seed: int) -> list[str]:
 def run_all(out: Path, jobs: int) -> None:
     """Every run of PLAN, ``jobs`` at a time, each after its bed's start run (made once)."""
     out.mkdir(parents=True, exist_ok=True)
-    locks = {(m, s): threading.Lock() for m, _, seeds in PLAN for s in seeds}
+    locks = {(m, s): threading.Lock() for m, _, seeds, _ in PLAN for s in seeds}
 
     def one(m: str, th: float, w: float, seed: int) -> int:
         spec, d = MEDIA[m], run_dir(out, m, th, w, seed)
@@ -104,8 +106,8 @@ def run_all(out: Path, jobs: int) -> None:
                      "--start-from", str(start_dir(out, m, seed)), "--out", str(d)], Path(str(d) + ".log"))
 
     with ThreadPoolExecutor(jobs) as pool:
-        tasks = [pool.submit(one, m, th, w, seed) for m, th, seeds in PLAN for seed in seeds
-                 for w in MEDIA[m]["windows"]]
+        tasks = [pool.submit(one, m, th, w, seed) for m, th, seeds, windows in PLAN for seed in seeds
+                 for w in windows or MEDIA[m]["windows"]]
         failed = sum(f.result() != 0 for f in tasks)
     if failed:
         sys.exit(f"{failed} runs failed: see their logs in {out}")
@@ -135,9 +137,9 @@ def fixed_window(res, t0: float) -> dict:
 def summarize(out: Path, csv_path: Path | None) -> list[dict]:
     from sedtrans.results import read_result
     rows = []
-    for m, th, seeds in PLAN:
+    for m, th, seeds, windows in PLAN:
         spec = MEDIA[m]
-        for w in spec["windows"]:
+        for w in windows or spec["windows"]:
             for seed in seeds:
                 p = run_dir(out, m, th, w, seed) / "result.h5"
                 if not p.exists():
