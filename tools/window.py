@@ -23,6 +23,7 @@ from __future__ import annotations
 import argparse
 import csv
 import datetime
+import itertools
 import math
 import os
 import subprocess
@@ -58,6 +59,11 @@ MEDIA = {
 #: state by then in every run (air: by t ~ 80 at Theta = 0.03, water by ~40 at 0.14, the
 #: longest windows the latest; both beyond twice the longest window).
 FIXED_FROM = {"air": 120.0, "water": 60.0}
+#: A run's flux has stopped when its mean over the last STOP_TIME sqrt(d/g) is below
+#: STOP_FLUX d sqrt((s-1) g d): 0.5% of the smallest moving flux here (~0.02; one grain
+#: moving in the 100 d box carries ~0.01 in air, ~0.01 in water).
+STOP_TIME = 20.0
+STOP_FLUX = 1e-4
 #: (medium, Shields number, seeds, windows) in the order run: whole, paired points first, so
 #: that an interrupted campaign still compares; more beds where the flux is intermittent.
 #: The last entry places a window of one rms hop time (30 blocks = 5.7 sqrt(d/g)) in air.
@@ -121,6 +127,13 @@ def hop_time(res) -> float:
     return 2.0 * math.sqrt(w2) if w2 > 0 else math.nan
 
 
+def stopped(res) -> bool:
+    """Whether the flux stopped: q over the last STOP_TIME of the run below STOP_FLUX."""
+    ts = res.timeseries
+    last = ts["t"] >= ts["t"][-1] - STOP_TIME
+    return bool(np.mean(ts["q"][last]) < STOP_FLUX)
+
+
 def fixed_window(res, t0: float) -> dict:
     """q (Eq. 29), n and u_bar (Eqs. 32-33) over [t0, t_end] of the run's records, with the
     blocking errors of sedtrans.blocking: one window for every run of a medium, where the
@@ -152,7 +165,7 @@ def summarize(out: Path, csv_path: Path | None) -> list[dict]:
                        "t_steady": float(s["t_steady"]), "t_end": float(s["t_end"]), "status": a["status"],
                        "q_sat_plateau": bool(a.get("q_sat_plateau", False)),
                        "q_sat_correlation_time": float(a.get("q_sat_correlation_time", math.nan)),
-                       "hop_time": hop_time(r), **fixed_window(r, FIXED_FROM[m])}
+                       "hop_time": hop_time(r), "stopped": stopped(r), **fixed_window(r, FIXED_FROM[m])}
                 for f in FIELDS:
                     row[f] = float(s[f])
                     row[f + "_err"] = float(s.get(f + "_err", math.nan))
@@ -177,16 +190,19 @@ def _mean_err(values, errors) -> tuple[float, float, float]:
 
 def compare(rows: list[dict]) -> list[dict]:
     """Per medium, Shields number and window: the mean over beds of each field, and its
-    difference from the default window (1 block) on the same beds (paired by seed)."""
+    difference from the default window (1 block) on the same beds (paired by seed); once over
+    every run (``runs = all``) and once over the runs whose flux did not stop (``moving``)."""
     out = []
     keys = sorted({(r["medium"], r["shields"]) for r in rows})
-    for m, th in keys:
-        sub = [r for r in rows if r["medium"] == m and r["shields"] == th]
+    for (m, th), which in itertools.product(keys, ("all", "moving")):
+        sub = [r for r in rows if r["medium"] == m and r["shields"] == th and (which == "all" or not r["stopped"])]
         base = {r["seed"]: r for r in sub if r["fluid_window"] == 1}
         for w in sorted({r["fluid_window"] for r in sub}):
             runs = [r for r in sub if r["fluid_window"] == w]
-            row = {"medium": m, "shields": th, "fluid_window": w, "window_time": runs[0]["window_time"],
+            row = {"medium": m, "shields": th, "runs": which, "fluid_window": w, "window_time": runs[0]["window_time"],
                    "seeds": " ".join(str(r["seed"]) for r in runs),
+                   "stopped": sum(r["stopped"] for r in rows if r["medium"] == m and r["shields"] == th
+                                  and r["fluid_window"] == w),
                    "hop_time": float(np.nanmean([r["hop_time"] for r in runs])),
                    "plateau": " ".join("y" if r["q_sat_plateau"] else "n" for r in runs)}
             for f in COMPARED:
@@ -208,7 +224,8 @@ def write_csv(path: Path, rows: list[dict], what: str) -> None:
     commits = sorted({r.get("git_commit", "") for r in rows} - {""})
     with open(path, "w", newline="") as fh:
         fh.write(f"# tools/window.py: {what}; made {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC"
-                 f"{'; runs at ' + ' '.join(commits) if commits else ''}; box {LENGTH:g} d x 1 d; "
+                 f"{'; runs at ' + ' '.join(commits) if commits else ''}; engine "
+                 f"{os.environ.get('SEDTRANS_LIGGGHTS', 'the build of the tree')}; box {LENGTH:g} d x 1 d; "
                  "window_time = fluid_window x one solve interval (sqrt(d/g))\n")
         wr = csv.DictWriter(fh, fieldnames=list(rows[0]))
         wr.writeheader()
@@ -237,8 +254,8 @@ def main(argv=None) -> None:
     if a.compare is not None and table:
         write_csv(a.compare, table, "mean over beds per window; *_diff_pct: paired difference from window 1")
     for c in table:
-        print(f"{c['medium']:5s} Theta={c['shields']:<5g} window={c['fluid_window']:<4g} ({c['window_time']:5.1f},"
-              f" T_hop {c['hop_time']:.2g}) seeds {c['seeds']} plateau {c['plateau']}: "
+        print(f"{c['medium']:5s} Theta={c['shields']:<5g} {c['runs']:6s} window={c['fluid_window']:<4g} "
+              f"({c['window_time']:5.1f}, T_hop {c['hop_time']:.2g}) seeds {c['seeds']} stopped {c['stopped']}: "
               + "  ".join(f"{f}={c[f]:.4g}+-{c[f + '_err']:.2g} ({c[f + '_diff_pct']:+.1f}+-{c[f + '_diff_pct_err']:.1f}%)"
                           for f in COMPARED))
 
