@@ -68,7 +68,8 @@ STOP_FLUX = 1e-4
 #: that an interrupted campaign still compares; more beds where the flux is intermittent.
 #: The last entry places a window of one rms hop time (30 blocks = 5.7 sqrt(d/g)) in air.
 PLAN = [("air", 0.03, [1, 2], None), ("water", 0.14, [1, 2], None), ("air", 0.03, [3, 4], None),
-        ("water", 0.14, [3, 4], None), ("air", 0.05, [1, 2], None), ("air", 0.03, [1, 2], [30])]
+        ("water", 0.14, [3, 4], None), ("air", 0.05, [1, 2], None), ("air", 0.03, [1, 2], [30]),
+        ("air", 0.03, [5, 6], [1, 270]), ("air", 0.05, [3, 4], [1, 270])]
 LENGTH = 100.0  # d: the quick campaign's box (the paper's: 1000 d)
 COMPARED = ("q_fix", "u_bar_fix", "lambda", "n_fix", "q_sat")
 FIELDS = ["q_sat", "n", "u_bar", "lambda", "z_bar", "w2"]
@@ -219,9 +220,9 @@ def compare(rows: list[dict]) -> list[dict]:
     return out
 
 
-def write_csv(path: Path, rows: list[dict], what: str) -> None:
+def write_csv(path: Path, rows: list[dict], what: str, commits=()) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
-    commits = sorted({r.get("git_commit", "") for r in rows} - {""})
+    commits = sorted(({r.get("git_commit", "") for r in rows} | set(commits)) - {""})
     with open(path, "w", newline="") as fh:
         fh.write(f"# tools/window.py: {what}; made {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC"
                  f"{'; runs at ' + ' '.join(commits) if commits else ''}; engine "
@@ -252,7 +253,8 @@ def main(argv=None) -> None:
               f" [{row['status']}, t={row['t_steady']:.0f}-{row['t_end']:.0f}]")
     table = compare(rows) if rows else []
     if a.compare is not None and table:
-        write_csv(a.compare, table, "mean over beds per window; *_diff_pct: paired difference from window 1")
+        write_csv(a.compare, table, "mean over beds per window; *_diff_pct: paired difference from window 1",
+                  {r["git_commit"] for r in rows})
     for c in table:
         print(f"{c['medium']:5s} Theta={c['shields']:<5g} {c['runs']:6s} window={c['fluid_window']:<4g} "
               f"({c['window_time']:5.1f}, T_hop {c['hop_time']:.2g}) seeds {c['seeds']} stopped {c['stopped']}: "
