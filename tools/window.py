@@ -241,7 +241,14 @@ def main(argv=None) -> None:
     ap.add_argument("--jobs", type=int, default=2, help="concurrent runs (default 2)")
     ap.add_argument("--csv", type=Path, help="table of the runs to write")
     ap.add_argument("--compare", type=Path, help="table of the windows compared to write")
+    ap.add_argument("--fixed-from", action="append", default=[], metavar="MEDIUM=T",
+                    help="start of the common window of a medium (sqrt(d/g)), instead of FIXED_FROM")
     a = ap.parse_args(argv)
+    for item in a.fixed_from:
+        medium, _, t0 = item.partition("=")
+        if medium not in FIXED_FROM:
+            sys.exit(f"--fixed-from {item!r}: medium must be one of {sorted(FIXED_FROM)}")
+        FIXED_FROM[medium] = float(t0)
     if a.what == "run":
         run_all(a.out, a.jobs)
     rows = summarize(a.out, a.csv)
