@@ -7,13 +7,13 @@ with weight 1/window per block of ``update_every * timestep`` sqrt(d/g); see the
 README, ``window``).  This tool runs, for each medium, the same scene with the default
 window (1 block) and with windows of about one and of several hop times, each started
 from the final state of a moving run at higher Shields number (a bed at rest does not
-start near threshold in air), on two beds (seeds), and tabulates the results.
+start near threshold in air), on two to six beds (seeds, PLAN), and tabulates the results.
 
-    python tools/window.py run --out DIR [--jobs 2]    # runs (resumable), ~50 min on 2 cores
-    python tools/window.py summary --out DIR --csv reproduce/window/summary.csv \
-        --compare reproduce/window/compare.csv
+    python tools/window.py run --out DIR [--jobs 2]    # 44 runs and 10 start runs (resumable), ~45 min on 2 cores
+    python tools/window.py summary --out DIR --csv reproduce/window/runs.csv \
+        --compare reproduce/window/summary.csv [--fixed-from air=160]
 
-The hop time of each medium is measured from the default-window runs' snapshots as
+The hop time of each run is measured from its snapshots as
 T_hop = 2 sqrt(<w^2>)/g over the moving grains (u > sqrt(g d)/2, the paper's criterion of
 Sec. V.B), the flight time of a ballistic hop with that vertical speed.  Every run of a
 medium is also averaged over one common window (FIXED_FROM to its end) for q, n and u_bar.
