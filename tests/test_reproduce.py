@@ -53,13 +53,25 @@ def test_at_least_verdict():
 
 
 def test_campaign_specs_are_sweeps_the_report_knows():
+    """Sweeps group by density ratio in the report (paper.by_density_ratio), so a medium may
+    take several walks (water, water-mid, water-up); the exchange sweep is found by name."""
     for name in ("quick", "full"):
         specs = reproduce.campaign_specs(repo_root() / reproduce.CAMPAIGNS[name][0])
         assert {"water", "air", "exchange"} <= set(specs)
-        assert all(n in ("water", "air", "exchange") or re.fullmatch(r"density-s\d+", n) for n in specs)
-        water = specs["water"]
-        assert water.fixed["density_ratio"] == 2.0 and water.walk.direction == "both"
-        assert specs["air"].fixed["density_ratio"] == 2000.0 and max(specs["air"].grid["shields"]) >= 0.3
+        assert all(re.fullmatch(r"(water|air)(-[a-z]+)?|exchange|density-s\d+", n) for n in specs)
+        for medium, s in (("water", 2.0), ("air", 2000.0)):
+            walks = [v for n, v in specs.items() if n.split("-")[0] == medium]
+            assert all(v.fixed["density_ratio"] == s for v in walks)
+            directions = {v.walk.direction for v in walks}
+            assert "both" in directions or {"down", "up"} <= directions  # the moving branch and a bed at rest
+        assert max(specs["air"].grid["shields"]) >= 0.3
+
+
+def test_full_campaign_fits_its_budget_by_the_cost_model(tmp_path):
+    """Issue 28: the paper-scale campaign budgeted to about 8 hours on this 2-core machine."""
+    specs = reproduce.campaign_specs(repo_root() / "reproduce/full")
+    est = reproduce.estimate(specs, tmp_path, cores=2)
+    assert 3 * 3600 < est["wall_seconds"] < 8 * 3600
 
 
 def test_quick_campaign_fits_its_budget_by_the_cost_model(tmp_path):
