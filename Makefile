@@ -112,7 +112,7 @@ bench-quick: all
 QUICK_KNOBS = {"steps_per_contact": [25.0, 50.0, 15.0], "fluid_hold": [1, 10], "frozen_depth": [6.0]}
 
 # The reproduction campaign of issue 10 (python/sedtrans/reproduce.py): the sweeps of
-# reproduce/quick (about half an hour on 2 cores) or reproduce/full (the paper's size),
+# reproduce/quick (about half an hour on 2 cores) or reproduce/full (the paper's size, ~6 h),
 # resumable, the estimated run time printed first; then REPRODUCTION.md and its figures.
 .PHONY: reproduce-quick reproduce
 reproduce-quick: all
