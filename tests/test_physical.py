@@ -232,3 +232,50 @@ def test_a_sweep_in_si_tabulates_the_physical_inputs_and_the_si_summary(tmp_path
         s = f["density_ratio"][0]
         assert f["si.q_sat"][0] == pytest.approx(f["q_sat"][0] * 0.5e-3 * math.sqrt((s - 1) * 9.81 * 0.5e-3),
                                                  rel=1e-12)
+
+
+# ---- unsteady forcing in SI (issue 29, item 1) ------------------------------------------
+
+_SAND = {"preset": "quartz-water", "grain_diameter": 1e-3, "shear_velocity": 0.03}
+
+
+def _theta(u, d=1e-3, rho_p=2650.0, rho_f=998.2, g=9.81):
+    return rho_f * u * u / ((rho_p - rho_f) * g * d)  # Eq. 27
+
+
+def test_a_step_in_si_becomes_the_scene_s_forcing_in_code_units():
+    sc, _ = scene_from_values({**_SAND, "forcing_si": "step 2.5 0.045"})
+    kind, t, theta = sc.forcing.split()
+    assert kind == "step"
+    assert float(t) == pytest.approx(2.5 / math.sqrt(1e-3 / 9.81), rel=1e-12)  # t / sqrt(d/g)
+    assert float(theta) == pytest.approx(_theta(0.045), rel=1e-12)
+    assert sc.shields == pytest.approx(_theta(0.03), rel=1e-12)
+
+
+def test_a_table_and_a_periodic_forcing_in_si_convert_times_and_shear_velocities():
+    sc, _ = scene_from_values({**_SAND, "forcing_si": "table 0 0.03 1 0.03 1 0.05 3 0.02"})
+    v = [float(x) for x in sc.forcing.split()[1:]]
+    tu = math.sqrt(1e-3 / 9.81)
+    assert v[0::2] == pytest.approx([0.0, 1 / tu, 1 / tu, 3 / tu], rel=1e-12)
+    assert v[1::2] == pytest.approx([_theta(u) for u in (0.03, 0.03, 0.05, 0.02)], rel=1e-12)
+    sc, _ = scene_from_values({**_SAND, "forcing_si": "periodic 10 0.5 1.0"})
+    period, amplitude, phase = (float(x) for x in sc.forcing.split()[1:])
+    assert (period, amplitude, phase) == (pytest.approx(10 / tu, rel=1e-12), 0.5, 1.0)
+
+
+@pytest.mark.parametrize("spec, message", [
+    ("step 2 -0.1", "u_* = -0.1 m/s must be >= 0"),
+    ("ramp 1 x 0.3", "(times in s, u_* in m/s) must be a number"),
+    ("wobble 1 2", "kind 'wobble' is not one of"),
+    ("ramp 2 1 0.04", "T1 = "),          # the code-unit rule, restated for the converted times
+    (5, "must be a string"),
+])
+def test_a_bad_forcing_in_si_is_refused_naming_it(spec, message):
+    with pytest.raises(SceneError, match="forcing") as e:
+        scene_from_values({**_SAND, "forcing_si": spec})
+    assert message in str(e.value)
+
+
+def test_forcing_in_si_and_in_code_units_together_are_refused():
+    with pytest.raises(SceneError, match="forcing = 'step 1 0.3' given together"):
+        PhysicalScene.from_values({**_SAND, "forcing_si": "step 1 0.04"}).scene(forcing="step 1 0.3")

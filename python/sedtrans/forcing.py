@@ -31,7 +31,8 @@ import numpy as np
 from . import units
 from .column import ColumnError, _bind_block
 
-__all__ = ["KINDS", "ForcingError", "parse", "is_steady", "fix_keywords", "shields_at", "ustar_at", "set_ustar"]
+__all__ = ["KINDS", "ForcingError", "parse", "is_steady", "fix_keywords", "shields_at", "ustar_at", "set_ustar",
+           "from_si"]
 
 #: The forms of a forcing string and their arguments (after the kind).
 KINDS = {"step": "T THETA", "ramp": "T0 T1 THETA", "periodic": "PERIOD AMPLITUDE [PHASE]",
@@ -60,23 +61,30 @@ def is_steady(spec: str) -> bool:
     return str(spec).strip() in ("", "steady")
 
 
+def _words(spec: str, name: str, forms: dict) -> tuple[str, list[float]]:
+    """The kind and the numbers of a forcing string; ``name`` and ``forms[kind]`` (what the
+    arguments are) go into the error naming the offending word."""
+    words = str(spec).split()
+    kind, args = words[0], words[1:]
+    if kind not in KINDS:
+        raise ForcingError(f"{name} kind {kind!r} is not one of {', '.join(KINDS)} (or steady)")
+    try:
+        values = [float(a) for a in args]
+    except ValueError:
+        raise ForcingError(f"{name} {spec!r}: every argument of {kind} ({forms[kind]}) must be a number") from None
+    bad = next((a for a, v in zip(args, values) if not math.isfinite(v)), None)
+    if bad is not None:
+        raise ForcingError(f"{name} {spec!r}: {bad} is not a finite number")
+    return kind, values
+
+
 def parse(spec: str, shields: float) -> tuple[str, list[float]]:
     """A forcing string as the fix's schedule in Shields numbers: ``("steady", [])``,
     ``("periodic", [PERIOD, AMPLITUDE, PHASE])`` or ``("table", [t1, Θ1, ...])``.  Raises
     :class:`ForcingError` naming the offending word or value."""
-    words = str(spec).split()
     if is_steady(spec):
         return "steady", []
-    kind, args = words[0], words[1:]
-    if kind not in KINDS:
-        raise ForcingError(f"forcing kind {kind!r} is not one of {', '.join(KINDS)} (or steady)")
-    try:
-        values = [float(a) for a in args]
-    except ValueError:
-        raise ForcingError(f"forcing {spec!r}: every argument of {kind} ({KINDS[kind]}) must be a number") from None
-    bad = next((a for a, v in zip(args, values) if not math.isfinite(v)), None)
-    if bad is not None:
-        raise ForcingError(f"forcing {spec!r}: {bad} is not a finite number")
+    kind, values = _words(spec, "forcing", KINDS)
 
     def need(ok, what):
         if not ok:
@@ -107,6 +115,33 @@ def parse(spec: str, shields: float) -> tuple[str, list[float]]:
     for i, theta in enumerate(table[1::2]):
         need(theta >= 0.0, f"Shields number {theta:g} (point {i + 1}) must be >= 0")
     return "table", table
+
+
+def from_si(spec: str, time_unit: float, shields_of) -> str:
+    """A forcing string in SI as the code-unit string of :func:`parse`.
+
+    ``spec`` takes the forms of the module's docstring with times in s and the driving
+    strength as a shear velocity u_* in m/s (``step T U``, ``ramp T0 T1 U``,
+    ``table t1 U1 t2 U2 ...``); ``periodic PERIOD AMPLITUDE [PHASE]`` takes its period in s
+    (AMPLITUDE and PHASE are numbers, as in code units).  ``time_unit`` is √(d/g) in s;
+    ``shields_of(u)`` gives Θ of a u_* in m/s (Eq. 27).  Raises :class:`ForcingError`
+    naming the offending SI value.
+    """
+    if is_steady(spec):
+        return ""
+    kind, values = _words(spec, "forcing_si", {k: "times in s, u_* in m/s" for k in KINDS})
+    times = {"step": (0,), "ramp": (0, 1), "periodic": (0,)}.get(kind, range(0, len(values), 2))
+    speeds = {"step": (1,), "ramp": (2,), "periodic": ()}.get(kind, range(1, len(values), 2))
+    out = list(values)
+    for i in times:
+        if i < len(out):
+            out[i] = values[i] / time_unit
+    for i in speeds:
+        if i < len(out):
+            if values[i] < 0.0:
+                raise ForcingError(f"forcing_si {spec!r}: u_* = {values[i]:g} m/s must be >= 0")
+            out[i] = shields_of(values[i])
+    return " ".join([kind, *(repr(v) for v in out)])
 
 
 def fix_keywords(spec: str, density_ratio: float, shields: float) -> list[str]:

@@ -30,7 +30,7 @@ from typing import Mapping
 
 import numpy as np
 
-from . import units
+from . import forcing, units
 from .results import annotate_result, read_result
 from .scene import Scene, SceneError
 from .units import PhysicalScale
@@ -103,7 +103,7 @@ PHYSICAL_UNITS = {"grain_diameter": "m", "grain_density": "kg/m^3", "fluid_densi
 _SPOKEN = {"grain_diameter": "grain diameter", "grain_density": "grain density", "fluid_density": "fluid density",
            "kinematic_viscosity": "kinematic viscosity", "gravity": "gravity", "shear_velocity": "shear velocity u_*",
            "shields": "Shields number"}
-_PHYSICAL_KEYS = {"preset", *PHYSICAL_UNITS}
+_PHYSICAL_KEYS = {"preset", "forcing_si", *PHYSICAL_UNITS}
 
 
 def _say(name: str, value) -> str:
@@ -135,6 +135,10 @@ class PhysicalScene:
         Θ of Eq. 27 instead of u_*.
     preset : str, optional
         The name of the :data:`PRESETS` entry the materials came from (recorded only).
+    forcing_si : str, optional
+        The driving u_* as a function of time in SI (:func:`sedtrans.forcing.from_si`: times
+        in s, u_* in m/s, e.g. ``"step 2.5 0.045"``); it becomes the scene's ``forcing`` in
+        code units.  Empty: steady at ``shear_velocity`` (or ``shields``).
     """
 
     grain_diameter: float
@@ -145,6 +149,7 @@ class PhysicalScene:
     shear_velocity: float | None = None
     shields: float | None = None
     preset: str | None = None
+    forcing_si: str = ""
 
     @classmethod
     def from_values(cls, values: Mapping) -> "PhysicalScene":
@@ -187,7 +192,21 @@ class PhysicalScene:
                                  f"number {'>= 0' if zero_ok else '> 0'} ({unit})")
         if self.shields is not None and (not _finite(self.shields) or self.shields < 0):
             raise SceneError("shields", self.shields, "must be a finite number >= 0")
+        if not isinstance(self.forcing_si, str):
+            raise SceneError("forcing_si", self.forcing_si, "", f"forcing_si = {self.forcing_si!r} must be a string "
+                             "(times in s, u_* in m/s: sedtrans.forcing.from_si)")
+        if self.density_ratio > 1.0:  # else Scene's rule on s speaks first (scene)
+            self.forcing_code()
         return self
+
+    def forcing_code(self) -> str:
+        """``forcing_si`` as the scene's ``forcing`` in code units (t in √(d/g), Θ of Eq. 27)."""
+        sc = self.scale
+        rho = (self.grain_density - self.fluid_density) * self.gravity * self.grain_diameter
+        try:
+            return forcing.from_si(self.forcing_si, sc.time, lambda u: self.fluid_density * u * u / rho)
+        except forcing.ForcingError as e:
+            raise SceneError("forcing_si", self.forcing_si, "", str(e)) from None
 
     @property
     def scale(self) -> PhysicalScale:
@@ -220,13 +239,15 @@ class PhysicalScene:
         """The validated :class:`Scene` of these physical values, with any other scene
         parameters in ``params`` (code units).  A dimensionless number that
         :meth:`Scene.validate` refuses is named with the physical values that made it."""
-        for k in ("density_ratio", "shields", "reynolds"):
+        for k in ("density_ratio", "shields", "reynolds") + (("forcing",) if self.forcing_si else ()):
             if k in params:
                 raise SceneError(k, params[k], "", f"{k} = {params[k]!r} given together with a scene in physical "
                                  f"units, which sets it; give one or the other")
         dims = self.dimensionless()
         s = dims["density_ratio"]
         trial = {**params, **dims}
+        if self.forcing_si and s > 1.0:
+            trial["forcing"] = self.forcing_code()
         if s <= 1.0:  # let Scene's rule on s speak first: Θ and R_e do not exist then
             trial.update(shields=0.0, reynolds=1.0)
         try:
