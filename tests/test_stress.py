@@ -170,3 +170,22 @@ def test_the_tool_runs_as_a_script_and_lists_its_cases(repo):
                          capture_output=True, text=True)
     assert res.returncode == 2 and "unknown case 'nosuchcase'" in res.stderr
 
+
+
+@pytest.mark.parametrize("name, end, largest", [("base", 0.3, 0.3), ("step_up", 1.0, 1.0), ("step_to_rest", 0.0, 0.3),
+                                                ("air_step_up", 0.5, 0.5)])
+def test_a_forcing_case_is_judged_at_the_shields_number_it_ends_at(name, end, largest):
+    case = {c.name: c for c in stress.CASES}[name]
+    assert stress._shields_span(case.scene()) == (pytest.approx(end), pytest.approx(largest))
+
+
+def test_the_forcing_cases_change_before_the_runs_average():
+    for c in stress.CASES:
+        if c.axis == "forcing":
+            kind, table = __import__("sedtrans.forcing").forcing.parse(c.scene().forcing, c.scene().shields)
+            assert kind == "table" and max(table[0::2]) <= stress.FORCING_BY < stress.control(c.scene()).min_transient
+
+
+def test_a_periodic_forcing_has_no_end_value_for_the_map():
+    with pytest.raises(ValueError, match="only a step, ramp or table"):
+        stress._shields_span(Scene.from_dict({**stress.BASE, "forcing": "periodic 10 0.5"}))

@@ -54,7 +54,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sedtrans import analysis, decks, engine, rawio, records, units
+from sedtrans import analysis, decks, engine, forcing, rawio, records, units
 from sedtrans import scene as scene_module
 from sedtrans.bed import prepare_bed
 from sedtrans.deckvalues import fluid_extent, transport_values
@@ -138,6 +138,11 @@ class Case:
 _VERSION = 5
 
 
+#: The forcing cases' Θ changes end by this time (sqrt(d/g)): before the run's
+#: ``min_transient`` (:func:`control`), so that its averaging window sees the end value.
+FORCING_BY = 1.5
+
+
 def _cases() -> list[Case]:
     c = []
     add = lambda name, axis, **kw: c.append(Case(name, axis, **kw))  # noqa: E731
@@ -206,6 +211,15 @@ def _cases() -> list[Case]:
     add("fast_knobs", "combined", values={"steps_per_contact": 10.0, "fluid_update": 1000})
     add("frozen2", "combined", values={"frozen_depth": 2.0})
     add("shields3_s1.1_Re1000", "combined", values={"shields": 3.0, "density_ratio": 1.1, "reynolds": 1000.0})
+    # unsteady forcing (sedtrans.forcing, the fix's schedule): sudden changes of u_* at
+    # t = FORCING_BY - 0.5, over before the run's steadiness test and averaging start
+    at = FORCING_BY - 0.5
+    add("step_up", "forcing", values={"forcing": f"step {at:g} 1.0"})
+    add("ramp_fast_up", "forcing", values={"forcing": f"ramp {at:g} {FORCING_BY:g} 1.0"})
+    add("step_to_rest", "forcing", values={"forcing": f"step {at:g} 0"})
+    add("air_step_up", "forcing", values={"density_ratio": 2000.0, "shields": 0.05, "forcing": f"step {at:g} 0.5"})
+    add("step_up_Re0.5_s1.1", "forcing", values={"density_ratio": 1.1, "reynolds": 0.5,
+                                                  "forcing": f"step {at:g} 1.0"})
     return c
 
 
@@ -376,7 +390,7 @@ def _probe_nodes(z: np.ndarray, surface: float) -> list[int]:
 def measure(scene: Scene, bed, result, probe: dict) -> dict:
     """The checks of one case from its result (``None`` for a probe-only case) and probe."""
     m: dict = {}
-    theta = scene.shields
+    theta = _shields_span(scene)[0]
     n_mobile = bed.info["n_mobile"]
     grain_mass = units.GRAIN_DENSITY
     if result is not None:
@@ -458,6 +472,19 @@ def measure(scene: Scene, bed, result, probe: dict) -> dict:
     return m
 
 
+def _shields_span(scene: Scene) -> tuple[float, float]:
+    """Θ at the end of a case's run and the largest Θ it drives: the scene's Θ when steady.  A
+    forcing case changes Θ before ``FORCING_BY`` (the run's averaging and the probe's last
+    profile then see Θ at its end: τ^f + τ^p = Θ holds there, Eq. 16); a periodic one has no
+    end value and is not a case of the map."""
+    if forcing.is_steady(scene.forcing):
+        return scene.shields, scene.shields
+    kind, values = forcing.parse(scene.forcing, scene.shields)
+    if kind != "table":
+        raise ValueError(f"stress case forcing {scene.forcing!r}: only a step, ramp or table has an end value")
+    return values[-1], max(values[1::2])
+
+
 def _zhi(scene: Scene, bed) -> float:
     return fluid_extent(scene, bed)[1]
 
@@ -470,7 +497,7 @@ def verdicts(scene: Scene, m: dict, status: str) -> dict:
         v = {k: None for k in CHECKS}
         v["finite"] = False
         return v
-    theta = scene.shields
+    theta, theta_max = _shields_span(scene)
     v = {}
     finite_keys = ("fluid_force_grains", "fluid_force_column", "fluid_force_mismatch")
     v["finite"] = bool(m.get("u_finite", True) and m.get("profiles_finite", True)
@@ -479,7 +506,7 @@ def verdicts(scene: Scene, m: dict, status: str) -> dict:
                        and abs(m.get("contact_sum", 0.0)) <= 1e-8 * max(theta, 1e-3)) if "stress_sum_error" in m else None
     err = m.get("exchange_mismatch_err", math.nan)
     if "exchange_mismatch" in m and math.isfinite(err):
-        v["exchange"] = bool(abs(m["exchange_mismatch"]) <= 3 * err + BUDGET_TOLERANCE * theta + 1e-9)
+        v["exchange"] = bool(abs(m["exchange_mismatch"]) <= 3 * err + BUDGET_TOLERANCE * theta_max + 1e-9)
     else:
         v["exchange"] = None  # too few solves in the probe for an error
     a_u, a_g = m.get("alternation_u", math.nan), m.get("alternation_grains", math.nan)
@@ -496,7 +523,7 @@ def verdicts(scene: Scene, m: dict, status: str) -> dict:
         v["left_box"] = not m.get("left_box", False)
         v["tunnel"] = bool(m.get("min_bottom", 1.0) > 0.0)
         v["overlap"] = bool(max(m.get("max_overlap", 0.0), m.get("max_floor_overlap", 0.0)) <= OVERLAP_LIMIT)
-    v["at_rest"] = bool(m.get("ke_probe_max", 0.0) <= REST_KE) if theta == 0 else None
+    v["at_rest"] = bool(m.get("ke_probe_max", 0.0) <= REST_KE) if theta_max == 0 else None
     return v
 
 
@@ -657,7 +684,7 @@ def run_campaign(out: Path, cases=None, cores: int = 2, cache: Path | None = Non
 # table and map
 
 TABLE_COLUMNS = ("case", "axis", "status", *(f"check_{k}" for k in CHECKS), "density_ratio", "shields", "reynolds",
-                 "polydispersity", "geometry", "grid_fraction", "fix_keywords", "fluid_update", "fluid_window",
+                 "polydispersity", "geometry", "forcing", "grid_fraction", "fix_keywords", "fluid_update", "fluid_window",
                  "fluid_hold", "steps_per_contact", "timestep", "drag_relaxation_time", "update_time",
                  "hold_time", "n_grains", "fluid_force_grains", "fluid_force_column", "fluid_force_mismatch",
                  "fluid_force_mismatch_err", "exchange_mismatch", "exchange_mismatch_err", "contact_sum", "stress_sum_error", "alternation_u",
