@@ -400,6 +400,7 @@ __all__ += [
     "exchange_decay_averaged",
     "exchange_fit",
     "exchange_time",
+    "exchange_decay_fit",
     "failed_fit",
     "CD_INF",
     "KAPPA",
@@ -1546,18 +1547,33 @@ def exchange_fit(t, n_t, n_t_err=None) -> Fit:
 
 def exchange_time(t, u_snapshots, area: float, threshold: float = 0.5, max_lag: float | None = None) -> Fit:
     """The exchange time of a run from its snapshots: :func:`exchange_decay_averaged`
-    then :func:`exchange_fit` (Eqs. 53-54, Fig. 14).
+    then :func:`exchange_decay_fit` (Eqs. 53-54, Fig. 14).
+
+    Returns
+    -------
+    Fit
+        As :func:`exchange_decay_fit`.
+    """
+    lag, nt, err, size = exchange_decay_averaged(t, u_snapshots, area, threshold, max_lag)
+    record = float(np.ptp(np.asarray(t, float))) if len(t) else 0.0
+    return exchange_decay_fit(lag, nt, err, size, record, threshold)
+
+
+def exchange_decay_fit(lag, n_t, n_t_err, ensemble, record: float, threshold: float = 0.5) -> Fit:
+    """The exchange time of a run from its averaged decay (:func:`exchange_decay_averaged`
+    over a record of ``record`` √(d/g)): :func:`exchange_fit` (Eq. 54, Fig. 14).  The
+    decay is what an archived result keeps of its snapshots (:mod:`sedtrans.archive`).
 
     Returns
     -------
     Fit
         As :func:`exchange_fit`, with ``extra`` holding the decay (``lag``, ``n_t``,
         ``n_t_err``, ``ensemble``) and the ``record`` length; NaN with a reason when the
-        ensemble holds fewer than :data:`MIN_ENSEMBLE` grains on average; the values kept
-        but flagged "too short" when the record is shorter than
-        :data:`EXCHANGE_MIN_RECORD` decay times.
+        ensemble holds fewer than :data:`MIN_ENSEMBLE` grains on average (``threshold``,
+        √(gd), named in it); the values kept but flagged "too short" when the record is
+        shorter than :data:`EXCHANGE_MIN_RECORD` decay times.
     """
-    lag, nt, err, size = exchange_decay_averaged(t, u_snapshots, area, threshold, max_lag)
+    lag, nt, err, size = (np.asarray(a, float) for a in (lag, n_t, n_t_err, ensemble))
     decay = {"lag": lag, "n_t": nt, "n_t_err": err, "ensemble": size}
     mean_size = float(size[0]) if len(size) else 0.0
     if mean_size < MIN_ENSEMBLE:
@@ -1566,7 +1582,7 @@ def exchange_time(t, u_snapshots, area: float, threshold: float = 0.5, max_lag: 
                               f"{MIN_ENSEMBLE} make no decay to fit")
     else:
         f = exchange_fit(lag, nt, err if np.all(np.isfinite(err)) and np.all(err > 0) else None)
-    record = float(np.ptp(np.asarray(t, float))) if len(t) else 0.0
+    record = float(record)
     decay["record"] = record
     reason = f.reason
     if f.ok and record < EXCHANGE_MIN_RECORD * f["exchange_time"]:

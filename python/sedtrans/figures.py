@@ -18,7 +18,7 @@ import numpy as np
 from . import analysis, laws, paper
 
 __all__ = ["fig1", "fig2", "fig3_4", "fig5", "fig6", "fig7", "fig8", "fig9", "fig10", "fig11", "fig12", "fig13",
-           "fig14", "FIGURES", "save_all", "RATIOS"]
+           "fig14", "FIGURES", "save_all", "RATIOS", "PNG_METADATA"]
 
 #: √(Θ/Θ_d) of the profiles drawn in Figs. 7, 9, 10 (the paper shows about four).
 RATIOS = (1.2, 1.5, 2.0, 3.0)
@@ -404,8 +404,15 @@ FIGURES = {"fig01": (fig1, False), "fig02": (fig2, False), "fig03_04": (fig3_4, 
            "fig14": (fig14, True)}
 
 
+#: PNG metadata of the saved figures: none, so that a figure's bytes are a function of its
+#: pixels (matplotlib writes its version as "Software" unless told not to).
+PNG_METADATA = {"Software": None}
+
+
 def save_all(store, folder: Path, dpi: int = 70) -> list[Path]:
-    """Every figure group as ``folder/figNN.png`` (small: ``dpi``), from one read of the store."""
+    """Every figure group as ``folder/figNN.png`` (small: ``dpi``), from one read of the store;
+    without metadata (:data:`PNG_METADATA`): the same store gives the same bytes on one
+    machine (the pixels depend on the matplotlib and FreeType builds)."""
     from .paper import load
     st = load(store)
     folder = Path(folder)
@@ -420,7 +427,7 @@ def save_all(store, folder: Path, dpi: int = 70) -> list[Path]:
                 kwargs["curves"] = curves
         fig = f(**kwargs)
         path = folder / f"{name}.png"
-        fig.savefig(path, dpi=dpi)
+        fig.savefig(path, dpi=dpi, metadata=PNG_METADATA)
         plt.close(fig)
         out.append(path)
     return out

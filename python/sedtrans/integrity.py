@@ -24,7 +24,7 @@ import numpy as np
 
 __all__ = ["CorruptFileError", "OutputWriteError", "read_json", "check_state", "load_npz", "open_h5",
            "reading", "check_result_file", "check_sweep_file", "check_restart", "file_digest", "writing",
-           "RESULT_GROUPS", "RESULT_ATTRS"]
+           "RESULT_GROUPS", "COMPACT_GROUPS", "RESULT_ATTRS"]
 
 
 class CorruptFileError(RuntimeError):
@@ -166,12 +166,16 @@ def reading(path):
 
 #: What every result.h5 holds (sedtrans.results.write_result).
 RESULT_GROUPS = ("summary", "profiles", "profiles/grains", "timeseries", "snapshots")
+#: What a compact copy holds instead (sedtrans.results.write_compact: no time series and no
+#: snapshots, the values computed from them in /derived); it carries the attribute ``compact``.
+COMPACT_GROUPS = ("summary", "profiles", "profiles/grains", "derived")
 RESULT_ATTRS = ("status", "sedtrans_version")
 
 
 def check_result_file(f, path) -> None:
-    """An open ``result.h5`` has the groups and attributes of :func:`sedtrans.results.write_result`."""
-    for g in RESULT_GROUPS:
+    """An open ``result.h5`` has the groups and attributes of :func:`sedtrans.results.write_result`
+    (or, with the attribute ``compact``, of :func:`sedtrans.results.write_compact`)."""
+    for g in COMPACT_GROUPS if "compact" in f.attrs else RESULT_GROUPS:
         if g not in f:
             raise CorruptFileError(path, f"not a sedtrans result file: no group /{g}")
     for a in RESULT_ATTRS:

@@ -33,12 +33,13 @@ import numpy as np
 from . import analysis, blocking, column
 from .column import ColumnGrid, Column, clear_fluid_profile, drag_linearised
 from .results import SweepTable, read_result, read_store
-from .paths import repo_root
+from .paths import archive_dir, repo_root
 from .units import viscosity
 
 __all__ = ["PAPER", "KINDS", "PaperValue", "Headline", "verdict", "default_store", "load", "by_density_ratio",
            "moving", "threshold", "smooth_wall", "static_bed_roughness", "flux_curves", "transport_layers",
            "friction", "roughness", "run_roughness", "focal_crossing", "exchange", "headlines", "setup",
+           "run_plateau", "run_vertical_energy", "run_exchange_decay", "derived",
            "BED_LOAD_MAX_S", "MIN_MOVING_GRAINS",
            "FLUX_LAW_MIN_RATIO", "UBAR_RATIO_RANGE", "MIN_PROFILE_GRAINS", "FOCAL_HEIGHT_FACTOR", "SMOOTH_WALL_FIT"]
 
@@ -226,13 +227,15 @@ def verdict(ours: float, error: float, paper: float, tolerance: float | None = N
 # ---- the store ---------------------------------------------------------------------
 
 def default_store() -> Path:
-    """``$SEDTRANS_STORE``, else ``results/reproduce`` (the full campaign) when it holds
-    sweeps, else ``results/reproduce-quick``."""
+    """``$SEDTRANS_STORE``, else the first that holds sweeps of: the committed archive of the
+    full campaign (``reproduce/store/full``, :mod:`sedtrans.archive`), its store
+    ``results/reproduce``, the archive of the quick campaign (``reproduce/store/quick``);
+    else ``results/reproduce-quick``."""
     if os.environ.get("SEDTRANS_STORE"):
         return Path(os.environ["SEDTRANS_STORE"])
-    full = repo_root() / "results" / "reproduce"
-    if full.is_dir() and any((d / "sweep.h5").exists() for d in full.iterdir()):
-        return full
+    for store in (archive_dir("full"), repo_root() / "results" / "reproduce", archive_dir("quick")):
+        if store.is_dir() and any((d / "sweep.h5").exists() for d in store.iterdir()):
+            return store
     return repo_root() / "results" / "reproduce-quick"
 
 
@@ -316,15 +319,65 @@ def threshold(table: SweepTable, density_ratio: float) -> analysis.Fit:
     return analysis.fit_flux_law(t["shields"], t["q_sat"], t["q_sat_err"])
 
 
+# ---- what the report reads of a run beyond its summary and profiles -----------------
+# Each is read from a compact copy's /derived group (sedtrans.results.write_compact) or
+# computed from the run's time series or snapshots; derived() computes the group with
+# these same functions, so that a report made from an archive is the report of its store.
+
+def run_plateau(result) -> bool:
+    """Whether the q_sat error of a run reached its plateau (:mod:`sedtrans.blocking`): its
+    attribute, or for an older result the window of its time series (or its ``/derived``)."""
+    if "q_sat_plateau" in result.attrs:
+        return bool(result.attrs["q_sat_plateau"])
+    if result.compact:
+        return bool(result.derived["q_sat_plateau"])
+    ts = result.timeseries
+    return blocking.window(ts["t"], ts["q"], float(result.summary["t_steady"]), float(result.summary["t_end"])).plateau
+
+
+def run_vertical_energy(result) -> tuple[float, float, float]:
+    """⟨w²⟩ of Fig. 8 over the moving grains of one run, its error and the mean number of
+    moving grains per snapshot: :func:`analysis.moving_vertical_energy` on its snapshots
+    (u > √(gd)/2, Sec. V.B), NaN without snapshots."""
+    if result.compact:
+        d = result.derived
+        return float(d["w2_moving"]), float(d["w2_moving_err"]), float(d["moving_per_snapshot"])
+    snap = result.snapshots()
+    if not len(snap["t"]):
+        return math.nan, math.nan, 0.0
+    return analysis.moving_vertical_energy(snap["t"], snap["vx"], snap["vz"])
+
+
+def run_exchange_decay(result) -> dict:
+    """The decay n_t of Eq. 53 of one run, averaged over every snapshot as the time origin
+    (:func:`analysis.exchange_decay_averaged`): ``lag``, ``n_t``, ``n_t_err``, ``ensemble``
+    and the ``record`` it was measured on, the arguments of :func:`analysis.exchange_decay_fit`."""
+    if result.compact:
+        d = result.derived
+        return {"lag": d["exchange_lag"], "n_t": d["exchange_n_t"], "n_t_err": d["exchange_n_t_err"],
+                "ensemble": d["exchange_ensemble"], "record": float(d["exchange_record"])}
+    snap = result.snapshots()
+    lag, n_t, err, ensemble = analysis.exchange_decay_averaged(snap["t"], snap["vx"], float(result.attrs["area"]))
+    record = float(np.ptp(np.asarray(snap["t"], float))) if len(snap["t"]) else 0.0
+    return {"lag": lag, "n_t": n_t, "n_t_err": err, "ensemble": ensemble, "record": record}
+
+
+def derived(result) -> dict:
+    """The ``/derived`` group of a run's compact copy (:func:`sedtrans.results.write_compact`):
+    name -> (value, units) of everything the report computes from its time series and
+    snapshots, by :func:`run_plateau`, :func:`run_vertical_energy` and :func:`run_exchange_decay`."""
+    w2, w2_err, count = run_vertical_energy(result)
+    decay = run_exchange_decay(result)
+    return {"q_sat_plateau": (run_plateau(result), "1"),
+            "w2_moving": (w2, "g d"), "w2_moving_err": (w2_err, "g d"), "moving_per_snapshot": (count, "grains"),
+            "exchange_lag": (decay["lag"], "sqrt(d/g)"), "exchange_n_t": (decay["n_t"], "1/d^2"),
+            "exchange_n_t_err": (decay["n_t_err"], "1/d^2"), "exchange_ensemble": (decay["ensemble"], "grains"),
+            "exchange_record": (decay["record"], "sqrt(d/g)")}
+
+
 @functools.lru_cache(maxsize=4096)
 def _plateau(path: str) -> bool:
-    """Whether the q_sat error of a result reached its plateau (:mod:`sedtrans.blocking`):
-    its attribute, or for an older result, the window of its time series."""
-    r = read_result(path)
-    if "q_sat_plateau" in r.attrs:
-        return bool(r.attrs["q_sat_plateau"])
-    ts = r.timeseries
-    return blocking.window(ts["t"], ts["q"], float(r.summary["t_steady"]), float(r.summary["t_end"])).plateau
+    return run_plateau(read_result(path))
 
 
 def setup(table: SweepTable) -> str:
@@ -465,7 +518,7 @@ def _moving_count(table: SweepTable, i: int) -> float:
 def transport_layers(store=None, curves: dict | None = None) -> dict:
     """Figs. 7-8: λ at Θ ≈ 2 Θ_d against s, its scaling at large s
     (:func:`analysis.transport_layer_scaling`), and ⟨w²⟩ over the moving grains of the same
-    run (:func:`analysis.moving_vertical_energy` on its snapshots: u > √(gd)/2, Sec. V.B),
+    run (:func:`run_vertical_energy`: u > √(gd)/2, Sec. V.B),
     with the number of moving grains n A of each run (:data:`MIN_PROFILE_GRAINS`)."""
     curves = curves or flux_curves(store)
     rows = []
@@ -477,9 +530,7 @@ def transport_layers(store=None, curves: dict | None = None) -> dict:
         i = analysis.select_by_ratio(t["shields"], th["shields_threshold"], [math.sqrt(2.0)])
         if not i:
             continue
-        snap = t.result(i[0]).snapshots()
-        w2, w2e, _ = analysis.moving_vertical_energy(snap["t"], snap["vx"], snap["vz"]) if len(snap["t"]) else \
-            (math.nan, math.nan, 0.0)
+        w2, w2e, _ = run_vertical_energy(t.result(i[0]))
         rows.append((s, t["lambda"][i[0]], w2, w2e, _moving_count(t, i[0])))
     s_arr, lam, w2, w2e, grains = (np.array(v, float) for v in zip(*rows)) if rows else [np.empty(0)] * 5
     return {"density_ratio": s_arr, "lambda": lam, "w2": w2, "w2_err": w2e, "moving_grains": grains,
@@ -590,17 +641,15 @@ def _focal_verdict(cross: analysis.Fit, focal: analysis.Fit) -> tuple[float, str
 
 
 def exchange(store=None) -> dict:
-    """Fig. 14: per run of the ``exchange`` sweep, the decay n_t and the fit of Eq. 54
-    (:func:`analysis.exchange_time`); and their mean T_ex."""
+    """Fig. 14: per run of the ``exchange`` sweep, the decay n_t (:func:`run_exchange_decay`)
+    and the fit of Eq. 54 (:func:`analysis.exchange_decay_fit`); and their mean T_ex."""
     st = load(store)
     if "exchange" not in st:
         return {"runs": [], "mean": math.nan, "mean_err": math.nan, "reason": "no exchange sweep in the store"}
     t = st["exchange"].select(st["exchange"].finished)
     runs = []
     for i in range(len(t)):
-        r = t.result(i)
-        snap = r.snapshots()
-        fit = analysis.exchange_time(snap["t"], snap["vx"], float(r.attrs["area"]))
+        fit = analysis.exchange_decay_fit(**run_exchange_decay(t.result(i)))
         runs.append({"shields": float(t["shields"][i]), "density_ratio": float(t["density_ratio"][i]), "fit": fit})
     good = [x["fit"] for x in runs if x["fit"].ok]
     mean, err = analysis.seed_average([f["exchange_time"] for f in good], [f.error("exchange_time") for f in good])

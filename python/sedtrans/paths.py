@@ -10,7 +10,8 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-__all__ = ["repo_root", "inputs_dir", "build_dir", "liggghts_binary", "solver_library", "solver_sources", "cache_dir"]
+__all__ = ["repo_root", "inputs_dir", "build_dir", "archive_dir", "liggghts_binary", "solver_library", "solver_sources",
+           "cache_dir"]
 
 
 def repo_root() -> Path:
@@ -26,6 +27,12 @@ def inputs_dir() -> Path:
 def build_dir() -> Path:
     """Build outputs (``build/``)."""
     return repo_root() / "build"
+
+
+def archive_dir(campaign: str) -> Path:
+    """The committed archive of a reproduction campaign (``reproduce/store/<campaign>``,
+    :mod:`sedtrans.archive`)."""
+    return repo_root() / "reproduce" / "store" / campaign
 
 
 def liggghts_binary() -> Path:

@@ -3,6 +3,8 @@
     python -m sedtrans.reproduce quick      # reproduce/quick/*.toml -> results/reproduce-quick, then the report
     python -m sedtrans.reproduce full       # reproduce/full/*.toml  -> results/reproduce, then the report
     python -m sedtrans.reproduce report     # REPRODUCTION.md and reproduce/figures/*.png from a store
+    python -m sedtrans.reproduce archive full   # archive the finished sweeps of results/reproduce
+                                                # into reproduce/store/full (committed)
     python -m sedtrans.reproduce quick --estimate   # only the estimated run time
     python -m sedtrans.reproduce coverage   # reproduce/coverage/*.toml -> results/reproduce-coverage, then
                                             # the coverage of the error bars (coverage.md, coverage.png)
@@ -17,14 +19,23 @@ is made from whatever the store holds (:func:`sedtrans.paper.headlines`): the
 paper's value, ours with its error, the runs (box, averaging time, seeds) and a
 verdict computed from the numbers; and the figures of :mod:`sedtrans.figures`.
 Hand-written notes (why we differ) go in ``reproduce/notes.md``, which the report
-includes as it is.  Numerics (time step, frozen bed, target error, ...) come from
+includes as it is.
+
+The ``quick`` and ``full`` campaigns survive the end of a session through their
+committed archive (:mod:`sedtrans.archive`, ``reproduce/store/<campaign>/``): each
+sweep is archived as it finishes; a sweep whose archive is complete and of the same
+spec is taken from it and not run (said when the campaign starts; one whose spec
+differs runs again, and that is said too); and the report is made from the archive,
+so that it is regenerated from a fresh clone.  The report is a function of its store
+alone (no date, no checkout commit: the runs' commits come from the store), so the
+same archive gives REPRODUCTION.md byte for byte, and its figures byte for byte on
+one machine (a PNG's pixels depend on the matplotlib and FreeType builds).  Numerics (time step, frozen bed, target error, ...) come from
 the defaults of :class:`sedtrans.numerics.Numerics` and :class:`sedtrans.scene.RunControl`
 unless a sweep file sets them.
 """
 from __future__ import annotations
 
 import argparse
-import datetime
 import heapq
 import math
 import sys
@@ -35,19 +46,22 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
-from . import analysis, blocking, figures, paper, sweep
-from .paths import repo_root
+from . import analysis, archive, blocking, figures, paper, sweep
+from .paths import archive_dir, repo_root
 from .results import git_commit, read_result
 from .scene import MIN_TARGET_BLOCKS
 from .slurm import GRAIN_STEP_SECONDS, SEGMENT_START_SECONDS, STEP_SECONDS
 
-__all__ = ["CAMPAIGNS", "BED_STRETCHES", "campaign_specs", "run_seconds", "estimate", "print_estimate", "run_campaign",
+__all__ = ["CAMPAIGNS", "ARCHIVED", "BED_STRETCHES", "campaign_specs", "run_seconds", "estimate", "print_estimate", "run_campaign",
            "write_report", "coverage", "write_coverage", "COVERAGE_WINDOWS", "main"]
 
 #: The campaigns: name -> (folder of sweep files, store).  ``coverage``: long runs whose
 #: windows test the error bars (:func:`coverage`).
 CAMPAIGNS = {"quick": ("reproduce/quick", "results/reproduce-quick"), "full": ("reproduce/full", "results/reproduce"),
              "coverage": ("reproduce/coverage", "results/reproduce-coverage")}
+#: The campaigns with a committed archive (sedtrans.paths.archive_dir): the coverage runs are
+#: read for their time series, which an archive does not keep.
+ARCHIVED = ("quick", "full")
 #: Bed preparation in the estimate: stretches of settle_time (a poured 10 d bed comes to
 #: rest in one or two, RunControl.settle_time).
 BED_STRETCHES = 2
@@ -83,8 +97,9 @@ def _bed_seconds(scene, control) -> float:
     return BED_STRETCHES * control.settle_time / scene.resolved.timestep * per_step
 
 
-def estimate(specs: dict, store: Path, cores: int) -> dict:
-    """Estimated run time of what is left of a campaign.
+def estimate(specs: dict, store: Path, cores: int, archive_root: Path | None = None) -> dict:
+    """Estimated run time of what is left of a campaign: a sweep taken from the archive
+    ``archive_root`` (:func:`sedtrans.archive.taken`) counts 0.
 
     Returns
     -------
@@ -96,6 +111,9 @@ def estimate(specs: dict, store: Path, cores: int) -> dict:
     out, beds, total = {}, set(), 0.0
     for name, spec in specs.items():
         left, secs = 0, 0.0
+        if archive_root is not None and archive.taken(spec, Path(archive_root) / name)[0]:
+            out[name] = (0, 0.0)
+            continue
         for e in sweep.entries(spec):
             if (e.directory(Path(store) / name) / "result.h5").exists():
                 continue
@@ -124,16 +142,36 @@ def print_estimate(est: dict, cores: int, file=None) -> None:
           f"{_hours(est['core_seconds'])} of one core; engine cost model of sedtrans.slurm)", file=file, flush=True)
 
 
-def run_campaign(specs: dict, store: Path, cores: int, cache: Path | None = None, log=None) -> dict:
+def taken_from_archive(specs: dict, archive_root: Path, log=None) -> list[str]:
+    """The sweeps of a campaign taken from its archive (:func:`sedtrans.archive.taken`),
+    each said on ``log``, as is each archived sweep that runs again and why."""
+    out = []
+    for name, spec in specs.items():
+        ok, why = archive.taken(spec, Path(archive_root) / name)
+        if ok:
+            out.append(name)
+            print(f"  {name}: taken from the archive {_shown(Path(archive_root) / name)} (not run)", file=log)
+        elif why:
+            print(f"  {name}: runs again: the archive {_shown(Path(archive_root) / name)} is not this sweep: {why}",
+                  file=log)
+    return out
+
+
+def run_campaign(specs: dict, store: Path, cores: int, cache: Path | None = None, log=None,
+                 archive_root: Path | None = None) -> dict:
     """Run every sweep of a campaign into ``store/<name>``, the sweeps longest first, as
     many at once as ``cores // nprocs`` allows (each sweep's chains then one after
-    another).  Resumable.  Returns ``{name: counts}`` (:func:`sedtrans.sweep.run_sweep`)."""
+    another).  Resumable.  With ``archive_root``: a sweep taken from the archive
+    (:func:`taken_from_archive`) is not run (its counts: ``archived`` True), and every
+    other is archived as it finishes (:func:`sedtrans.archive.archive_sweep`).
+    Returns ``{name: counts}`` (:func:`sedtrans.sweep.run_sweep`)."""
     store = Path(store)
     store.mkdir(parents=True, exist_ok=True)
+    taken = taken_from_archive(specs, archive_root, log) if archive_root is not None else []
+    counts = {n: {"done": 0, "failed": 0, "skipped": len(sweep.entries(specs[n])), "archived": True} for n in taken}
     est = estimate(specs, store, cores)
-    order = sorted(specs, key=lambda n: -est["sweeps"][n][1])
+    order = sorted((n for n in specs if n not in taken), key=lambda n: -est["sweeps"][n][1])
     workers = max(1, cores // max(int(s.control.nprocs) for s in specs.values()))
-    counts = {}
     start = time.monotonic()
     with ThreadPoolExecutor(max_workers=workers) as pool:
         futures = {pool.submit(sweep.run_sweep, specs[n], store / n, cores=int(specs[n].control.nprocs),
@@ -144,7 +182,19 @@ def run_campaign(specs: dict, store: Path, cores: int, cache: Path | None = None
             c = counts[n]
             print(f"  {n}: {c['done']} done, {c['failed']} failed, {c['skipped']} already finished "
                   f"({(time.monotonic() - start) / 60:.1f} min)", file=log, flush=True)
+            if archive_root is not None:
+                action, message = archive.archive_sweep(store / n, Path(archive_root) / n)
+                print(f"  {n}: archive {_shown(Path(archive_root) / n)} {action}: {message}", file=log, flush=True)
     return counts
+
+
+def _shown(path: Path) -> str:
+    """A path as the report and the log show it: relative to the repository root when inside it."""
+    path = Path(path)
+    try:
+        return str(path.resolve().relative_to(repo_root()))
+    except ValueError:
+        return str(path)
 
 
 def _fmt(v: float, e: float = math.nan) -> str:
@@ -164,7 +214,12 @@ def _store_commits(st: dict) -> list[str]:
 
 
 def write_report(store: Path, output: Path, figure_dir: Path, campaign: str = "", notes: Path | None = None) -> Path:
-    """Write ``output`` (REPRODUCTION.md) and the figures into ``figure_dir`` from ``store``."""
+    """Write ``output`` (REPRODUCTION.md) and the figures into ``figure_dir`` from ``store``
+    (a campaign store or its archive).  Every byte of the report is a function of the
+    store, the code and ``notes``: the store is named relative to the repository root, the
+    runs' commits are read from it, and no date is written."""
+    import matplotlib
+    matplotlib.use("Agg")
     store, output, figure_dir = Path(store), Path(output), Path(figure_dir)
     st = paper.load(store)
     rows = paper.headlines(st)
@@ -177,11 +232,10 @@ def write_report(store: Path, output: Path, figure_dir: Path, campaign: str = ""
     lines = [
         "# Reproduction of Durán, Andreotti & Claudin, Phys. Fluids 24, 103306 (2012)",
         "",
-        f"Generated by `python -m sedtrans.reproduce report` from the store `{store}`"
+        f"Generated by `python -m sedtrans.reproduce report` from the store `{_shown(store)}`"
         + (f" (campaign `{campaign}`)" if campaign else "")
-        + f" on {datetime.date.today().isoformat()}; report code at commit `{git_commit()[:10]}`, runs made at "
-        f"commit(s) {', '.join(f'`{c}`' for c in _store_commits(st)) or 'none'}. Regenerate it rather than edit it "
-        "(hand-written notes live in `reproduce/notes.md`).",
+        + f"; runs made at commit(s) {', '.join(f'`{c}`' for c in _store_commits(st)) or 'none'}. Regenerate it "
+        "rather than edit it (hand-written notes live in `reproduce/notes.md`).",
         "",
         f"**{agree} of {len(rows)} headline results agree.** Each result is computed as the paper defines it "
         "(the row and `sedtrans.paper` cite the equation, section or figure). A verdict is computed from the numbers "
@@ -330,7 +384,9 @@ def write_coverage(store, output: Path, figure: Path, confidence: float = 0.95) 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m sedtrans.reproduce", description=__doc__.split("\n\n")[0])
-    p.add_argument("what", choices=("quick", "full", "coverage", "report"))
+    p.add_argument("what", choices=("quick", "full", "coverage", "report", "archive"))
+    p.add_argument("campaign", nargs="?", choices=ARCHIVED, default="full",
+                   help="archive: the campaign whose store is archived (default full)")
     p.add_argument("--store", help="the store (default: the campaign's, or for report the default store of "
                                    "sedtrans.paper)")
     p.add_argument("--cores", type=int, default=2, help="core budget (default 2)")
@@ -347,23 +403,38 @@ def main(argv=None) -> int:
         store = Path(args.store) if args.store else paper.default_store()
         print(f"report: {write_report(store, output, figure_dir, notes=notes)} (figures in {figure_dir})")
         return 0
+    if args.what == "archive":
+        folder, default = CAMPAIGNS[args.campaign]
+        store = Path(args.store) if args.store else root / default
+        print(f"archive of campaign {args.campaign}: {store} into {_shown(archive_dir(args.campaign))}")
+        done = archive.archive_campaign(store, archive_dir(args.campaign), list(campaign_specs(root / folder)))
+        return 0 if all(a in ("written", "unchanged") for a, _ in done.values()) else 1
     folder, default = CAMPAIGNS[args.what]
     store = Path(args.store) if args.store else root / default
     if args.what == "coverage" and args.no_run:
         return _print_coverage(store)
+    kept = archive_dir(args.what) if args.what in ARCHIVED else None
     specs = campaign_specs(root / folder)
-    print(f"campaign {args.what}: {len(specs)} sweeps from {folder} into {store}")
-    print_estimate(estimate(specs, store, args.cores), args.cores)
+    print(f"campaign {args.what}: {len(specs)} sweeps from {folder} into {store}"
+          + (f", archived in {_shown(kept)}" if kept else ""))
+    print_estimate(estimate(specs, store, args.cores, kept), args.cores)
     if args.estimate:
         return 0
     start = time.monotonic()
-    counts = run_campaign(specs, store, args.cores)
+    counts = run_campaign(specs, store, args.cores, archive_root=kept)
     failed = sum(c["failed"] for c in counts.values())
     print(f"campaign {args.what}: done in {(time.monotonic() - start) / 60:.1f} min, {failed} failed run(s)")
     if args.what == "coverage":
         return _print_coverage(store) or (1 if failed else 0)
     if not args.no_report:
-        print(f"report: {write_report(store, output, figure_dir, args.what, notes)} (figures in {figure_dir})")
+        # the report reads the archive: what a fresh clone regenerates (an unfinished sweep is not in it)
+        missing = [n for n in specs if not (kept / n / "sweep.h5").exists()]
+        retired = sorted(d.name for d in kept.iterdir() if (d / "sweep.h5").exists() and d.name not in specs)
+        if missing:
+            print(f"report: not in the archive (not finished): {', '.join(missing)}")
+        if retired:
+            print(f"report: in the archive without a sweep file (reported; remove it if retired): {', '.join(retired)}")
+        print(f"report: {write_report(kept, output, figure_dir, args.what, notes)} (figures in {figure_dir})")
     return 1 if failed else 0
 
 

@@ -14,6 +14,12 @@ Layout of ``result.h5`` (also in docs/results.md; the summary in :mod:`sedtrans.
 - ``/timeseries``: ``t``, ``q`` and the sums they come from.
 - ``/snapshots``: sparse per-grain snapshots (``t``, ``id``, ``z``, ``vx``, ``vz``).
 
+A *compact copy* (:func:`write_compact`, the committed archive of :mod:`sedtrans.archive`)
+has the root attributes, ``/summary`` and ``/profiles`` of its result, no ``/timeseries``
+and no ``/snapshots`` (the bulk: megabytes per run at the paper's size), and ``/derived``:
+the values the report computes from those two, computed by the report's own code
+(:func:`sedtrans.paper.derived`), with the root attribute ``compact``.
+
 Files are written under a temporary name and renamed, so a crash never leaves
 a half-written file under the final name.
 """
@@ -33,8 +39,8 @@ import numpy as np
 from . import __version__, integrity
 from .paths import repo_root
 
-__all__ = ["write_result", "read_result", "Result", "git_commit", "atomic_h5", "annotate_result", "SweepTable",
-           "read_sweep", "read_store", "FINISHED"]
+__all__ = ["write_result", "write_compact", "COMPACT_NOTE", "read_result", "Result", "git_commit", "atomic_h5",
+           "annotate_result", "SweepTable", "read_sweep", "read_store", "FINISHED"]
 
 
 def git_commit() -> str:
@@ -110,8 +116,14 @@ def write_result(path: Path, *, scene: Mapping, control: Mapping, attrs: Mapping
     return Path(path)
 
 
+#: The root attribute that marks a compact copy (:func:`write_compact`), and its text.
+COMPACT_NOTE = ("a compact copy (sedtrans.results.write_compact): no /timeseries or /snapshots; /derived holds the "
+                "values the report computes from them")
+
+
 class Result:
-    """An opened ``result.h5``: ``r.summary["q_sat"]``, ``r.profiles["u"]``, ``r.attrs``."""
+    """An opened ``result.h5``: ``r.summary["q_sat"]``, ``r.profiles["u"]``, ``r.attrs``;
+    ``r.derived`` the ``/derived`` group of a compact copy (``r.compact``), else empty."""
 
     def __init__(self, path: Path):
         self.path = Path(path)
@@ -119,18 +131,32 @@ class Result:
         with integrity.open_h5(self.path, "a sedtrans result.h5") as f, integrity.reading(self.path):
             integrity.check_result_file(f, self.path)
             self.attrs = dict(f.attrs)
+            self.compact = "compact" in f.attrs
             self.summary = {k: f["summary"][k][()] for k in f["summary"]}
             self.profiles = {k: f["profiles"][k][()] for k in f["profiles"] if isinstance(f["profiles"][k], h5py.Dataset)}
             self.grain_profiles = {k: f["profiles/grains"][k][()] for k in f["profiles/grains"]}
-            self.timeseries = {k: f["timeseries"][k][()] for k in f["timeseries"]}
+            self._timeseries = {k: f["timeseries"][k][()] for k in f["timeseries"]} if "timeseries" in f else {}
+            self.derived = {k: f["derived"][k][()] for k in f["derived"]} if "derived" in f else {}
             self.units = {}
-            for g in ("summary", "profiles", "profiles/grains", "timeseries"):
-                for k in f[g]:
+            for g in ("summary", "profiles", "profiles/grains", "timeseries", "derived"):
+                for k in f[g] if g in f else ():
                     if isinstance(f[g][k], h5py.Dataset) and "units" in f[g][k].attrs:
                         self.units[f"{g}/{k}"] = f[g][k].attrs["units"]
 
+    def _whole(self, what: str) -> None:
+        if self.compact:
+            raise ValueError(f"{self.path}: {COMPACT_NOTE}, so it has no {what}: use the run's own result.h5")
+
+    @property
+    def timeseries(self) -> dict:
+        """The time series (``t``, ``q`` and the sums); a compact copy has none."""
+        self._whole("time series")
+        return self._timeseries
+
     def snapshots(self) -> dict:
-        """The per-grain snapshots (read on demand: they are the bulk of the file)."""
+        """The per-grain snapshots (read on demand: they are the bulk of the file); a compact
+        copy has none."""
+        self._whole("snapshots")
         with integrity.open_h5(self.path, "a sedtrans result.h5") as f, integrity.reading(self.path):
             return {k: f["snapshots"][k][()] for k in f["snapshots"]}
 
@@ -146,6 +172,27 @@ class Result:
 
 def read_result(path: Path) -> Result:
     return Result(path)
+
+
+def write_compact(source: Path, path: Path, derived: Mapping[str, tuple]) -> Path:
+    """Write a compact copy of the result ``source`` to ``path``, atomically: its root
+    attributes, ``/summary`` and ``/profiles`` (with ``/profiles/grains``) as they are, no
+    ``/timeseries`` or ``/snapshots``, and ``derived`` (name -> ``(value, units)``) as the
+    group ``/derived``; the root attribute ``compact`` says so (:data:`COMPACT_NOTE`)."""
+    source = Path(source)
+    with integrity.open_h5(source, "a sedtrans result.h5") as src, integrity.reading(source), atomic_h5(path) as f:
+        integrity.check_result_file(src, source)
+        for k, v in src.attrs.items():
+            f.attrs[k] = v
+        f.attrs["compact"] = COMPACT_NOTE
+        for g in ("summary", "profiles"):
+            src.copy(src[g], f, name=g)
+        g = f.create_group("derived")
+        for k, (v, unit) in derived.items():
+            a = np.asarray(v)
+            big = a.size > 1000
+            g.create_dataset(k, data=a, compression="gzip" if big else None, shuffle=big).attrs["units"] = unit
+    return Path(path)
 
 
 def annotate_result(path: Path, attrs: Mapping, group: str | None = None,

@@ -50,7 +50,7 @@ from .run import run_scene
 from .scene import RunControl, Scene, SceneError
 
 __all__ = ["SweepSpec", "Walk", "Entry", "WALK_DIRECTIONS", "load_spec", "parse_walk", "expand", "expand_physical",
-           "entries", "chains", "scene_dir", "write_spec", "report_older_runs", "record_failure", "run_one",
+           "entries", "chains", "scene_dir", "spec_record", "write_spec", "report_older_runs", "record_failure", "run_one",
            "run_sweep", "read_spec", "collect", "SUMMARY_COLUMNS"]
 
 #: The walk directions: from the largest value down, from the smallest up, or both chains.
@@ -236,11 +236,16 @@ class _Overall:
             self.bar.close()
 
 
+def spec_record(spec: SweepSpec) -> dict:
+    """The spec as ``sweep.json`` holds it (JSON types: what :func:`read_spec` reads back)."""
+    return json.loads(json.dumps({"fixed": spec.fixed, "grid": spec.grid, "control": spec.control.to_dict(),
+                                  "walk": spec.walk.to_dict() if spec.walk else None}))
+
+
 def write_spec(out: Path, spec: SweepSpec) -> None:
     """``OUT/sweep.json``: the spec, from which :func:`collect` expands the scenes again."""
     tmp = Path(out) / "sweep.json.tmp"
-    tmp.write_text(json.dumps({"fixed": spec.fixed, "grid": spec.grid, "control": spec.control.to_dict(),
-                               "walk": spec.walk.to_dict() if spec.walk else None}, indent=1))
+    tmp.write_text(json.dumps(spec_record(spec), indent=1))
     os.replace(tmp, Path(out) / "sweep.json")
 
 
