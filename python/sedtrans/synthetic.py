@@ -173,12 +173,12 @@ def _write_run(path: Path, scene, control: RunControl, s: float, th: float, bran
                  units=units)
 
 
-def write_store(root: Path, seed: int = 1) -> Path:
-    """Write the synthetic store under ``root`` (one sweep directory per entry of
-    :data:`SWEEPS`, each with its ``sweep.json``, result files and table).  Returns root."""
+def write_store(root: Path, seed: int = 1, sweeps: dict | None = None) -> Path:
+    """Write the synthetic store under ``root`` (one sweep directory per entry of ``sweeps``,
+    default :data:`SWEEPS`, each with its ``sweep.json``, result files and table).  Returns root."""
     root = Path(root)
     rng = np.random.default_rng(seed)
-    for name, spec_values in SWEEPS.items():
+    for name, spec_values in (SWEEPS if sweeps is None else sweeps).items():
         spec = sweep.load_spec(grid=spec_values["grid"], fixed=spec_values["fixed"],
                                control={**CONTROL, **spec_values.get("control", {})}, walk=spec_values.get("walk"))
         out = root / name
