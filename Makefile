@@ -114,12 +114,19 @@ QUICK_KNOBS = {"steps_per_contact": [25.0, 50.0, 15.0], "fluid_hold": [1, 10], "
 # The reproduction campaign of issue 10 (python/sedtrans/reproduce.py): the sweeps of
 # reproduce/quick (about half an hour on 2 cores) or reproduce/full (the paper's size),
 # resumable, the estimated run time printed first; then REPRODUCTION.md and its figures.
-.PHONY: reproduce-quick reproduce
+# Each finished sweep is archived in reproduce/store/<campaign> (committed: a fresh clone
+# resumes from it and regenerates the report); reproduce-report remakes REPRODUCTION.md and
+# its figures from the default store (sedtrans.paper.default_store: that archive) without a
+# run or a build of the engine.
+.PHONY: reproduce-quick reproduce reproduce-report
 reproduce-quick: all
 	$(PY) -m sedtrans.reproduce quick
 
 reproduce: all
 	$(PY) -m sedtrans.reproduce full
+
+reproduce-report: $(VENV)/.installed
+	$(PY) -m sedtrans.reproduce report
 
 # The stability map (tools/stress.py): every corner case in small boxes, resumable, into
 # stress/out/ (git-ignored); the table and the map it writes are copied to docs/stress.csv

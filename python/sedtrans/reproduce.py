@@ -52,7 +52,8 @@ from .results import git_commit, read_result
 from .scene import MIN_TARGET_BLOCKS
 from .slurm import GRAIN_STEP_SECONDS, SEGMENT_START_SECONDS, STEP_SECONDS
 
-__all__ = ["CAMPAIGNS", "ARCHIVED", "BED_STRETCHES", "campaign_specs", "run_seconds", "estimate", "print_estimate", "run_campaign",
+__all__ = ["CAMPAIGNS", "ARCHIVED", "BED_STRETCHES", "campaign_specs", "run_seconds", "estimate", "print_estimate",
+           "taken_from_archive", "run_campaign",
            "write_report", "coverage", "write_coverage", "COVERAGE_WINDOWS", "main"]
 
 #: The campaigns: name -> (folder of sweep files, store).  ``coverage``: long runs whose
