@@ -142,7 +142,7 @@ def test_a_campaign_takes_the_sweeps_of_its_archive_and_runs_the_others(stores, 
     specs = _specs(arc)
     assert all(archive.taken(s, arc / n) == (True, "") for n, s in specs.items())
     est = reproduce.estimate(specs, tmp_path / "store", 2, arc)
-    assert est["runs"] == 0 and est["wall_seconds"] == 0
+    assert est["runs"] == 0 and est["wall_seconds"] == 0 and est["archived"] == list(specs)
     counts = reproduce.run_campaign(specs, tmp_path / "store", 2, archive_root=arc)
     assert set(counts) == set(specs) and all(c["archived"] and c["done"] == 0 for c in counts.values())
     assert "water: taken from the archive" in capsys.readouterr().out

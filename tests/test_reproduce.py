@@ -97,7 +97,7 @@ def test_report_of_the_synthetic_store_finds_what_it_was_made_from(store, tmp_pa
     a focal point in air only, T_ex = 70 on a record of 14 T_ex): every row defined on it
     agrees; the one that differs, z0 u_*/ν against the classical 0.1, comes from the column
     solver, not the store (the closure's own smooth-wall value is the row that agrees)."""
-    out = reproduce.write_report(store, tmp_path / "REPRODUCTION.md", tmp_path / "figures", "synthetic")
+    out = reproduce.write_report(store, tmp_path / "REPRODUCTION.md", tmp_path / "figures")
     text = out.read_text()
     lines = [line for line in text.splitlines() if line.startswith("| ") and not line.startswith("| result")]
     rows = {r.key: r for r in paper.headlines(store)}
