@@ -203,3 +203,15 @@ def test_the_default_store_is_the_full_campaigns_archive_when_it_holds_sweeps(mo
     (tmp_path / "full" / "air").mkdir(parents=True)
     (tmp_path / "full" / "air" / "sweep.h5").touch()
     assert paper.default_store() == tmp_path / "full"
+
+
+def test_a_compact_copy_keeps_every_group_but_the_time_series_and_the_snapshots(stores, tmp_path):
+    from sedtrans.results import annotate_result, write_compact
+    full, _ = stores
+    source = tmp_path / "full.h5"
+    shutil.copyfile(read_sweep(full / "water").result_paths[0], source)
+    annotate_result(source, {"physical.grain_diameter": 2e-4}, "summary_si", {"q_sat": (1e-6, "m^2/s")})
+    write_compact(source, tmp_path / "compact.h5", paper.derived(read_result(source)))
+    with h5py.File(tmp_path / "compact.h5") as f:
+        assert sorted(f) == ["derived", "profiles", "summary", "summary_si"]
+        assert f["summary_si/q_sat"][()] == 1e-6 and f.attrs["physical.grain_diameter"] == 2e-4

@@ -15,7 +15,7 @@ Layout of ``result.h5`` (also in docs/results.md; the summary in :mod:`sedtrans.
 - ``/snapshots``: sparse per-grain snapshots (``t``, ``id``, ``z``, ``vx``, ``vz``).
 
 A *compact copy* (:func:`write_compact`, the committed archive of :mod:`sedtrans.archive`)
-has the root attributes, ``/summary`` and ``/profiles`` of its result, no ``/timeseries``
+has the root attributes, ``/summary``, ``/profiles`` (and ``/summary_si``) of its result, no ``/timeseries``
 and no ``/snapshots`` (the bulk: megabytes per run at the paper's size), and ``/derived``:
 the values the report computes from those two, computed by the report's own code
 (:func:`sedtrans.paper.derived`), with the root attribute ``compact``.
@@ -39,7 +39,7 @@ import numpy as np
 from . import __version__, integrity
 from .paths import repo_root
 
-__all__ = ["write_result", "write_compact", "COMPACT_NOTE", "read_result", "Result", "git_commit", "atomic_h5",
+__all__ = ["write_result", "write_compact", "COMPACT_NOTE", "COMPACT_DROPS", "read_result", "Result", "git_commit", "atomic_h5",
            "annotate_result", "SweepTable", "read_sweep", "read_store", "FINISHED"]
 
 
@@ -174,19 +174,25 @@ def read_result(path: Path) -> Result:
     return Result(path)
 
 
+#: The groups a compact copy leaves out: the bulk of a result.
+COMPACT_DROPS = ("timeseries", "snapshots", "derived")
+
+
 def write_compact(source: Path, path: Path, derived: Mapping[str, tuple]) -> Path:
     """Write a compact copy of the result ``source`` to ``path``, atomically: its root
-    attributes, ``/summary`` and ``/profiles`` (with ``/profiles/grains``) as they are, no
-    ``/timeseries`` or ``/snapshots``, and ``derived`` (name -> ``(value, units)``) as the
-    group ``/derived``; the root attribute ``compact`` says so (:data:`COMPACT_NOTE`)."""
+    attributes and every group as they are (``/summary``, ``/profiles`` with
+    ``/profiles/grains``, ``/summary_si`` of a scene in SI units) but ``/timeseries`` and
+    ``/snapshots``, and ``derived`` (name -> ``(value, units)``) as the group ``/derived``;
+    the root attribute ``compact`` says so (:data:`COMPACT_NOTE`)."""
     source = Path(source)
     with integrity.open_h5(source, "a sedtrans result.h5") as src, integrity.reading(source), atomic_h5(path) as f:
         integrity.check_result_file(src, source)
         for k, v in src.attrs.items():
             f.attrs[k] = v
         f.attrs["compact"] = COMPACT_NOTE
-        for g in ("summary", "profiles"):
-            src.copy(src[g], f, name=g)
+        for g in src:
+            if g not in COMPACT_DROPS:
+                src.copy(src[g], f, name=g)
         g = f.create_group("derived")
         for k, (v, unit) in derived.items():
             a = np.asarray(v)
