@@ -215,3 +215,16 @@ def test_a_compact_copy_keeps_every_group_but_the_time_series_and_the_snapshots(
     with h5py.File(tmp_path / "compact.h5") as f:
         assert sorted(f) == ["derived", "profiles", "summary", "summary_si"]
         assert f["summary_si/q_sat"][()] == 1e-6 and f.attrs["physical.grain_diameter"] == 2e-4
+
+
+def test_an_archive_without_what_the_report_reads_now_is_archived_again(stores, tmp_path):
+    full, _ = stores
+    target = tmp_path / "archive" / "exchange"
+    archive.archive_sweep(full / "exchange", target)
+    stale = read_sweep(target).result_paths[0]
+    with h5py.File(stale, "a") as f:
+        del f["derived/w2_moving"]
+    with pytest.raises(ValueError, match="without /derived/w2_moving: archive it again"):
+        paper.run_vertical_energy(read_result(stale))
+    assert archive.archive_sweep(full / "exchange", target)[0] == "written"
+    assert set(read_result(stale).derived) == set(paper.DERIVED)

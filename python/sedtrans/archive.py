@@ -21,7 +21,8 @@ Rules:
   that ran it again already retried it); a sweep with a run ``pending`` or ``submitted``
   is not;
 - an archive is never replaced by a store of the same spec with fewer finished runs
-  (bad input never loses results), nor rewritten when its table is unchanged; a complete
+  (bad input never loses results), nor rewritten when its table is unchanged and its
+  ``/derived`` groups hold what the report reads (:data:`sedtrans.paper.DERIVED`); a complete
   sweep of another spec replaces it (the old one stays in git's history);
 - a campaign takes a sweep from the archive (:func:`taken`) when the archive's spec is the
   sweep file's, its runs are the spec's (the same scene keys: a change of a default or of
@@ -113,6 +114,12 @@ def _beside(target: Path, what: str) -> Path:
     return target.parent / f".{target.name}.{what}"
 
 
+def _current(table) -> bool:
+    """Whether every compact copy of an archived table holds the ``/derived`` values the
+    report reads now (:data:`sedtrans.paper.DERIVED`): else it is archived again."""
+    return all(set(read_result(p).derived) == set(paper.DERIVED) for p in table.result_paths if p is not None)
+
+
 def _finished(table) -> int:
     return int(np.isin(table["status"], FINISHED).sum())
 
@@ -142,7 +149,7 @@ def archive_sweep(source: Path, target: Path) -> tuple[str, str]:
             if _finished(old) > runs:
                 return "kept", (f"the archive has {_finished(old)} finished runs, the store {runs}: kept (an archive "
                                 "is never replaced by fewer finished runs)")
-            if (source / "sweep.csv").read_bytes() == (target / "sweep.csv").read_bytes():
+            if (source / "sweep.csv").read_bytes() == (target / "sweep.csv").read_bytes() and _current(old):
                 return "unchanged", f"{what}, as archived"
         else:
             replaces = f"; replaces the archive of another sweep ({differs})"

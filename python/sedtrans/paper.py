@@ -39,7 +39,7 @@ from .units import viscosity
 __all__ = ["PAPER", "KINDS", "PaperValue", "Headline", "verdict", "default_store", "load", "by_density_ratio",
            "moving", "threshold", "smooth_wall", "static_bed_roughness", "flux_curves", "transport_layers",
            "friction", "roughness", "run_roughness", "focal_crossing", "exchange", "headlines", "setup",
-           "run_plateau", "run_vertical_energy", "run_exchange_decay", "derived",
+           "run_plateau", "run_vertical_energy", "run_exchange_decay", "derived", "DERIVED",
            "BED_LOAD_MAX_S", "MIN_MOVING_GRAINS",
            "FLUX_LAW_MIN_RATIO", "UBAR_RATIO_RANGE", "MIN_PROFILE_GRAINS", "FOCAL_HEIGHT_FACTOR", "SMOOTH_WALL_FIT"]
 
@@ -324,13 +324,27 @@ def threshold(table: SweepTable, density_ratio: float) -> analysis.Fit:
 # computed from the run's time series or snapshots; derived() computes the group with
 # these same functions, so that a report made from an archive is the report of its store.
 
+#: The datasets of a compact copy's ``/derived`` group and their units (:func:`derived`).
+DERIVED = {"q_sat_plateau": "1", "w2_moving": "g d", "w2_moving_err": "g d", "moving_per_snapshot": "grains",
+           "exchange_lag": "sqrt(d/g)", "exchange_n_t": "1/d^2", "exchange_n_t_err": "1/d^2",
+           "exchange_ensemble": "grains", "exchange_record": "sqrt(d/g)"}
+
+
+def _derived(result, *names):
+    missing = [n for n in names if n not in result.derived]
+    if missing:
+        raise ValueError(f"{result.path}: a compact copy without /derived/{missing[0]}: archive it again from its "
+                         "store (python -m sedtrans.reproduce archive)")
+    return [result.derived[n] for n in names]
+
+
 def run_plateau(result) -> bool:
     """Whether the q_sat error of a run reached its plateau (:mod:`sedtrans.blocking`): its
     attribute, or for an older result the window of its time series (or its ``/derived``)."""
     if "q_sat_plateau" in result.attrs:
         return bool(result.attrs["q_sat_plateau"])
     if result.compact:
-        return bool(result.derived["q_sat_plateau"])
+        return bool(_derived(result, "q_sat_plateau")[0])
     ts = result.timeseries
     return blocking.window(ts["t"], ts["q"], float(result.summary["t_steady"]), float(result.summary["t_end"])).plateau
 
@@ -340,8 +354,7 @@ def run_vertical_energy(result) -> tuple[float, float, float]:
     moving grains per snapshot: :func:`analysis.moving_vertical_energy` on its snapshots
     (u > √(gd)/2, Sec. V.B), NaN without snapshots."""
     if result.compact:
-        d = result.derived
-        return float(d["w2_moving"]), float(d["w2_moving_err"]), float(d["moving_per_snapshot"])
+        return tuple(float(v) for v in _derived(result, "w2_moving", "w2_moving_err", "moving_per_snapshot"))
     snap = result.snapshots()
     if not len(snap["t"]):
         return math.nan, math.nan, 0.0
@@ -352,27 +365,25 @@ def run_exchange_decay(result) -> dict:
     """The decay n_t of Eq. 53 of one run, averaged over every snapshot as the time origin
     (:func:`analysis.exchange_decay_averaged`): ``lag``, ``n_t``, ``n_t_err``, ``ensemble``
     and the ``record`` it was measured on, the arguments of :func:`analysis.exchange_decay_fit`."""
+    keys = ("lag", "n_t", "n_t_err", "ensemble", "record")
     if result.compact:
-        d = result.derived
-        return {"lag": d["exchange_lag"], "n_t": d["exchange_n_t"], "n_t_err": d["exchange_n_t_err"],
-                "ensemble": d["exchange_ensemble"], "record": float(d["exchange_record"])}
+        out = dict(zip(keys, _derived(result, *(f"exchange_{k}" for k in keys))))
+        return {**out, "record": float(out["record"])}
     snap = result.snapshots()
     lag, n_t, err, ensemble = analysis.exchange_decay_averaged(snap["t"], snap["vx"], float(result.attrs["area"]))
     record = float(np.ptp(np.asarray(snap["t"], float))) if len(snap["t"]) else 0.0
-    return {"lag": lag, "n_t": n_t, "n_t_err": err, "ensemble": ensemble, "record": record}
+    return dict(zip(keys, (lag, n_t, err, ensemble, record)))
 
 
 def derived(result) -> dict:
     """The ``/derived`` group of a run's compact copy (:func:`sedtrans.results.write_compact`):
-    name -> (value, units) of everything the report computes from its time series and
-    snapshots, by :func:`run_plateau`, :func:`run_vertical_energy` and :func:`run_exchange_decay`."""
-    w2, w2_err, count = run_vertical_energy(result)
-    decay = run_exchange_decay(result)
-    return {"q_sat_plateau": (run_plateau(result), "1"),
-            "w2_moving": (w2, "g d"), "w2_moving_err": (w2_err, "g d"), "moving_per_snapshot": (count, "grains"),
-            "exchange_lag": (decay["lag"], "sqrt(d/g)"), "exchange_n_t": (decay["n_t"], "1/d^2"),
-            "exchange_n_t_err": (decay["n_t_err"], "1/d^2"), "exchange_ensemble": (decay["ensemble"], "grains"),
-            "exchange_record": (decay["record"], "sqrt(d/g)")}
+    name -> (value, units) (:data:`DERIVED`) of everything the report computes from its time
+    series and snapshots, by :func:`run_plateau`, :func:`run_vertical_energy` and
+    :func:`run_exchange_decay`."""
+    values = dict(zip(("w2_moving", "w2_moving_err", "moving_per_snapshot"), run_vertical_energy(result)))
+    values.update({f"exchange_{k}": v for k, v in run_exchange_decay(result).items()})
+    values["q_sat_plateau"] = run_plateau(result)
+    return {name: (values[name], unit) for name, unit in DERIVED.items()}
 
 
 @functools.lru_cache(maxsize=4096)

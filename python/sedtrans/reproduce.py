@@ -50,7 +50,7 @@ from scipy import stats
 
 from . import analysis, archive, blocking, figures, paper, sweep
 from .paths import archive_dir, repo_root
-from .results import git_commit, read_result
+from .results import git_commit, read_result, read_sweep
 from .scene import MIN_TARGET_BLOCKS
 from .slurm import GRAIN_STEP_SECONDS, SEGMENT_START_SECONDS, STEP_SECONDS
 
@@ -157,7 +157,10 @@ def taken_from_archive(specs: dict, archive_root: Path, log=None) -> list[str]:
         ok, why = archive.taken(spec, Path(archive_root) / name)
         if ok:
             out.append(name)
-            print(f"  {name}: taken from the archive {_shown(Path(archive_root) / name)} (not run)", file=log)
+            status = read_sweep(Path(archive_root) / name)["status"]
+            failed = int((status == "failed").sum())
+            print(f"  {name}: taken from the archive {_shown(Path(archive_root) / name)} (not run: {len(status)} runs"
+                  + (f", {failed} failed; remove the directory to run them again" if failed else "") + ")", file=log)
         elif why:
             print(f"  {name}: runs again: the archive {_shown(Path(archive_root) / name)} is not this sweep: {why}",
                   file=log)
