@@ -46,7 +46,7 @@ from .results import FINISHED, read_result, read_sweep, write_compact
 
 __all__ = ["COMPLETE", "complete", "taken", "archive_sweep", "archive_campaign"]
 
-#: Row statuses of a complete sweep: its runs finished, or failed after the campaign's retries.
+#: Row statuses of a complete sweep: its runs finished, or failed (kept as rows with their error).
 COMPLETE = (*FINISHED, "failed")
 
 

@@ -387,7 +387,9 @@ def derived(result) -> dict:
 
 
 @functools.lru_cache(maxsize=4096)
-def _plateau(path: str) -> bool:
+def _plateau(path: str, mtime_ns: int) -> bool:
+    """:func:`run_plateau` of a result file, cached by path and modification time (an
+    archive rewrites its files in place)."""
     return run_plateau(read_result(path))
 
 
@@ -399,7 +401,7 @@ def setup(table: SweepTable) -> str:
     avg = table["t_end"] - table["t_steady"]
     seeds = len(np.unique(table["seed"]))
     paths = [p for p in table.result_paths if p is not None]
-    plateaus = sum(_plateau(str(Path(p).resolve())) for p in paths)
+    plateaus = sum(_plateau(str(Path(p).resolve()), Path(p).stat().st_mtime_ns) for p in paths)
     return (f"box {', '.join(lengths)}; averaging {np.nanmin(avg):.0f}-{np.nanmax(avg):.0f} sqrt(d/g); "
             f"{len(table)} runs, {seeds} seed(s); q_sat error plateau in {plateaus} of {len(paths)}")
 

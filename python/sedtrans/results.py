@@ -185,7 +185,7 @@ def write_compact(source: Path, path: Path, derived: Mapping[str, tuple]) -> Pat
     ``/snapshots``, and ``derived`` (name -> ``(value, units)``) as the group ``/derived``;
     the root attribute ``compact`` says so (:data:`COMPACT_NOTE`)."""
     source = Path(source)
-    with integrity.open_h5(source, "a sedtrans result.h5") as src, integrity.reading(source), atomic_h5(path) as f:
+    with integrity.open_h5(source, "a sedtrans result.h5") as src, atomic_h5(path) as f:
         integrity.check_result_file(src, source)
         for k, v in src.attrs.items():
             f.attrs[k] = v
