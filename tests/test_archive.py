@@ -3,6 +3,7 @@ of their store byte for byte, the rules that keep an archive from losing results
 campaign's resume from it, and the tiny committed store whose report is regenerated bit for bit."""
 from __future__ import annotations
 
+import difflib
 import json
 import os
 import shutil
@@ -176,7 +177,11 @@ def test_the_committed_tiny_store_regenerates_its_report_byte_for_byte(tmp_path)
     PNG's pixels depend on the matplotlib and FreeType builds."""
     assert json.loads((TINY / "water" / "sweep.json").read_text())["grid"]
     out = reproduce.write_report(TINY, tmp_path / "a" / "REPRODUCTION.md", tmp_path / "a" / "figures")
-    assert out.read_bytes() == (TINY / "REPRODUCTION.md").read_bytes()
+    expected = (TINY / "REPRODUCTION.md").read_text()
+    diff = "".join(difflib.unified_diff(expected.splitlines(True), out.read_text().splitlines(True), "committed", "now"))
+    assert out.read_bytes() == (TINY / "REPRODUCTION.md").read_bytes(), (
+        "the report of tests/data/tiny-store changed; if the change is meant, run tests/data/make_tiny_store.py and "
+        f"read the diff of its REPRODUCTION.md:\n{diff[:4000]}")
     again = reproduce.write_report(TINY, tmp_path / "b" / "REPRODUCTION.md", tmp_path / "b" / "figures")
     assert again.read_bytes() == out.read_bytes()
     pngs = sorted(p.name for p in (tmp_path / "a" / "figures").glob("*.png"))
