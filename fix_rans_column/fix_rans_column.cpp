@@ -11,6 +11,8 @@
 #include <mpi.h>
 
 #include <algorithm>
+#include <cctype>
+#include <cerrno>
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
@@ -109,6 +111,7 @@ FixRansColumn::~FixRansColumn() {
   delete column_;
   delete[] output_name_;
   delete[] hold_id_;
+  delete[] fluct_id_;
   delete[] extlist;
   if (out_) fclose(out_);
 }
@@ -116,19 +119,26 @@ FixRansColumn::~FixRansColumn() {
 // hold N > 1: per grain the whole fluid force of the last evaluation, 0 for a grain not in
 // the column then, in a LIGGGHTS per-atom property, which follows the grains between ranks
 // and through atom sorting (not written to restart files: a run's setup evaluates afresh).
+//
+// fluctuations on: per grain the state of the fluctuation model, in a second per-atom
+// property, written to restart files (LIGGGHTS restores it when the fix is defined again with
+// the same ID after read_restart); a new grain gets the default 0 of its last value: no state.
 void FixRansColumn::post_create() {
-  if (hold_every_ <= 1) return;
-  const std::string id = std::string("rans_column_hold_") + this->id;
-  hold_id_ = new char[id.size() + 1];
-  strcpy(hold_id_, id.c_str());
-  std::vector<const char *> fixarg = {hold_id_, "all", "property/atom", hold_id_, "vector", "no", "no", "no"};
-  for (int k = 0; k < kHoldValues; ++k) fixarg.push_back("0.");
-  hold_store_ = modify->add_fix_property_atom(static_cast<int>(fixarg.size()), const_cast<char **>(fixarg.data()),
-                                              style);
+  auto property = [&](const char *prefix, const char *restart, int values, char *&id_out) {
+    const std::string id = std::string(prefix) + this->id;
+    id_out = new char[id.size() + 1];
+    strcpy(id_out, id.c_str());
+    std::vector<const char *> fixarg = {id_out, "all", "property/atom", id_out, "vector", restart, "no", "no"};
+    for (int k = 0; k < values; ++k) fixarg.push_back("0.");
+    return modify->add_fix_property_atom(static_cast<int>(fixarg.size()), const_cast<char **>(fixarg.data()), style);
+  };
+  if (hold_every_ > 1) hold_store_ = property("rans_column_hold_", "no", kHoldValues, hold_id_);
+  if (fluct_) fluct_store_ = property("rans_column_fluct_", "yes", kFluctValues, fluct_id_);
 }
 
 void FixRansColumn::pre_delete(bool unfixflag) {
   if (unfixflag && hold_id_) modify->delete_fix(hold_id_);
+  if (unfixflag && fluct_id_) modify->delete_fix(fluct_id_);
 }
 
 int FixRansColumn::setmask() {
@@ -250,6 +260,13 @@ void FixRansColumn::parse(int narg, char **arg) {
       iarg += 2;
       done = true;
     }
+    // the fluctuation model's constants (RANS_COLUMN_FLUCT_PARAMS; range: rans_column::validate below)
+    for (const rans_column::FluctParam &q : rans_column::fluct_params()) {
+      if (done || strcmp(k, q.name) != 0) continue;
+      fluct_params_.*q.member = keyword_number(narg, arg, iarg, k);
+      iarg += 2;
+      done = true;
+    }
     for (const Retired &r : retired)
       if (strcmp(k, r.name) == 0) bad(std::string("keyword ") + k + " was retired: " + r.instead);
     if (done) continue;
@@ -303,6 +320,26 @@ void FixRansColumn::parse(int narg, char **arg) {
       } catch (const std::invalid_argument &e) {
         bad(e.what());
       }
+    } else if (strcmp(k, "fluctuations") == 0) {
+      // fluctuations off | on SEED (SEED a whole number in [0, 2^64))
+      if (iarg + 1 >= narg) bad("keyword fluctuations needs off or on SEED");
+      if (strcmp(arg[iarg + 1], "off") == 0) {
+        fluct_ = false;
+        iarg += 2;
+      } else if (strcmp(arg[iarg + 1], "on") == 0) {
+        if (iarg + 2 >= narg) bad("keyword fluctuations on needs SEED, a whole number >= 0");
+        const char *text = arg[iarg + 2];
+        char *end = NULL;
+        errno = 0;
+        const unsigned long long seed = strtoull(text, &end, 10);
+        if (!isdigit(static_cast<unsigned char>(text[0])) || *end != '\0' || errno == ERANGE)
+          bad(std::string("fluctuations on SEED: SEED = '") + text + "' is not a whole number in [0, 2^64)");
+        fluct_ = true;
+        fluct_seed_ = seed;
+        iarg += 3;
+      } else {
+        bad(std::string("keyword fluctuations takes off or on SEED, got '") + arg[iarg + 1] + "'");
+      }
     } else if (strcmp(k, "inertia") == 0) {
       inertia_ = onoff(iarg, k);
       iarg += 2;
@@ -346,6 +383,7 @@ void FixRansColumn::parse(int narg, char **arg) {
   if (std::isnan(zhi_)) bad("missing required keyword zhi");
   try {
     rans_column::validate(params_);
+    rans_column::validate(fluct_params_);
   } catch (const std::exception &e) {
     bad(e.what());
   }
@@ -520,7 +558,14 @@ void FixRansColumn::sample() {
       continue;
     }
     double beta, force;
-    rans_column::drag_linearised(params_, 2.0 * r, column_->velocity(z), v[i], beta, force);
+    if (fluct_) {  // at the fluid velocity the grain sees now, u + u' (its state not advanced)
+      double up[3];
+      fluctuation(i, z, false, up);
+      const double vs[3] = {v[i][0], v[i][1] - up[1], v[i][2] - up[2]};
+      rans_column::drag_linearised(params_, 2.0 * r, column_->velocity(z) + up[0], vs, beta, force);
+    } else {
+      rans_column::drag_linearised(params_, 2.0 * r, column_->velocity(z), v[i], beta, force);
+    }
     column_->add_grain(z, r, beta, force);
   }
   close_sample();
@@ -609,6 +654,13 @@ void FixRansColumn::solve_fluid(bool step) {
 }
 
 void FixRansColumn::refresh_table() {
+  if (fluct_) {  // the fluctuations' coefficients from the new l and du/dz (rans_column_fluct.h)
+    try {
+      fluct_profile_.reset(new rans_column::FluctProfile(fluct_params_, *column_));
+    } catch (const std::exception &e) {
+      fail(e.what());
+    }
+  }
   const std::vector<double> phi = column_->node_phi(), fx = column_->node_fx();
   for (int i = 0; i < column_->grid().nodes(); ++i) {
     double *row = &table_[static_cast<size_t>(i) * kColumns];
@@ -722,6 +774,7 @@ void FixRansColumn::apply_forces(bool feed_sample) {
   int idx[kBlock];
   double ub[kBlock], archb[kBlock], dia[kBlock], slip2[kBlock], coef[kBlock], slope[kBlock], slip[kBlock];
   double zb[kBlock], rb[kBlock];
+  double upb[kBlock][3];  // fluctuations on: (u', v', w') at each grain of the block
   const int nlist = static_cast<int>(list_.size());
   for (int k0 = 0; k0 < nlist; k0 += kBlock) {
     const int kend = std::min(nlist, k0 + kBlock);
@@ -748,35 +801,56 @@ void FixRansColumn::apply_forces(bool feed_sample) {
     }
     // the fluid at the grains (Eqs. 5, 14; arch: the sphere's integral, 0 with archimedes off)
     column_->fluid_on_grains(m, zb, rb, ub, archb);
-    for (int j = 0; j < m; ++j) {
-      const double *vi = v[idx[j]];
-      const double sx = ub[j] - vi[0], sy = -vi[1], sz = -vi[2];
-      slip2[j] = sx * sx + sy * sy + sz * sz;
+    if (fluct_) {  // the fluid velocity each grain sees is u + u' (fluctuation)
+      for (int j = 0; j < m; ++j) {
+        const double *vi = v[idx[j]];
+        double *up = upb[j];
+        fluctuation(idx[j], zb[j], true, up);
+        const double sx = (ub[j] + up[0]) - vi[0], sy = up[1] - vi[1], sz = up[2] - vi[2];
+        slip2[j] = sx * sx + sy * sy + sz * sz;
+      }
+    } else {
+      for (int j = 0; j < m; ++j) {
+        const double *vi = v[idx[j]];
+        const double sx = ub[j] - vi[0], sy = -vi[1], sz = -vi[2];
+        slip2[j] = sx * sx + sy * sy + sz * sz;
+      }
     }
     if (feed_sample)
       drag.coefficients(m, dia, slip2, coef, slope, slip);
     else
       drag.coefficients(m, dia, slip2, coef);
     // The forces.  On the usual step (no sample, no sums, no hold, no buoyancy) the same
-    // loop runs with those parts compiled out.
-    auto forces = [&](auto usual) {
-      constexpr bool kAll = !decltype(usual)::value;
+    // loop runs with those parts compiled out, and without fluctuations without them.
+    auto forces = [&](auto usual, auto fluctuating) {
+      constexpr bool kAll = !decltype(usual)::value, kFluct = decltype(fluctuating)::value;
       for (int j = 0; j < m; ++j) {
         const int i = idx[j];
         [[maybe_unused]] const double r = rb[j];
         const double z = zb[j], u = ub[j], arch = archb[j];
         const double *vi = v[i];
         double fx = 0.0, fy = 0.0, fz = 0.0;
+        [[maybe_unused]] double sx = 0.0;
         if (z > zlo) {  // a grain centred below zlo (there for its buoyancy) feels no drag
           const double c = coef[j];
-          fx = c * (u - vi[0]);  // Eq. 3
-          fy = c * -vi[1];
-          fz = c * -vi[2];
+          if constexpr (kFluct) {  // Eq. 3 at the fluid velocity the grain sees, u + u'
+            const double *up = upb[j];
+            sx = (u + up[0]) - vi[0];
+            fx = c * sx;
+            fy = c * (up[1] - vi[1]);
+            fz = c * (up[2] - vi[2]);
+          } else {
+            fx = c * (u - vi[0]);  // Eq. 3
+            fy = c * -vi[1];
+            fz = c * -vi[2];
+          }
         }
         if constexpr (kAll) {
           if (feed_sample && z + r > zlo) {
-            // as drag_linearised: beta = d f_x/du (Eqs. 3-4)
-            const double beta = z > zlo ? rans_column::DragLaw::derivative(coef[j], slope[j], u - vi[0], slip[j]) : 0.0;
+            // as drag_linearised: beta = d f_x/du (Eqs. 3-4), at the slip the grain has (its
+            // fluctuation included: the column takes the drag the grain receives)
+            const double dx = kFluct ? sx : u - vi[0];
+            const double beta = z > zlo ? rans_column::DragLaw::derivative(coef[j], slope[j], dx, slip[j]) : 0.0;
             column_->add_grain(z, r, beta, fx);
           }
           if (sums) {
@@ -808,10 +882,18 @@ void FixRansColumn::apply_forces(bool feed_sample) {
         }
       }
     };
-    if (!feed_sample && !sums && !buoyancy_)
-      forces(std::true_type{});
-    else
-      forces(std::false_type{});
+    const bool usual = !feed_sample && !sums && !buoyancy_;
+    if (fluct_) {
+      if (usual)
+        forces(std::true_type{}, std::true_type{});
+      else
+        forces(std::false_type{}, std::true_type{});
+    } else {
+      if (usual)
+        forces(std::true_type{}, std::false_type{});
+      else
+        forces(std::false_type{}, std::false_type{});
+    }
   }
   if (feed_sample) close_sample();
   hold_sums_[0] = drag_sum;
@@ -826,6 +908,43 @@ void FixRansColumn::apply_forces(bool feed_sample) {
     sums_step_ = step;
   }
   summed_step_ = -1;
+}
+
+// fluctuations on: the fluctuation (u', v', w') of the fluid velocity grain i sees at height z
+// (rans_column_fluct.h, at the profile of the last solve).  With advance (an evaluation of its
+// force) its state is first brought to this step: a grain without one (new, or the fix's first
+// step), or with one from a later step (the step counter was reset), takes its first state,
+// FluctProfile::initial_state of this step; an older state is advanced over the time since its
+// last update (the exact Ornstein-Uhlenbeck step, so any interval: hold N advances it once per
+// evaluation); a state of this step (a run's setup on the step the last run ended on, which
+// evaluated it) is not advanced again.  The draws' index is the step: a pure function of (seed,
+// tag, step), whatever the rank, the order of the grains or a restart.  Without advance (a
+// sample in a pass of its own) the state as it is (no fluctuation before a grain has one).
+void FixRansColumn::fluctuation(int i, double z, bool advance, double up[3]) {
+  double *s = fluct_store_->array_atom[i];
+  const bigint step = update->ntimestep;
+  const double last = s[3] - 1.0;  // the step of the state's last update (-1: none)
+  if (!fluct_profile_ || (!advance && last < 0.0)) {
+    up[0] = up[1] = up[2] = 0.0;
+    return;
+  }
+  if (advance) {
+    const uint64_t tag = static_cast<uint64_t>(atom->tag[i]), index = static_cast<uint64_t>(step);
+    if (last < 0.0 || last > static_cast<double>(step)) {
+      rans_column::FluctProfile::initial_state(fluct_seed_, tag, index, s);
+      s[3] = static_cast<double>(step) + 1.0;
+    } else if (last < static_cast<double>(step)) {
+      const double dt = (static_cast<double>(step) - last) * update->dt;
+      double eta[3];
+      fluct_profile_->advance(z, dt, fluct_seed_, tag, index, s, eta, up);
+      s[0] = eta[0];
+      s[1] = eta[1];
+      s[2] = eta[2];
+      s[3] = static_cast<double>(step) + 1.0;
+      return;
+    }
+  }
+  fluct_profile_->velocity(fluct_profile_->local(z), s, up);
 }
 
 // The x force the moving grains of the group carry before this fix adds its own (contacts,

@@ -14,7 +14,11 @@ FixStyle(rans/column,FixRansColumn)
 #include <cstdio>
 #include <vector>
 
+#include <cstdint>
+#include <memory>
+
 #include "fix.h"
+#include "rans_column_fluct.h"
 #include "rans_column_forcing.h"
 #include "rans_column_solver.h"
 
@@ -59,6 +63,7 @@ class FixRansColumn : public Fix {
   void refresh_table();
   void non_finite(int i, double u);
   void apply_forces(bool feed_sample);
+  void fluctuation(int i, double z, bool advance, double up[3]);
   double force_before();
   void apply_held();
   void write_profile();
@@ -126,6 +131,19 @@ class FixRansColumn : public Fix {
   char *hold_id_ = NULL;
   bool hold_valid_ = false;
   double hold_sums_[3] = {0.0, 0.0, 0.0};
+  // fluctuations on SEED: the fluid velocity each grain sees is u(z) + u' (rans_column_fluct.h),
+  // u' from a normalised state eta per grain, advanced once per evaluation of its force over
+  // the time since its last one, with the draws of (seed, atom tag, step).  Per grain (a
+  // per-atom property with ID rans_column_fluct_ID, written to restart files, which follows the
+  // grains between ranks): eta_x, eta_y, eta_z and 1 + the step of its last update (0: none
+  // yet, so the grain takes FluctProfile::initial_state).  off: none of it exists.
+  static const int kFluctValues = 4;
+  bool fluct_ = false;
+  uint64_t fluct_seed_ = 0;
+  rans_column::FluctParams fluct_params_;
+  std::unique_ptr<rans_column::FluctProfile> fluct_profile_;  // of the last solve (refresh_table)
+  class FixPropertyAtom *fluct_store_ = NULL;
+  char *fluct_id_ = NULL;
   // build_list: local indices of the group's grains the per-step work visits, which atoms
   // are in it, and the atom count and neighbour-list build it was made for
   std::vector<int> list_;

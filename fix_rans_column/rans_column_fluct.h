@@ -2,7 +2,7 @@
  * (Ornstein-Uhlenbeck) model whose amplitude and lifetime come from the column's
  * mixing-length closure (Eqs. 19-20 of Duran, Andreotti & Claudin, Phys. Fluids 24,
  * 103306 (2012)), and the counter-based random numbers that drive it.  Pure C++, as the
- * steady solver; the fix does not use it yet.
+ * steady solver; fix rans/column applies it with `fluctuations on SEED` (its page).
  *
  * Amplitude.  Eq. 19's turbulent part is the Reynolds shear stress,
  *   -<u'w'> = l^2 |du/dz| du/dz = u_t |u_t|,   u_t = l du/dz,
@@ -152,8 +152,9 @@ class FluctProfile {
   // One update of a state over dt (> 0) at coefficients q with the normals xi[0..2]
   // (exact Ornstein-Uhlenbeck step, see the top of this file): state in, state out.
   static void update(const FluctLocal &q, double dt, const double xi[3], const double in[3], double out[3]);
-  // What the fix will call per grain: the update of the grain's state eta_in over dt at
-  // height zc with the draws of (seed, tag, index), then the fluctuation at the new state.
+  // What the fix calls per grain at an evaluation of its force (index: the step): the update
+  // of the grain's state eta_in over dt at height zc with the draws of (seed, tag, index),
+  // then the fluctuation at the new state.
   // A pure function: the same arguments give the same bits in any order, on any rank.
   void advance(double zc, double dt, uint64_t seed, uint64_t tag, uint64_t index, const double eta_in[3],
                double eta_out[3], double v[3]) const;

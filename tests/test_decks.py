@@ -161,6 +161,9 @@ def test_the_transport_deck_takes_the_resolved_numerics_and_no_retired_keyword(v
     assert "update ${fluid_update} sample ${fluid_sample} window ${fluid_window} dzfraction ${dz_fraction} " \
            "hold ${fluid_hold} inertia ${fluid_inertia} ${fluid_schedule} moving mobile" in fix
     assert vals["fluid_inertia"] == "off" and vals["fluid_schedule"] == []  # the steady column: adds nothing
+    assert "fluctuations ${fluid_fluctuations}" in fix and vals["fluid_fluctuations"] == ["off"]
+    on = transport_values(scene.replace(fluctuations=True, fluctuation_seed=12), bed, iv, "bed.restart", 900)
+    assert on["fluid_fluctuations"] == ["on", "12"]
     assert not {"forces", "follow", "holdlinear", "offset"} & set(fix.split())
     assert not {"fluid_forces", "fluid_follow", "fluid_hold_linear", "fluid_sample_offset"} & \
         set(decks.template_parameters("transport.in"))

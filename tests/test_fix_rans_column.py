@@ -479,6 +479,15 @@ def test_restarted_run_continues_with_the_same_fluid(tmp_path, tiny_bed, schedul
     (("buoyancy off", "buoyancy on"), "buoyancy needs exactly one fix gravity"),
     (("buoyancy off", "buoyancy off moving nosuchgroup"), "keyword moving: no group 'nosuchgroup'"),
     (("output ${profile_file} 1", "output ${profile_file} 1 moving"), "keyword moving needs a group ID"),
+    (("buoyancy off", "buoyancy off fluctuations maybe"), "keyword fluctuations takes off or on SEED, got 'maybe'"),
+    (("output ${profile_file} 1", "output ${profile_file} 1 fluctuations"), "keyword fluctuations needs off or on SEED"),
+    (("output ${profile_file} 1", "output ${profile_file} 1 fluctuations on"), "keyword fluctuations on needs SEED"),
+    (("buoyancy off", "buoyancy off fluctuations on -3"), "SEED = '-3' is not a whole number in [0, 2^64)"),
+    (("buoyancy off", "buoyancy off fluctuations on 1.5"), "SEED = '1.5' is not a whole number in [0, 2^64)"),
+    (("buoyancy off", "buoyancy off fluctuations on 99999999999999999999"), "SEED = '99999999999999999999' is not"),
+    (("buoyancy off", "buoyancy off fluctuations on 1 sigma_z 0"), "sigma_z = 0 is out of range: must be > 0"),
+    (("buoyancy off", "buoyancy off sigma_x 0.5"), "sigma_x sigma_z = 0.5 x 1.27 = 0.635 is out of range"),
+    (("buoyancy off", "buoyancy off schmidt abc"), "keyword schmidt needs a finite number, got 'abc'"),
 ])
 def test_bad_keyword_is_named_in_the_error(tmp_path, change, message):
     text = decks.render("smooth_wall.in", {"height": 100.0})

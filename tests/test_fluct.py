@@ -276,7 +276,7 @@ def test_tracers_stay_well_mixed_where_the_turbulence_is_inhomogeneous(wall):
 # momentum: the column takes the drag at the fluctuating velocity
 
 def test_the_column_takes_the_drag_the_grains_receive_at_their_fluctuating_velocity():
-    """What the fix will do at a sample: each grain's drag (Eqs. 3-4) at the fluid velocity it
+    """What the fix does at a sample: each grain's drag (Eqs. 3-4) at the fluid velocity it
     sees, u(z_p) + u', v', w', linearised in the mean u (drag_linearised with the slip's y and
     z parts shifted by v', w') and added to the column (Eq. 8).  At the sampled profile the
     column's drag is then the sum of the grains' fluctuating drags over the area, to

@@ -49,6 +49,20 @@ def test_every_value_a_run_uses_is_in_its_key(changed):
     assert DEFAULT.replace(**changed).key() != DEFAULT.key()
 
 
+#: run keys of schema 2 made before the fluctuations were a field (computed by the code of main
+#: at 41c7387): a field added since must leave them as they were while it is off
+@pytest.mark.parametrize("values,key", [
+    ({"density_ratio": 2.0, "shields": 0.3, "length": 120.0, "bed_depth": 8.0}, "KEY_DEMO"),
+    ({"density_ratio": 2000.0, "shields": 0.1, "length": 200.0}, "KEY_AIR"),
+])
+def test_keys_made_before_the_fluctuations_are_unchanged_while_they_are_off(values, key):
+    scene = Scene.from_dict(values)
+    assert scene.key() == key
+    assert scene.replace(fluctuations=False, fluctuation_seed=9).key() == key  # the seed does not act when off
+    on = scene.replace(fluctuations=True)
+    assert on.key() != key and on.replace(fluctuation_seed=2).key() != on.key()
+
+
 def test_the_key_carries_the_schema_version_and_the_bed_key_does_not(monkeypatch):
     """A new schema version renames every run, and leaves the bed cache as it is."""
     key, bed = DEFAULT.key(), DEFAULT.bed_key()

@@ -99,6 +99,17 @@ def test_bad_run_control_is_named(field, value):
         dataclasses.replace(RunControl(), **{field: value}).validate()
 
 
+@pytest.mark.parametrize("values,message", [
+    ({"fluctuations": "yes"}, r"^fluctuations = 'yes' is out of range: must be true or false"),
+    ({"fluctuations": True, "fluctuation_seed": -1}, r"^fluctuation_seed = -1 is out of range: must be a whole number"),
+    ({"fluctuations": True, "fluctuation_seed": 2.5}, r"^fluctuation_seed = 2.5 is out of range"),
+    ({"fluctuations": True, "fluctuation_seed": 2**64}, r"^fluctuation_seed = 18446744073709551616 is out of range"),
+])
+def test_bad_fluctuations_are_named(values, message):
+    with pytest.raises(SceneError, match=message):
+        Scene(density_ratio=2.0, shields=0.3, length=120.0).replace(**values).validate()
+
+
 def test_no_minimum_averaging_time_is_allowed():
     assert dataclasses.replace(RunControl(), min_average_time=0.0).validate().min_average_time == 0.0
     with pytest.raises(SceneError, match=r"min_average_time = -1.*>= 0 \(0: no minimum\)"):
@@ -274,7 +285,8 @@ NAMES_BEFORE = ("density_ratio", "shields", "reynolds", "stiffness", "damping", 
 def test_the_flat_table_keeps_every_name_and_goes_both_ways():
     scene = Scene(density_ratio=2.0, shields=0.3, length=120.0, numerics=Numerics(fluid_hold=1, frozen_depth=3.0))
     table = scene.to_dict()
-    assert set(table) == set(NAMES_BEFORE) | {"forcing", "fluid_inertia"}  # (the unsteady forcing added two)
+    # (the unsteady forcing added two, the fluctuations two)
+    assert set(table) == set(NAMES_BEFORE) | {"forcing", "fluid_inertia", "fluctuations", "fluctuation_seed"}
     assert Scene.from_dict(table) == scene
     assert Scene.from_dict({**dataclasses.asdict(scene)}) == scene       # numerics nested: taken too
     assert scene.replace(seed=2, fluid_update=45) == Scene.from_dict({**table, "seed": 2, "fluid_update": 45})

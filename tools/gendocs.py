@@ -16,6 +16,8 @@ and SOURCE says what it is made from (the keys of :data:`SOURCES`, or a data fil
 - ``rans_column_solver.h parameters`` and ``rans_column_solver.h defaults``: the fix's
   column parameters and numerical defaults, read from their X-macro declarations
   (``RANS_COLUMN_REAL_PARAMS``, ``RANS_COLUMN_FIX_DEFAULTS``), so no build is needed;
+- ``rans_column_fluct.h parameters``: the constants of the fluctuation model, the fix
+  keywords of the same names (``RANS_COLUMN_FLUCT_PARAMS``);
 - ``sedtrans.scene.SUPPORTED_RANGE``: the supported range :meth:`Scene.validate` warns outside;
 - ``docs/stress.csv counts`` and ``docs/stress.csv flagged``: the committed stability map;
 - ``bench/results/NAME.json``: a measured table in the benchmark schema (name, title,
@@ -45,6 +47,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "python"))
 
 HEADER = ROOT / "fix_rans_column" / "rans_column_solver.h"
+FLUCT_HEADER = ROOT / "fix_rans_column" / "rans_column_fluct.h"
 STRESS_CSV = ROOT / "docs" / "stress.csv"
 RESULTS = ROOT / "bench" / "results"
 #: the files whose generated blocks are rendered (a file without markers is left alone)
@@ -162,6 +165,16 @@ def fix_parameters_table() -> str:
         rows.append([f"`{keyword}`" if keyword else "(none)", f"`{name}`",
                      "required" if required == "true" else number(float(default)), allowed, doc])
     return markdown(["keyword", "field", "default", "allowed", "what, and why the default"], rows)
+
+
+def fluct_parameters_table() -> str:
+    """The fluctuation model's constants: entries ``X(name, default, lower, lower_ok, "doc")``,
+    each a fix keyword of its name."""
+    rows = []
+    for name, default, lower, lower_ok, doc in xmacro("RANS_COLUMN_FLUCT_PARAMS", FLUCT_HEADER.read_text()):
+        allowed = f"{'≥' if lower_ok == 'true' else '>'} {number(float(lower))}"
+        rows.append([f"`{name}`", number(float(default)), allowed, doc])
+    return markdown(["keyword", "default", "allowed", "what, and why the default"], rows)
 
 
 def fix_defaults_table() -> str:
@@ -423,6 +436,7 @@ SOURCES = {
     "sedtrans.paper.PAPER": lambda doc_dir: paper_table(),
     "rans_column_solver.h parameters": lambda doc_dir: fix_parameters_table(),
     "rans_column_solver.h defaults": lambda doc_dir: fix_defaults_table(),
+    "rans_column_fluct.h parameters": lambda doc_dir: fluct_parameters_table(),
     "sedtrans.scene.SUPPORTED_RANGE": lambda doc_dir: supported_range_table(),
     "liggghts-src-patch/patches": lambda doc_dir: patch_table(),
     "docs/stress.csv counts": lambda doc_dir: stress_counts(),

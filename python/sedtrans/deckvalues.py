@@ -34,10 +34,12 @@ def bed_values(scene: Scene, steps: int) -> dict:
 
 def fluid_values(scene: Scene) -> dict:
     """The fluid of fix rans/column: density, viscosity, shear velocity (Table I, Eqs. 27-28),
-    its schedule u_*(t) (:mod:`sedtrans.forcing`) and whether it has its inertia (Eq. 7)."""
+    its schedule u_*(t) (:mod:`sedtrans.forcing`), whether it has its inertia (Eq. 7) and
+    whether the grains see its fluctuations (the words after the fix keyword ``fluctuations``)."""
     return {"rho_f": scene.fluid_density, "nu": scene.viscosity, "ustar": scene.shear_velocity,
             "fluid_schedule": forcing.fix_keywords(scene.forcing, scene.density_ratio, scene.shields),
-            "fluid_inertia": "on" if scene.resolved.fluid_inertia else "off"}
+            "fluid_inertia": "on" if scene.resolved.fluid_inertia else "off",
+            "fluid_fluctuations": ["on", str(scene.fluctuation_seed)] if scene.fluctuations else ["off"]}
 
 
 def fluid_extent(scene: Scene, bed) -> tuple[float, float]:

@@ -12,7 +12,8 @@ and a normalised state η per grain (stationary N(0, 1)) with the well-mixed dri
 the wall-normal component (Thomson 1987; Wilson, Legg & Thomson 1983).  The draws are
 Philox4x64-10 blocks, a pure function of (seed, grain tag, index), so that a grain's
 fluctuations do not depend on the MPI rank, the order of the grains or a restart.  The
-fix does not use the model yet.
+fix applies the model with ``fluctuations on SEED`` (``Scene.fluctuations``), advancing each
+grain's state once per evaluation of its force with the step as the draws' index.
 """
 from __future__ import annotations
 
@@ -228,7 +229,7 @@ class FluctProfile:
 
     def advance(self, z, dt: float, seed: int, tag, index, eta):
         """One update of the grains' states over ``dt`` at heights z with the draws of
-        (seed, tag, index) (``FluctProfile::advance``, what the fix will call per grain).
+        (seed, tag, index) (``FluctProfile::advance``, what the fix calls per grain, index = the step).
 
         Returns
         -------

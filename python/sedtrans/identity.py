@@ -20,7 +20,7 @@ import dataclasses
 import hashlib
 import json
 
-__all__ = ["SCHEMA_VERSION", "SCHEMA_CHANGES", "key", "bed_key", "bed_dict", "scene_values", "record",
+__all__ = ["SCHEMA_VERSION", "SCHEMA_CHANGES", "ADDED_FIELDS", "key", "bed_key", "bed_dict", "scene_values", "record",
            "schema_mismatch", "mismatch"]
 
 #: Version of the scene identity.  1: the keys made before the identity had a version (they
@@ -33,6 +33,11 @@ __all__ = ["SCHEMA_VERSION", "SCHEMA_CHANGES", "key", "bed_key", "bed_dict", "sc
 SCHEMA_VERSION = 2
 #: What changed at each version, for the message that refuses an older run directory.
 SCHEMA_CHANGES = {2: "the held-fluid knobs were retired and the fix offsets the samples of every hold by itself"}
+
+#: Fields added after schema 2, left out of the key while they do not act (name -> whether it
+#: acts), so that the key of every scene made before them is unchanged.
+ADDED_FIELDS = {"fluctuations": lambda scene: scene.fluctuations,
+                "fluctuation_seed": lambda scene: scene.fluctuations}
 
 #: The physical scene as a run sees it: the bed's depth and the box height resolved into the
 #: number of grains and the box height (bed_grains overrides bed_depth; height None is chosen).
@@ -47,9 +52,11 @@ def _hash(values: dict) -> str:
 
 def scene_values(scene) -> dict:
     """The physical values a run of ``scene`` uses (every field of the physical scene, with
-    ``bed_depth``, ``bed_grains`` and ``height`` resolved into ``n_grains`` and ``box_height``)."""
+    ``bed_depth``, ``bed_grains`` and ``height`` resolved into ``n_grains`` and ``box_height``;
+    the :data:`ADDED_FIELDS` only where they act)."""
     values = {f.name: getattr(scene, f.name) for f in dataclasses.fields(scene)
-              if f.name not in ("numerics", "bed_depth", "bed_grains", "height")}
+              if f.name not in ("numerics", "bed_depth", "bed_grains", "height")
+              and (f.name not in ADDED_FIELDS or ADDED_FIELDS[f.name](scene))}
     values.update({name: getattr(scene, name) for name in _RESOLVED_BOX})
     return values
 

@@ -197,6 +197,14 @@ class Scene:
         (default, the paper's) steady at ``shields``; ``"step T THETA"``, ``"ramp T0 T1 THETA"``,
         ``"periodic PERIOD AMPLITUDE [PHASE]"`` or ``"table t1 THETA1 t2 THETA2 ..."``, times in
         sqrt(d/g) from the start of the transport run.  The fix applies it at every fluid solve.
+    fluctuations : bool
+        Whether the grains see the turbulent fluctuations of the fluid velocity, u(z) + u′
+        (fix rans/column's ``fluctuations on``: an Ornstein-Uhlenbeck model with σ and T_L from
+        the mixing length, ``fix_rans_column/rans_column_fluct.h``, :mod:`sedtrans.fluct`).
+        Default False: the paper's mean flow.
+    fluctuation_seed : int
+        The fluctuations' seed (a whole number in [0, 2^64)): another seed, another realisation
+        on the same bed.  Used only with ``fluctuations``.
     numerics : Numerics
         How the scene is integrated (:class:`sedtrans.numerics.Numerics`; its fields are
         named in the flat table of :meth:`to_dict` and ``--param`` like the others).
@@ -225,6 +233,8 @@ class Scene:
     bed_grains: int | None = None
     seed: int = 1
     forcing: str = ""  # steady: the paper's constant u_*
+    fluctuations: bool = False  # the paper's mean flow: a grain sees u(z) only
+    fluctuation_seed: int = 1
     numerics: Numerics = field(default_factory=Numerics)
 
     def __post_init__(self):
@@ -351,7 +361,7 @@ class Scene:
         optional = {"height", "bed_grains", *(f.name for f in fields(Numerics) if "None" in str(f.type))}
         for name in self.to_dict():
             v = self._value(name)
-            if name in ("geometry", "forcing", "fluid_inertia") or (v is None and name in optional):
+            if name in ("geometry", "forcing", "fluid_inertia", "fluctuations") or (v is None and name in optional):
                 continue
             need(name, _finite(v), "must be a finite number")
         need("density_ratio", self.density_ratio > 1.0, "must be > 1 (grains denser than the fluid)")
@@ -362,6 +372,9 @@ class Scene:
         except forcing.ForcingError as e:
             raise SceneError("forcing", self.forcing, str(e), f"forcing = {self.forcing!r} is refused: {e}") from None
         need("fluid_inertia", isinstance(n.fluid_inertia, bool), "must be true or false")
+        need("fluctuations", isinstance(self.fluctuations, bool), "must be true or false")
+        need("fluctuation_seed", float(self.fluctuation_seed).is_integer() and 0 <= self.fluctuation_seed < 2**64,
+             "must be a whole number in [0, 2^64) (fix rans/column: fluctuations on SEED)")
         need("reynolds", self.reynolds > 0.0, "must be > 0")
         need("stiffness", self.stiffness > 0.0, "must be > 0 (mg/d)")
         need("damping", self.damping >= 0.0, "must be >= 0 (m sqrt(g/d))")
