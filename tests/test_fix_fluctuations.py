@@ -82,8 +82,9 @@ def test_light_grains_follow_the_models_own_tracers(tmp_path_factory, hold):
     w' as the model's own inertia-free tracers are, draw for draw (sedtrans.fluct: the same
     seed, tag and index, advanced once per evaluation over the hold): each grain's height
     after 50 = 0.67 T_L is its tracer's to within the lag of a first-order response, |w'| (t_d
-    + hold dt): rms under 2 sigma_z (t_d + hold dt) (measured 0.05 at hold 1), while the
-    heights themselves spread by sigma_z t ~ 60.  Another seed's tracers are ~60 away."""
+    + hold dt): rms under 2 sigma_z (t_d + hold dt) = 0.17 and 0.19 (measured 0.05 and 0.044,
+    largest 0.17 and 0.15), while the heights themselves spread by ~sigma_z t = 60.  The
+    tracers of other grains (a negative control) are as far apart as the spread."""
     snaps, where = _released(tmp_path_factory, hold)
     col, prof, fp = _wall_profile()
     first, last = snaps[0], snaps[-1]
@@ -100,7 +101,6 @@ def test_light_grains_follow_the_models_own_tracers(tmp_path_factory, hold):
     assert spread > 0.5 * sigma_z * 50.0
     for snap in snaps[1:]:
         err = snap["z"] - walk[snap["step"]]
-        print("walk", hold, snap["step"], np.sqrt(np.mean(err**2)), np.max(np.abs(err)), lag)
         assert np.sqrt(np.mean(err**2)) < 2.0 * lag, snap["step"]
     # a negative control: the tracers of another seed
     other = np.random.default_rng(0).permutation(len(tags))
@@ -110,15 +110,16 @@ def test_light_grains_follow_the_models_own_tracers(tmp_path_factory, hold):
 def test_light_grains_have_the_models_velocity_variance_and_lifetime(tmp_path_factory):
     """The vertical velocity of the grains released at z+ = 300: its variance over every grain
     and every dumped step from t = 1 on (>> t_d) is sigma_z^2 at each grain's height, less the
-    first-order response's filter T_L/(T_L + t_d) (= 0.9993), within 4 standard errors (from the
-    grains' own time means: independent grains, measured 2.0%); its autocorrelation over lags
-    of 10 to 49 (0.13 to 0.65 T_L) is exp(-lag/T_L) with T_L = 0.25 z0/u_* = 75, within 4
-    standard errors of a correlation of N grains, sqrt((1 + R^2)/N) (a T_L wrong by 2 in
-    either direction misses by 0.1 to 0.2 at the longest lag, 5 to 10 errors); and the
-    grains' mean square displacement is Taylor's (the model's own, 2 sigma^2 T_L [t - T_L (1 -
-    e^{-t/T_L})] at z0's sigma_z and T_L) within 4 standard errors: at t = 0.67 T_L the
-    ballistic part dominates, and the grains move ~17% of z0, which shifts their sigma_z and
-    T_L by less than the errors."""
+    first-order response's filter T_L/(T_L + t_d) (= 0.9992), within 4 standard errors (from the
+    grains' own time means, independent grains: 2.5%; measured 1.0032); its autocorrelation
+    over lags of 10 to 40 (0.14 to 0.55 T_L) is exp(-lag/T_L) with T_L = 72.6 (0.25 (z0 - 7)/u_*),
+    within 4 standard errors of a correlation of N grains, sqrt((1 + R^2)/N) = 0.026-0.029
+    (measured within 0.01; a T_L wrong by 2 either way misses by 7 to 9 errors at lag 40); and
+    the grains' mean square displacement is Taylor's (the model's own, 2 sigma^2 T_L [t - T_L
+    (1 - e^{-t/T_L})] at z0's sigma_z and T_L) within 4 standard errors (measured 3237 against
+    3219 +- 97): at t = 0.69 T_L the ballistic part dominates (T_L enters at 23%), and the
+    grains move by 57 rms (19% of z0) up and down, so T_L's change with height shifts the mean
+    square displacement at second order only (under 1%, against the 3% error)."""
     snaps, _ = _released(tmp_path_factory, 1)
     _, _, fp = _wall_profile()
     first = snaps[0]
@@ -130,7 +131,6 @@ def test_light_grains_have_the_models_velocity_variance_and_lifetime(tmp_path_fa
     assert t_l == pytest.approx(0.25 * (Z0 - 7.0), rel=0.01)  # l = kappa (z - 7) there (Eq. 20 above the buffer layer)
     expected = t_l / (t_l + T_DRAG)
     se = per_grain.std(ddof=1) / math.sqrt(n)
-    print("variance", per_grain.mean(), expected, se)
     assert abs(per_grain.mean() - expected) < 4.0 * se
     assert se < 0.03
     # autocorrelation from t = 1 (the grains relaxed to the fluid's w')
@@ -139,14 +139,12 @@ def test_light_grains_have_the_models_velocity_variance_and_lifetime(tmp_path_fa
         lag = (snap["step"] - later[0]["step"]) * 0.01
         r = np.mean(v0 * snap["vz"]) / math.sqrt(np.mean(v0**2) * np.mean(snap["vz"] ** 2))
         expected_r = math.exp(-lag / t_l)
-        print("acf", lag, r, expected_r, math.sqrt((1 + expected_r**2) / n))
         assert abs(r - expected_r) < 4.0 * math.sqrt((1 + expected_r**2) / n), lag
     # dispersion from the release
     last = snaps[-1]
     t = last["step"] * 0.01
     dz2 = (last["z"] - first["z"]) ** 2
     sigma_z0 = float(fp.local(Z0)["sigma"][2])
-    print("msd", dz2.mean(), float(taylor_dispersion(t, sigma_z0, t_l)), dz2.std() / math.sqrt(n))
     assert dz2.mean() == pytest.approx(float(taylor_dispersion(t, sigma_z0, t_l)), abs=4.0 * dz2.std() / math.sqrt(n))
 
 
@@ -217,14 +215,15 @@ def _frozen(where, bed, **values):
 def test_the_fluctuating_drag_is_what_the_grains_receive_and_what_the_fluid_loses(tmp_path, tiny_bed):
     """The bed at rest, pairs excluded, so the x force summed over every atom by LIGGGHTS
     (compute reduce) is the fluid's alone, every step for 2000 steps, at u_* = 1 (the grains
-    at the surface in turbulence).  Grain side: that sum is, at every step, the fix's own sum
-    of what it applied (vector 1 + 2), fluctuations included, to round-off.  Fluid side: the
-    column takes the samples of those same forces, so over the run the mean of what the fluid
-    loses by its own profile (vector 5) is the mean of what the grains received, to 2e-3 (the
-    solves' lag: the forces change at every evaluation, the column at every solve; measured
-    4e-4); the fluctuations change the mean drag by more than 5 times that (the quadratic
-    drag's mean rises with the slip's variance), so a column that took the mean-flow drag
-    would miss."""
+    at the surface in turbulence, the fluctuating drag changing by 0.6% of the total from step
+    to step).  Grain side: that sum is, at every step, the fix's own sum of what it applied
+    (vector 1 + 2), fluctuations included, to round-off.  Fluid side: the column takes its
+    samples of those same forces; over the last 1500 steps the mean of what the fluid loses by
+    its own profile (vector 5) is the mean the grains received to 2e-3 (the forces change at
+    every step, the column at every solve: measured 4.4e-4), and its profile is not that of the
+    same bed without fluctuations (u 7% higher at the surface, where the grains' volume
+    fraction is 0.26): at rest, the grains' drag at the mean flow would have given it bit for
+    bit."""
     common = {"steps": 2000, "update": 10, "sample": 10, "hold": 1, "budget_every": 1, "ustar": 1.0}
     steps, cols, allfx = _frozen(tmp_path / "on", tiny_bed, **common, fluid_extra=["fluctuations", "on", "3"])
     received = cols["f_fluid[1]"] + cols["f_fluid[2]"]
@@ -233,10 +232,11 @@ def test_the_fluctuating_drag_is_what_the_grains_receive_and_what_the_fluid_lose
     loss = cols["f_fluid[5]"]
     np.testing.assert_allclose(cols["f_fluid[3]"] + cols["f_fluid[4]"] + cols["f_fluid[8]"], loss, rtol=1e-9)
     late = steps > 500  # after the drag linearisation's first iterations
-    mean_received, mean_loss = received[late].mean(), loss[late].mean()
-    assert mean_loss == pytest.approx(mean_received, rel=2e-3)
-    # the fluctuations are in it: the step-to-step change, and the shift of the mean
-    assert np.std(np.diff(received[late])) > 1e-3 * abs(mean_received)
-    _, off, _ = _frozen(tmp_path / "off", tiny_bed, **common)
-    mean_off = (off["f_fluid[1]"] + off["f_fluid[2]"])[late].mean()
-    assert abs(mean_received - mean_off) > 5 * 2e-3 * abs(mean_off)
+    assert loss[late].mean() == pytest.approx(received[late].mean(), rel=2e-3)
+    assert np.std(np.diff(received[late])) > 1e-3 * abs(received[late].mean())
+    _frozen(tmp_path / "off", tiny_bed, **common)
+    _, _, on = rawio.read_fluid_profiles(tmp_path / "on" / "static_bed_profile.txt")
+    _, _, off = rawio.read_fluid_profiles(tmp_path / "off" / "static_bed_profile.txt")
+    surface = np.searchsorted(on["z"][-1], on["z"][-1][0] + 4.0)
+    assert 0.1 < on["phi"][-1][surface] < 0.4
+    assert abs(on["u"][-1][surface] / off["u"][-1][surface] - 1) > 0.02
