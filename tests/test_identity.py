@@ -52,8 +52,8 @@ def test_every_value_a_run_uses_is_in_its_key(changed):
 #: run keys of schema 2 made before the fluctuations were a field (computed by the code of main
 #: at 41c7387): a field added since must leave them as they were while it is off
 @pytest.mark.parametrize("values,key", [
-    ({"density_ratio": 2.0, "shields": 0.3, "length": 120.0, "bed_depth": 8.0}, "KEY_DEMO"),
-    ({"density_ratio": 2000.0, "shields": 0.1, "length": 200.0}, "KEY_AIR"),
+    ({"density_ratio": 2.0, "shields": 0.3, "length": 120.0, "bed_depth": 8.0}, "4b6a7cf7c5eb30f7"),
+    ({"density_ratio": 2000.0, "shields": 0.1, "length": 200.0}, "0fd7c7cfde624b5b"),
 ])
 def test_keys_made_before_the_fluctuations_are_unchanged_while_they_are_off(values, key):
     scene = Scene.from_dict(values)

@@ -39,7 +39,18 @@ def fluid_values(scene: Scene) -> dict:
     return {"rho_f": scene.fluid_density, "nu": scene.viscosity, "ustar": scene.shear_velocity,
             "fluid_schedule": forcing.fix_keywords(scene.forcing, scene.density_ratio, scene.shields),
             "fluid_inertia": "on" if scene.resolved.fluid_inertia else "off",
-            "fluid_fluctuations": ["on", str(scene.fluctuation_seed)] if scene.fluctuations else ["off"]}
+            "fluid_fluctuations": fluctuation_keywords(scene)}
+
+
+def fluctuation_keywords(scene: Scene) -> list:
+    """The words after the fix keyword ``fluctuations``: ``off``, or ``on SEED``; in a planar
+    box also ``sigma_y 0``: its grains move in one plane y = const between fixed y walls (no
+    spanwise degree of freedom), which a spanwise fluctuation v' would push them out of (they
+    leave through the walls: measured, hundreds of the 1109 grains of a 120 d bed within 6000
+    steps at Theta = 0.3)."""
+    if not scene.fluctuations:
+        return ["off"]
+    return ["on", str(scene.fluctuation_seed)] + (["sigma_y", "0"] if scene.planar else [])
 
 
 def fluid_extent(scene: Scene, bed) -> tuple[float, float]:
