@@ -558,9 +558,9 @@ void FixRansColumn::sample() {
       continue;
     }
     double beta, force;
-    if (fluct_) {  // at the fluid velocity the grain sees now, u + u' (its state not advanced)
+    if (fluct_) {  // at the fluid velocity the grain sees now, u + u' (a sample step evaluates its force)
       double up[3];
-      fluctuation(i, z, false, up);
+      fluctuation(i, z, up);
       const double vs[3] = {v[i][0], v[i][1] - up[1], v[i][2] - up[2]};
       rans_column::drag_linearised(params_, 2.0 * r, column_->velocity(z) + up[0], vs, beta, force);
     } else {
@@ -805,7 +805,7 @@ void FixRansColumn::apply_forces(bool feed_sample) {
       for (int j = 0; j < m; ++j) {
         const double *vi = v[idx[j]];
         double *up = upb[j];
-        fluctuation(idx[j], zb[j], true, up);
+        fluctuation(idx[j], zb[j], up);
         const double sx = (ub[j] + up[0]) - vi[0], sy = up[1] - vi[1], sz = up[2] - vi[2];
         slip2[j] = sx * sx + sy * sy + sz * sz;
       }
@@ -911,38 +911,39 @@ void FixRansColumn::apply_forces(bool feed_sample) {
 }
 
 // fluctuations on: the fluctuation (u', v', w') of the fluid velocity grain i sees at height z
-// (rans_column_fluct.h, at the profile of the last solve).  With advance (an evaluation of its
-// force) its state is first brought to this step: a grain without one (new, or the fix's first
-// step), or with one from a later step (the step counter was reset), takes its first state,
-// FluctProfile::initial_state of this step; an older state is advanced over the time since its
-// last update (the exact Ornstein-Uhlenbeck step, so any interval: hold N advances it once per
-// evaluation); a state of this step (a run's setup on the step the last run ended on, which
-// evaluated it) is not advanced again.  The draws' index is the step: a pure function of (seed,
-// tag, step), whatever the rank, the order of the grains or a restart.  Without advance (a
-// sample in a pass of its own) the state as it is (no fluctuation before a grain has one).
-void FixRansColumn::fluctuation(int i, double z, bool advance, double up[3]) {
+// (rans_column_fluct.h, at the profile of the last solve), its state first brought to this
+// step, which evaluates the grain's force (every sample step does): a grain without a state
+// (new, or the fix's first step), or with one from a later step (the step counter was reset),
+// takes its first state, FluctProfile::initial_state of this step; an older state is advanced
+// over the time since its last update (the exact Ornstein-Uhlenbeck step, so any interval:
+// hold N advances it once per evaluation); a state of this step (taken by a sample in a pass
+// of its own before the forces, or by the last step of the run before, whose setup evaluates
+// again) is not advanced again.  So a sample in its own pass and the force pass see the same
+// u', and the samples are the same whichever pass takes them (shortcuts on or off).  The
+// draws' index is the step: a pure function of (seed, tag, step), whatever the rank, the
+// order of the grains or a restart.  Before the first solve (the first sample of a fresh fix)
+// no fluctuation, and the state is left as it is.
+void FixRansColumn::fluctuation(int i, double z, double up[3]) {
   double *s = fluct_store_->array_atom[i];
-  const bigint step = update->ntimestep;
-  const double last = s[3] - 1.0;  // the step of the state's last update (-1: none)
-  if (!fluct_profile_ || (!advance && last < 0.0)) {
+  if (!fluct_profile_) {
     up[0] = up[1] = up[2] = 0.0;
     return;
   }
-  if (advance) {
-    const uint64_t tag = static_cast<uint64_t>(atom->tag[i]), index = static_cast<uint64_t>(step);
-    if (last < 0.0 || last > static_cast<double>(step)) {
-      rans_column::FluctProfile::initial_state(fluct_seed_, tag, index, s);
-      s[3] = static_cast<double>(step) + 1.0;
-    } else if (last < static_cast<double>(step)) {
-      const double dt = (static_cast<double>(step) - last) * update->dt;
-      double eta[3];
-      fluct_profile_->advance(z, dt, fluct_seed_, tag, index, s, eta, up);
-      s[0] = eta[0];
-      s[1] = eta[1];
-      s[2] = eta[2];
-      s[3] = static_cast<double>(step) + 1.0;
-      return;
-    }
+  const bigint step = update->ntimestep;
+  const double last = s[3] - 1.0;  // the step of the state's last update (-1: none)
+  const uint64_t tag = static_cast<uint64_t>(atom->tag[i]), index = static_cast<uint64_t>(step);
+  if (last < 0.0 || last > static_cast<double>(step)) {
+    rans_column::FluctProfile::initial_state(fluct_seed_, tag, index, s);
+    s[3] = static_cast<double>(step) + 1.0;
+  } else if (last < static_cast<double>(step)) {
+    const double dt = (static_cast<double>(step) - last) * update->dt;
+    double eta[3];
+    fluct_profile_->advance(z, dt, fluct_seed_, tag, index, s, eta, up);
+    s[0] = eta[0];
+    s[1] = eta[1];
+    s[2] = eta[2];
+    s[3] = static_cast<double>(step) + 1.0;
+    return;
   }
   fluct_profile_->velocity(fluct_profile_->local(z), s, up);
 }

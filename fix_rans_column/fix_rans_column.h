@@ -63,7 +63,7 @@ class FixRansColumn : public Fix {
   void refresh_table();
   void non_finite(int i, double u);
   void apply_forces(bool feed_sample);
-  void fluctuation(int i, double z, bool advance, double up[3]);
+  void fluctuation(int i, double z, double up[3]);
   double force_before();
   void apply_held();
   void write_profile();

@@ -5,6 +5,7 @@ neither the number of ranks nor a restart."""
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -240,3 +241,58 @@ def test_the_fluctuating_drag_is_what_the_grains_receive_and_what_the_fluid_lose
     surface = np.searchsorted(on["z"][-1], on["z"][-1][0] + 4.0)
     assert 0.1 < on["phi"][-1][surface] < 0.4
     assert abs(on["u"][-1][surface] / off["u"][-1][surface] - 1) > 0.02
+
+
+#: a bed-load segment of static_bed.in (tests/test_fix_rans_column.py's MOVING): the tiny bed
+#: sheared with contacts and time integration, the grains hopping
+MOVING = {"integrate": 1, "buoyancy": "off", "gravity": 0.5, "ustar": 1.0, "steps": 2700, "update": 90,
+          "budget_every": 30, "profile_every": 90, "pairs": 1}
+
+
+@pytest.mark.parametrize("schedule", [{"hold": 1}, {"hold": 10, "sample": 30}], ids=["every-step", "offset"])
+def test_the_fix_shortcuts_change_no_number_with_fluctuations(tmp_path, tiny_bed, schedule):
+    """With fluctuations on (sigma_y 0: the tiny bed is planar), a bed-load segment on 2 ranks
+    gives the same fluid profiles, budget, x force on all atoms and restart file (positions,
+    velocities and the per-grain states), bit for bit, with ``shortcuts off`` (every sample in a
+    pass of its own, which brings each grain's state to the step as the force pass would): at
+    every step, and with the force held and the samples offset.  The fluctuations moved the
+    grains: the restart file is not that of the same segment without them."""
+    files = ("static_bed_profile.txt", "static_bed_budget.txt", "static_bed_allfx.txt", "static_bed.restart")
+    out = {}
+    for label, shortcuts, extra in (("on", "on", ["fluctuations", "on", "3", "sigma_y", "0"]),
+                                    ("off", "off", ["fluctuations", "on", "3", "sigma_y", "0"]),
+                                    ("none", "on", [])):
+        where = tmp_path / label
+        where.mkdir()
+        vals = {"restart_in": str(tiny_bed.restart), "zlo": tiny_bed.surface - TINY.numerics.column_depth,
+                "zhi": TINY.box_height, **MOVING, **schedule, "shortcuts": shortcuts, "fluid_extra": extra}
+        decks.write_deck(where / "static_bed.in", "static_bed.in", vals)
+        engine.run_deck("static_bed.in", where, nprocs=2, log_name="log.static_bed")
+        out[label] = {f: (where / f).read_bytes() for f in files}
+    for f in files:
+        assert out["on"][f] == out["off"][f], f
+    assert out["on"]["static_bed.restart"] != out["none"]["static_bed.restart"]
+
+
+# ---------------------------------------------------------------------------
+# a scene with fluctuations, end to end
+
+def test_a_planar_transport_scene_with_fluctuations_runs_and_keeps_its_grains(tmp_path):
+    """Scene.fluctuations through the deck (fluctuations on SEED sigma_y 0 in the default
+    planar box) to a transport run of two segments, the second restarted from the first: every
+    segment keeps every grain (a spanwise fluctuation would push them out through the y walls),
+    and the per-grain states are restored at the restart."""
+    from sedtrans.run import run_scene
+    from sedtrans.scene import RunControl
+    scene = TINY.replace(seed=4, fluctuations=True, fluctuation_seed=11)
+    control = RunControl(max_time=4.0, average_time=2.0, min_transient=1.0, segment_time=2.0, block_time=0.5,
+                         snapshot_interval=1.0, profile_interval=0.5, min_average_time=0.0)
+    run_scene(scene, control, tmp_path / "run", progress=False, cache=tmp_path / "cache")
+    logs = sorted((tmp_path / "run" / "segments").glob("*/log.liggghts"))
+    assert len(logs) == 2
+    for log in logs:
+        text = log.read_text()
+        assert "fluctuations on 11 sigma_y 0" in text
+        atoms = [int(n) for n in re.findall(r"Loop time of \S+ on \d+ procs for \d+ steps with (\d+) atoms", text)]
+        assert atoms and len(set(atoms)) == 1
+    assert "Resetting per-atom state of Fix rans_column_fluct_fluid" in logs[1].read_text()
