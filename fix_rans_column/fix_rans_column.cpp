@@ -737,7 +737,8 @@ void FixRansColumn::non_finite(int i, double u) {
 }
 
 // Eqs. 2-4 and 14 on every grain of the group in the column (the list above): drag with
-// the full slip velocity at the centre, the fluid velocity being horizontal; buoyancy; the
+// the full slip velocity at the centre, the fluid velocity being horizontal (with
+// fluctuations on, u + u' of each grain: fluctuation() below); buoyancy; the
 // horizontal Archimedes force as the integral of dtau_f/dz over the sphere (the part inside
 // the column), so that the grains receive what the column's 1/(1 - phi) term takes
 // (Eqs. 15, 18b).  Grains centred below zlo feel no drag (fluid at rest there).  On the

@@ -234,7 +234,7 @@ class Scene:
     seed: int = 1
     forcing: str = ""  # steady: the paper's constant u_*
     fluctuations: bool = False  # the paper's mean flow: a grain sees u(z) only
-    fluctuation_seed: int = 1
+    fluctuation_seed: int = 1  # any whole number will do: 1, as the bed's seed
     numerics: Numerics = field(default_factory=Numerics)
 
     def __post_init__(self):
