@@ -173,7 +173,7 @@ def fluct_parameters_table() -> str:
     rows = []
     for name, default, lower, lower_ok, doc in xmacro("RANS_COLUMN_FLUCT_PARAMS", FLUCT_HEADER.read_text()):
         allowed = f"{'≥' if lower_ok == 'true' else '>'} {number(float(lower))}"
-        rows.append([f"`{name}`", number(float(default)), allowed, doc])
+        rows.append([f"`{name}`", number(float(default)), allowed, doc.replace("|", "\\|")])  # |u_t|: not a cell
     return markdown(["keyword", "default", "allowed", "what, and why the default"], rows)
 
 
