@@ -11,7 +11,7 @@ from pathlib import Path
 from . import forcing, records
 from .scene import Scene
 
-__all__ = ["contact_values", "bed_values", "fluid_values", "fluid_extent", "transport_values", "ABOVE_CUT"]
+__all__ = ["contact_values", "bed_values", "fluid_values", "fluctuation_keywords", "fluid_extent", "transport_values", "ABOVE_CUT"]
 
 #: Grains centred above the dry bed's surface (phi = phi_b/2) less this, in d, enter the
 #: second estimate of n and u_bar (Eqs. 32-33): the slowly creeping bed below carries a
