@@ -153,8 +153,8 @@ def test_light_grains_have_the_models_velocity_variance_and_lifetime(tmp_path_fa
 def test_fluctuations_are_the_same_on_one_and_two_ranks(tmp_path, hold):
     """200 grains over 300 steps on 1 and 2 MPI ranks (the grains split between them): each
     grain's draws are a pure function of (seed, tag, step) and its state travels with it, so
-    the trajectories differ by the round-off of the column's sums over the ranks only
-    (measured ~1e-14 relative)."""
+    the trajectories can differ by the round-off of the column's sums over the ranks only (the
+    tolerance; measured: the same bits)."""
     one = _tracers(tmp_path / "np1", side=14, steps=300, every=100, hold=hold)
     two = _tracers(tmp_path / "np2", nprocs=2, side=14, steps=300, every=100, hold=hold)
     assert [s["step"] for s in one] == [0, 100, 200, 300]
