@@ -11,7 +11,7 @@ from pathlib import Path
 from . import forcing, records
 from .scene import Scene
 
-__all__ = ["contact_values", "bed_values", "fluid_values", "fluid_extent", "transport_values", "ABOVE_CUT"]
+__all__ = ["contact_values", "bed_values", "fluid_values", "fluctuation_keywords", "fluid_extent", "transport_values", "ABOVE_CUT"]
 
 #: Grains centred above the dry bed's surface (phi = phi_b/2) less this, in d, enter the
 #: second estimate of n and u_bar (Eqs. 32-33): the slowly creeping bed below carries a
@@ -34,10 +34,23 @@ def bed_values(scene: Scene, steps: int) -> dict:
 
 def fluid_values(scene: Scene) -> dict:
     """The fluid of fix rans/column: density, viscosity, shear velocity (Table I, Eqs. 27-28),
-    its schedule u_*(t) (:mod:`sedtrans.forcing`) and whether it has its inertia (Eq. 7)."""
+    its schedule u_*(t) (:mod:`sedtrans.forcing`), whether it has its inertia (Eq. 7) and
+    whether the grains see its fluctuations (the words after the fix keyword ``fluctuations``)."""
     return {"rho_f": scene.fluid_density, "nu": scene.viscosity, "ustar": scene.shear_velocity,
             "fluid_schedule": forcing.fix_keywords(scene.forcing, scene.density_ratio, scene.shields),
-            "fluid_inertia": "on" if scene.resolved.fluid_inertia else "off"}
+            "fluid_inertia": "on" if scene.resolved.fluid_inertia else "off",
+            "fluid_fluctuations": fluctuation_keywords(scene)}
+
+
+def fluctuation_keywords(scene: Scene) -> list:
+    """The words after the fix keyword ``fluctuations``: ``off``, or ``on SEED``; in a planar
+    box also ``sigma_y 0``: its grains move in one plane y = const between fixed y walls (no
+    spanwise degree of freedom), which a spanwise fluctuation v' would push them out of (they
+    leave through the walls: measured, hundreds of the 1109 grains of a 120 d bed within 6000
+    steps at Theta = 0.3)."""
+    if not scene.fluctuations:
+        return ["off"]
+    return ["on", str(scene.fluctuation_seed)] + (["sigma_y", "0"] if scene.planar else [])
 
 
 def fluid_extent(scene: Scene, bed) -> tuple[float, float]:
