@@ -148,6 +148,13 @@ def test_plain_power_law_and_its_degenerate_case():
     assert not g.ok and math.isnan(g["exponent"])
 
 
+def test_a_power_law_through_a_value_at_zero_within_its_error_is_refused_not_raised():
+    """Θ_d of the quick campaign's air runs: 2.7e-18 ± 0.0025 (a free zero at its bound) beside
+    water's 0.084 ± 0.10: the log-log weights leave the line undetermined."""
+    g = an.power_law_fit([2.0, 2000.0], [0.084, 2.7e-18], [0.10, 0.0025])
+    assert not g.ok and "undetermined" in g.reason and math.isnan(g["exponent"])
+
+
 def test_transport_layer_proportional_to_the_drag_length():
     """λ = 0.025 s d for s ≥ 100, λ ≈ d below (Fig. 8): exponent 1, prefactor 0.025."""
     s = np.array([2.0, 10.0, 100.0, 500.0, 2000.0])

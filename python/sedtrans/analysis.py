@@ -659,7 +659,12 @@ def power_law_fit(x, y, yerr=None) -> Fit:
     if len(x) < 2 or np.ptp(x) == 0:
         return failed_fit(form, ("exponent", "prefactor"), len(x),
                        f"{len(x)} point(s) with x > 0 and y > 0 at distinct x: a power law needs 2")
-    coef, cov, chi2 = weighted_line(np.log(x), np.log(y), None if e is None else e / y)
+    try:
+        coef, cov, chi2 = weighted_line(np.log(x), np.log(y), None if e is None else e / y)
+    except np.linalg.LinAlgError:  # e.g. all weight on one point: a value at zero within its huge relative error
+        return failed_fit(form, ("exponent", "prefactor"), len(x),
+                          f"the weights (y/sigma_y = {', '.join(f'{v:.3g}' for v in y / e)}) leave the log-log line "
+                          "undetermined")
     pre = math.exp(coef[0])
     return Fit(form, {"exponent": float(coef[1]), "prefactor": pre},
                {"exponent": math.sqrt(cov[1, 1]), "prefactor": pre * math.sqrt(cov[0, 0])}, len(x), chi2)
