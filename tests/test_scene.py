@@ -322,3 +322,13 @@ def test_a_moved_name_still_works_with_a_deprecation_warning_naming_its_new_plac
         assert sedtrans.scene.AUTO_HOLD_MAX == sedtrans.numerics.AUTO_HOLD_MAX == 15
     with pytest.raises(AttributeError, match="has no attribute 'colour'"):
         new.colour
+
+
+def test_a_forcing_that_drives_beyond_the_supported_range_is_warned_about():
+    """The stress map's air_step_up: Theta 0.05 -> 0.5 at s = 2000 is u_* = 31.6 > 25, where
+    grains overlap by 0.18-0.43 d; the steady scene at 0.05 is inside the range."""
+    with pytest.warns(UserWarning, match=r"forcing = 'step 1 0.5' drives shear_velocity up to 31.61"):
+        Scene(density_ratio=2000.0, shields=0.05, forcing="step 1 0.5").validate()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        Scene(density_ratio=2000.0, shields=0.05, forcing="step 1 0.3").validate()

@@ -181,7 +181,7 @@ def test_a_forcing_case_is_judged_at_the_shields_number_it_ends_at(name, end, la
 
 def test_the_forcing_cases_change_before_the_runs_average():
     for c in stress.CASES:
-        if c.axis == "forcing":
+        if c.axis == "forcing" and c.values.get("forcing"):  # (and their steady twins)
             kind, table = __import__("sedtrans.forcing").forcing.parse(c.scene().forcing, c.scene().shields)
             assert kind == "table" and max(table[0::2]) <= stress.FORCING_BY < stress.control(c.scene()).min_transient
 

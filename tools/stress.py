@@ -218,8 +218,20 @@ def _cases() -> list[Case]:
     add("ramp_fast_up", "forcing", values={"forcing": f"ramp {at:g} {FORCING_BY:g} 1.0"})
     add("step_to_rest", "forcing", values={"forcing": f"step {at:g} 0"})
     add("air_step_up", "forcing", values={"density_ratio": 2000.0, "shields": 0.05, "forcing": f"step {at:g} 0.5"})
+    add("air_shields0.5", "forcing", values={"density_ratio": 2000.0, "shields": 0.5})  # its steady twin
     add("step_up_Re0.5_s1.1", "forcing", values={"density_ratio": 1.1, "reynolds": 0.5,
                                                   "forcing": f"step {at:g} 1.0"})
+    # turbulent fluctuations (the fix's keyword fluctuations, rans_column_fluct.h): at the
+    # model's constants, three times them (a probe: the constants are fix keywords), in air,
+    # for light grains in a viscous fluid, in a periodic 3D box (with the spanwise part), and
+    # with the fluid force evaluated every step
+    fl = {"fluctuations": True, "fluctuation_seed": 7}
+    add("fluct", "fluctuations", values=fl)
+    add("fluct_strong", "fluctuations", values=fl, fix_keywords="sigma_x 6.9 sigma_z 3.81")
+    add("air_fluct", "fluctuations", values={**fl, "density_ratio": 2000.0, "shields": 0.05})
+    add("light_fluct", "fluctuations", values={**fl, "density_ratio": 1.1, "reynolds": 0.5})
+    add("periodic_fluct", "fluctuations", values={**fl, "geometry": "periodic", "width": 2.4})
+    add("fluct_hold1", "fluctuations", values={**fl, "fluid_hold": 1})
     return c
 
 
@@ -684,7 +696,7 @@ def run_campaign(out: Path, cases=None, cores: int = 2, cache: Path | None = Non
 # table and map
 
 TABLE_COLUMNS = ("case", "axis", "status", *(f"check_{k}" for k in CHECKS), "density_ratio", "shields", "reynolds",
-                 "polydispersity", "geometry", "forcing", "grid_fraction", "fix_keywords", "fluid_update", "fluid_window",
+                 "polydispersity", "geometry", "forcing", "fluctuations", "grid_fraction", "fix_keywords", "fluid_update", "fluid_window",
                  "fluid_hold", "steps_per_contact", "timestep", "drag_relaxation_time", "update_time",
                  "hold_time", "n_grains", "fluid_force_grains", "fluid_force_column", "fluid_force_mismatch",
                  "fluid_force_mismatch_err", "exchange_mismatch", "exchange_mismatch_err", "contact_sum", "stress_sum_error", "alternation_u",

@@ -32,7 +32,7 @@ from . import units
 from .column import ColumnError, _bind_block
 
 __all__ = ["KINDS", "ForcingError", "parse", "is_steady", "fix_keywords", "shields_at", "ustar_at", "set_ustar",
-           "from_si"]
+           "from_si", "largest_shields"]
 
 #: The forms of a forcing string and their arguments (after the kind).
 KINDS = {"step": "T THETA", "ramp": "T0 T1 THETA", "periodic": "PERIOD AMPLITUDE [PHASE]",
@@ -142,6 +142,15 @@ def from_si(spec: str, time_unit: float, shields_of) -> str:
                 raise ForcingError(f"forcing_si {spec!r}: u_* = {values[i]:g} m/s must be >= 0")
             out[i] = shields_of(values[i])
     return " ".join([kind, *(repr(v) for v in out)])
+
+
+def largest_shields(spec: str, shields: float) -> float:
+    """The largest Θ a forcing string drives (``shields`` when steady): a table's largest
+    point, a periodic forcing's Θ (1 + AMPLITUDE)."""
+    kind, values = parse(spec, shields)
+    if kind == "periodic":
+        return shields * (1.0 + values[1])
+    return max([shields] + values[1::2]) if kind == "table" else shields
 
 
 def fix_keywords(spec: str, density_ratio: float, shields: float) -> list[str]:

@@ -467,6 +467,14 @@ class Scene:
             if not lo <= v <= hi:
                 warnings.warn(f"{name} = {v!r} is outside the supported range [{lo:g}, {hi:g}]: {why}",
                               UserWarning, stacklevel=2)
+        top = forcing.largest_shields(self.forcing, self.shields)
+        if top > self.shields:  # what the forcing drives, against the same range
+            driven = {"shields": top, "shear_velocity": units.shear_velocity(self.density_ratio, top)}
+            for name, v in driven.items():
+                lo, hi, why = SUPPORTED_RANGE.get(name, (-math.inf, math.inf, ""))
+                if not lo <= v <= hi and lo <= getattr(self, name) <= hi:
+                    warnings.warn(f"forcing = {self.forcing!r} drives {name} up to {v:.4g}, outside the supported "
+                                  f"range [{lo:g}, {hi:g}]: {why}", UserWarning, stacklevel=2)
         return self
 
     # ---- the flat table of values, identity ----------------------------
