@@ -55,9 +55,9 @@ def test_schedule_steps_of_other_forcings(spec):
 def test_step_segments_cut_each_step_on_the_record_grid_and_drop_windows_off_the_record():
     t = np.arange(0, 100, 0.5)
     q = t.copy()
-    lag, seg = saturation.step_segments(t, q, [2.0, 30.1, 60.0, 95.0], before=5.0, after=10.0)
+    lag, seg, kept = saturation.step_segments(t, q, [2.0, 30.1, 60.0, 95.0], before=5.0, after=10.0)
     assert lag[0] == pytest.approx(-5.0) and lag[-1] == pytest.approx(10.0) and len(lag) == 31
-    assert seg.shape == (2, 31)                        # 2.0 and 95.0 leave the record
+    assert seg.shape == (2, 31) and kept == [30.1, 60.0]   # 2.0 and 95.0 leave the record
     assert seg[0, 10] == pytest.approx(30.0)           # 30.1 placed at the nearest record
     assert seg[1] == pytest.approx(60.0 + lag)
 

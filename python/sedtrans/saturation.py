@@ -98,6 +98,8 @@ def step_segments(t, q, step_times, before: float, after: float):
         t − t_0 on the record's own spacing (the first record at or after each t_0 − before).
     segments : ndarray (k, m)
         One row per step whose window lies inside the record (the others are dropped).
+    kept : list of float
+        The step times of those rows.
 
     Notes
     -----
@@ -107,16 +109,17 @@ def step_segments(t, q, step_times, before: float, after: float):
     """
     t, q = np.asarray(t, float), np.asarray(q, float)
     if len(t) < 2:
-        return np.empty(0), np.empty((0, 0))
+        return np.empty(0), np.empty((0, 0)), []
     dt = float(np.median(np.diff(t)))
     m0, m1 = int(math.ceil(before / dt - 1e-9)), int(math.floor(after / dt + 1e-9))
     lag = np.arange(-m0, m1 + 1) * dt
-    rows = []
+    rows, kept = [], []
     for ts in step_times:
         i = int(np.argmin(np.abs(t - ts)))
         if i - m0 >= 0 and i + m1 < len(t):
             rows.append(q[i - m0:i + m1 + 1])
-    return lag, (np.array(rows) if rows else np.empty((0, len(lag))))
+            kept.append(float(ts))
+    return lag, (np.array(rows) if rows else np.empty((0, len(lag)))), kept
 
 
 def _fit_mean(lag, mean, with_delay: bool, p0=None):

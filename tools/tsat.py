@@ -1,0 +1,328 @@
+#!/usr/bin/env python3
+"""The saturation time, measured: the flux's relaxation after steps of the Shields number.
+
+Sec. V derives T_sat of bed load from a model (Eq. 51, "on the order of few sqrt(d/g)") and
+contrasts it with the exchange time it measures (T_ex ~ 70 sqrt(d/g), Fig. 14c). Here each
+run is driven by a square wave in Theta (a ``table`` forcing, sedtrans.saturation.square_wave):
+``start`` sqrt(d/g) at the high value from the bed at rest (the transient), then ``cycles``
+times a half-period at the low value and one at the high value, each change a jump. The
+flux around every step (from a fifth of a half-period before it to the next step) is cut
+out, the like steps of a case (all up, or all down; every cycle of every bed) are averaged,
+and q_inf + (q_0 - q_inf) exp(-(t - t_0)/T_sat) is fitted to the mean, with the jackknife
+over the repetitions as its error (sedtrans.saturation.fit_relaxation).
+
+    python tools/tsat.py run --out DIR [--jobs 2] [--only CASE ...]   # resumable
+    python tools/tsat.py collect --out DIR [--dir reproduce/tsat]   # runs.csv, segments.csv
+    python tools/tsat.py fit [--dir reproduce/tsat]                 # summary.csv from those
+
+``collect`` writes the committed tables from the run directories (never committed):
+``runs.csv`` (one row per run: the schedule as applied, and the plateaus of q, n and u_bar at
+each level) and ``segments.csv`` (one row per step: its flux on a grid of lags, records
+averaged in blocks of ``Case.block``). ``fit`` reads only those two files, so the summary
+is reproducible from the committed data: per case and direction T_sat (without and with a
+delay) beside Eq. 51 (with the reproduction campaign's mu_s/mu_d and u_d, and with the same
+runs' plateaus), Eq. 51 with u_d of Eq. 36, Eq. 50 linearised with the drag law of Eq. 4,
+the exchange time, and the fluid's spin-up scale H/u_*.
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import datetime
+import math
+import os
+import subprocess
+import sys
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from sedtrans import analysis, saturation, units
+
+ROOT = Path(__file__).resolve().parents[1]
+DEFAULT_DIR = ROOT / "reproduce" / "tsat"
+
+
+@dataclass(frozen=True)
+class Case:
+    """One protocol: a medium, the two Shields numbers, the square wave, the column."""
+
+    density_ratio: float
+    low: float
+    high: float
+    half_period: float  # sqrt(d/g) at each level
+    cycles: int
+    start: float  # sqrt(d/g) at ``high`` from the bed at rest, before the first step
+    inertia: bool  # Numerics.fluid_inertia
+    seeds: tuple
+    block: int  # records averaged per lag in segments.csv (one record = one fluid solve)
+    length: float = 100.0  # d: the small box (the paper's: 1000 d)
+
+    @property
+    def forcing(self) -> str:
+        return saturation.square_wave(self.low, self.high, self.half_period, self.cycles, self.start)
+
+    @property
+    def duration(self) -> float:
+        return self.start + 2 * self.half_period * self.cycles
+
+
+#: The campaign. Water: Theta 0.2 <-> 0.4 (both moving in a 100 d box: the quick campaign's
+#: down branch transports to 0.13, a bed at rest starts at 0.2); Eq. 51 gives 1-3 sqrt(d/g),
+#: so a half-period of 25 leaves >= 8 T_sat to relax with the steady column. With inertia
+#: the column's own spin-up over its H ~ 21 d at u_* ~ 0.5 sqrt(gd) (H/u_* ~ 40) sets the
+#: pace, hence 100. Air: Theta 0.05 <-> 0.1 (a bed at rest starts at 0.1, not at 0.05; the
+#: window campaign's runs move at 0.05 from 0.1): Eq. 51 at s = 2000 is ~36 sqrt(d/g) and
+#: H/u_* ~ 1020/10 ~ 100, hence 100 steady and 250 with inertia. ``start``: the transient
+#: from the bed at rest (water ~20, air ~60: the window campaign's start runs).
+CASES = {
+    "water-steady": Case(2.0, 0.2, 0.4, 25.0, 6, 40.0, False, (1, 2, 3, 4), 1),
+    "water-inertia": Case(2.0, 0.2, 0.4, 100.0, 2, 40.0, True, (1, 2, 3, 4), 4),
+    "air-steady": Case(2000.0, 0.05, 0.1, 100.0, 3, 80.0, False, (1, 2, 3), 4),
+    "air-inertia": Case(2000.0, 0.05, 0.1, 250.0, 2, 80.0, True, (1, 2, 3), 10),
+}
+#: The reproduction campaign's friction coefficients and threshold velocity (REPRODUCTION.md,
+#: the quick campaign: 7 Shields numbers per medium in 100 d boxes): mu_d from n (Eq. 39),
+#: mu_s/mu_d and u_d (the slope of u_bar against sqrt(Theta/Theta_d)) from u_bar (Eq. 38), and
+#: Theta_d; T_ex measured at s = 2 (Eq. 54) and the paper's (Fig. 14c). Air has no mu_s/mu_d
+#: there (u_bar is not linear in sqrt(Theta/Theta_d) in saltation, Eq. 45).
+COMMITTED = {2.0: {"mu_d": (1.05, 0.061), "mu_ratio": (3.06, 0.62), "u_d": (1.66, 0.095),
+                   "shields_threshold": (0.133, 0.0099), "exchange_time": (16.7, 3.2)},
+             2000.0: {"mu_d": (0.94, 0.016), "mu_ratio": (math.nan, math.nan), "u_d": (math.nan, math.nan),
+                      "shields_threshold": (0.00655, 0.00026), "exchange_time": (math.nan, math.nan)}}
+PAPER_EXCHANGE_TIME = 70.0  # sqrt(d/g), Fig. 14c
+#: Each plateau is the mean over the last PLATEAU_FRACTION of a half-period.
+PLATEAU_FRACTION = 0.4
+#: The window cut before each step, as a fraction of the half-period (the previous level's
+#: end, which has relaxed); the window after it runs to AFTER_FRACTION of the half-period.
+BEFORE_FRACTION = 0.2
+AFTER_FRACTION = 0.96
+
+
+def run_dir(out: Path, name: str, seed: int) -> Path:
+    return out / f"{name}-s{seed}"
+
+
+def run_args(name: str, seed: int, out: Path) -> list[str]:
+    c = CASES[name]
+    t = f"{c.duration:g}"
+    return ["--density-ratio", f"{c.density_ratio:g}", "--shields", f"{c.high:g}",
+            "--param", f"length={c.length:g}", "--param", f"seed={seed}", "--param", f"forcing={c.forcing}",
+            "--param", f"fluid_inertia={'true' if c.inertia else 'false'}",
+            # the whole schedule, whatever the steadiness test says: no stop before max_time
+            "--max-time", t, "--min-transient", t, "--average-time", t, "--min-average-time", t,
+            "--snapshot-interval", "50", "--out", str(run_dir(out, name, seed))]
+
+
+def run_all(out: Path, jobs: int, only) -> None:
+    out.mkdir(parents=True, exist_ok=True)
+    todo = [(n, s) for n in (only or CASES) for s in CASES[n].seeds
+            if not (run_dir(out, n, s) / "result.h5").exists()]
+
+    def one(item) -> int:
+        n, s = item
+        with open(Path(str(run_dir(out, n, s)) + ".log"), "a") as fh:
+            return subprocess.run(["nice", "sedtrans", "run", "--no-plot", "--no-progress", *run_args(n, s, out)],
+                                  stdout=fh, stderr=subprocess.STDOUT).returncode
+
+    with ThreadPoolExecutor(jobs) as pool:
+        failed = sum(rc != 0 for rc in pool.map(one, todo))
+    if failed:
+        sys.exit(f"{failed} runs failed: see their logs in {out}")
+
+
+def _blocked(x: np.ndarray, block: int, from_end: bool) -> np.ndarray:
+    """Means over consecutive blocks of ``block`` along the last axis, the partial block
+    dropped at the start (``from_end``: blocks aligned on the last element) or the end."""
+    m = (x.shape[-1] // block) * block
+    x = x[..., x.shape[-1] - m:] if from_end else x[..., :m]
+    return x.reshape(*x.shape[:-1], -1, block).mean(axis=-1)
+
+
+def step_rows(name: str, res) -> tuple[dict, list[dict]]:
+    """A run's row of runs.csv and its rows of segments.csv."""
+    from sedtrans.scene import Scene
+    c = CASES[name]
+    ts = res.timeseries
+    t, q = ts["t"], ts["q"]
+    theta = ts["shear_velocity"] ** 2 / (c.density_ratio - 1.0)
+    steps = saturation.schedule_steps(c.forcing, c.high)
+    dt = float(np.median(np.diff(t)))
+    # the schedule as applied: Theta of vector 9 after each step's first solve, against the table
+    applied = [float(np.max(np.abs(theta[(t > ts_ + dt) & (t < ts_ + c.half_period - dt)] / after - 1.0)))
+               for ts_, _, after in steps if ts_ + c.half_period <= t[-1]]
+    area = float(res.attrs["area"])
+    plateau = {c.low: [], c.high: []}
+    for ts_, _, after in steps:
+        t1 = ts_ + c.half_period
+        if t1 <= t[-1] + dt:
+            w = (t >= t1 - PLATEAU_FRACTION * c.half_period) & (t < t1 - 0.5 * dt)
+            n, u = analysis.moving_grains(float(ts["sum_u"][w].mean()), float(ts["sum_u2"][w].mean()), area)
+            plateau[after].append((float(q[w].mean()), n, u))
+    scene = Scene.from_dict(res.scene)
+    height = scene.box_height - float(res.attrs["z_reference"])
+    row = {"case": name, "density_ratio": c.density_ratio, "reynolds": float(res.scene["reynolds"]),
+           "seed": int(res.scene["seed"]), "length": c.length,
+           "inertia": c.inertia, "forcing": c.forcing, "t_end": float(t[-1]), "steps": len(steps),
+           "schedule_max_rel_dev": max(applied) if applied else math.nan, "column_height": height}
+    for label, level in (("low", c.low), ("high", c.high)):
+        v = np.array(plateau[level]) if plateau[level] else np.full((1, 3), math.nan)
+        row[f"shields_{label}"] = level
+        row[f"plateaus_{label}"] = len(plateau[level])
+        for j, f in enumerate(("q", "n", "u_bar")):
+            row[f"{f}_{label}"] = float(np.mean(v[:, j]))
+            row[f"{f}_{label}_err"] = float(np.std(v[:, j], ddof=1) / math.sqrt(len(v))) if len(v) > 1 else math.nan
+    row["git_commit"], row["created"] = res.attrs["git_commit"], res.attrs["created"]
+    rows = []
+    for direction, pick in (("up", lambda a, b: b > a), ("down", lambda a, b: b < a)):
+        times = [ts_ for ts_, a, b in steps if pick(a, b)]
+        lag, seg, kept = saturation.step_segments(t, q, times, BEFORE_FRACTION * c.half_period,
+                                                  AFTER_FRACTION * c.half_period)
+        if not len(seg):
+            continue
+        m0 = int(np.count_nonzero(lag < -0.5 * dt))
+        pre, post = _blocked(seg[:, :m0], c.block, True), _blocked(seg[:, m0:], c.block, False)
+        bl = c.block * dt
+        grid = np.concatenate([-(np.arange(pre.shape[1])[::-1] + 1) * bl, np.arange(post.shape[1]) * bl])
+        grid = grid + 0.5 * (c.block - 1) * dt  # a block's lag is its centre
+        for k, (ts_, values) in enumerate(zip(kept, np.hstack([pre, post]))):
+            rows.append({"case": name, "direction": direction, "seed": row["seed"], "t_step": ts_,
+                         "lag_start": round(float(grid[0]), 6), "lag_step": round(bl, 6),
+                         "q": " ".join(f"{v:.4g}" for v in values)})
+    return row, rows
+
+
+def collect(out: Path, directory: Path) -> None:
+    from sedtrans.results import read_result
+    runs, segs = [], []
+    for name, c in CASES.items():
+        for seed in c.seeds:
+            p = run_dir(out, name, seed) / "result.h5"
+            if p.exists():
+                row, rows = step_rows(name, read_result(p))
+                runs.append(row)
+                segs += rows
+    if not runs:
+        sys.exit(f"no finished run in {out}")
+    commits = sorted({r["git_commit"] for r in runs})
+    write_csv(directory / "runs.csv", runs, f"one row per run; runs at {' '.join(commits)}")
+    write_csv(directory / "segments.csv", segs,
+              "one row per step: q (d sqrt((s-1) g d), Eq. 29) at lags lag_start + i lag_step (sqrt(d/g)) "
+              "from the step; each value the mean of Case.block records")
+
+
+def read_csv(path: Path) -> list[dict]:
+    with open(path) as fh:
+        return list(csv.DictReader(line for line in fh if not line.startswith("#")))
+
+
+def _mean_err(values, errors):
+    """Mean over runs and its error: the spread between them (std/sqrt(n))."""
+    v = np.asarray(values, float)
+    v = v[np.isfinite(v)]
+    return (float(v.mean()), float(v.std(ddof=1) / math.sqrt(len(v)))) if len(v) > 1 else (math.nan, math.nan)
+
+
+def fit(directory: Path) -> list[dict]:
+    """summary.csv from runs.csv and segments.csv of ``directory``."""
+    runs, segs = read_csv(directory / "runs.csv"), read_csv(directory / "segments.csv")
+    out = []
+    for name, c in CASES.items():
+        mine = [r for r in runs if r["case"] == name]
+        if not mine:
+            continue
+        com = COMMITTED[c.density_ratio]
+        # the same runs' plateaus: n and u_bar at the two levels (Eqs. 38-39, two points)
+        lev = {}
+        for label in ("low", "high"):
+            lev[label] = {f: _mean_err([float(r[f"{f}_{label}"]) for r in mine], None) for f in ("q", "n", "u_bar")}
+        fr = analysis.friction_coefficients([c.low, c.high], [lev["low"]["n"][0], lev["high"]["n"][0]],
+                                            [lev["low"]["n"][1], lev["high"]["n"][1]],
+                                            [lev["low"]["u_bar"][0], lev["high"]["u_bar"][0]],
+                                            [lev["low"]["u_bar"][1], lev["high"]["u_bar"][1]], c.density_ratio,
+                                            shields_threshold=com["shields_threshold"][0])
+        u_same = fr.extra["u_fit"]
+        height = float(np.mean([float(r["column_height"]) for r in mine]))
+        reynolds = float(mine[0]["reynolds"])
+        for direction in ("up", "down"):
+            rows = [r for r in segs if r["case"] == name and r["direction"] == direction]
+            if not rows:
+                continue
+            seg = np.array([[float(x) for x in r["q"].split()] for r in rows])
+            lag = float(rows[0]["lag_start"]) + np.arange(seg.shape[1]) * float(rows[0]["lag_step"])
+            f0 = saturation.fit_relaxation(lag, seg)
+            f1 = saturation.fit_relaxation(lag, seg, with_delay=True)
+            final = c.high if direction == "up" else c.low
+            eq51 = saturation.model_saturation_time(com["mu_ratio"][0], com["u_d"][0], c.density_ratio,
+                                                    mu_ratio_err=com["mu_ratio"][1], threshold_velocity_err=com["u_d"][1])
+            eq51_same = saturation.model_saturation_time(u_same["mu_ratio"], u_same["threshold_velocity"],
+                                                         c.density_ratio, mu_ratio_err=u_same.error("mu_ratio"),
+                                                         threshold_velocity_err=u_same.error("threshold_velocity"))
+            mu_d = com["mu_d"][0]
+            out.append({
+                "case": name, "density_ratio": c.density_ratio, "inertia": c.inertia, "direction": direction,
+                "shields_from": c.low if direction == "up" else c.high, "shields_to": final,
+                "repetitions": f0.n_points, "beds": len({r["seed"] for r in rows}),
+                "t_sat": f0["t_sat"], "t_sat_err": f0.error("t_sat"),
+                "q_0": f0["q_0"], "q_0_err": f0.error("q_0"), "q_inf": f0["q_inf"], "q_inf_err": f0.error("q_inf"),
+                "fit_note": f0.reason or "ok",
+                "t_sat_delayed": f1["t_sat"], "t_sat_delayed_err": f1.error("t_sat"),
+                "delay": f1["delay"], "delay_err": f1.error("delay"), "delayed_fit_note": f1.reason or "ok",
+                "eq51_committed": eq51[0], "eq51_committed_err": eq51[1],
+                "eq51_same_runs": eq51_same[0], "eq51_same_runs_err": eq51_same[1],
+                "mu_ratio_same_runs": u_same["mu_ratio"], "u_d_same_runs": u_same["threshold_velocity"],
+                # with u_d of Eq. 36, Eq. 51 depends on mu_d alone (mu_s drops out)
+                "eq51_eq36": analysis.saturation_time(mu_d, mu_d, c.density_ratio),
+                "drag_law": saturation.drag_law_saturation_time(mu_d, c.density_ratio, reynolds),
+                "exchange_time": com["exchange_time"][0], "exchange_time_err": com["exchange_time"][1],
+                "exchange_time_paper": PAPER_EXCHANGE_TIME,
+                "spin_up": height / units.shear_velocity(c.density_ratio, final),
+                "window_after": float(lag[-1]),
+            })
+    write_csv(directory / "summary.csv", out, "per case and direction: T_sat fitted to the mean over the steps "
+              "(jackknife over them), beside the models; times in sqrt(d/g)",
+              {r["git_commit"] for r in runs})
+    return out
+
+
+def write_csv(path: Path, rows: list[dict], what: str, commits=()) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    commits = sorted(set(commits) - {""})
+    with open(path, "w", newline="") as fh:
+        fh.write(f"# tools/tsat.py: {what}; made {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC"
+                 f"{'; runs at ' + ' '.join(commits) if commits else ''}; engine "
+                 f"{os.environ.get('SEDTRANS_LIGGGHTS', 'the build of the tree')}; box 100 d x 1 d\n")
+        wr = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        wr.writeheader()
+        for row in rows:
+            wr.writerow({k: (f"{v:.5g}" if isinstance(v, float) else v) for k, v in row.items()})
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("what", choices=["run", "collect", "fit"])
+    ap.add_argument("--out", type=Path, help="directory of the runs (never committed)")
+    ap.add_argument("--dir", type=Path, default=DEFAULT_DIR, help="the committed tables (default reproduce/tsat)")
+    ap.add_argument("--jobs", type=int, default=2, help="concurrent runs (default 2)")
+    ap.add_argument("--only", nargs="+", choices=sorted(CASES), help="cases to run (default all)")
+    a = ap.parse_args(argv)
+    if a.what in ("run", "collect") and a.out is None:
+        ap.error(f"{a.what} needs --out")
+    if a.what == "run":
+        run_all(a.out, a.jobs, a.only)
+        return
+    if a.what == "collect":
+        collect(a.out, a.dir)
+    for r in fit(a.dir):
+        print(f"{r['case']:14s} {r['direction']:4s} {r['shields_from']:g}->{r['shields_to']:g} "
+              f"reps={r['repetitions']:<3d} T_sat={r['t_sat']:.3g}+-{r['t_sat_err']:.2g} "
+              f"(delayed {r['t_sat_delayed']:.3g}+-{r['t_sat_delayed_err']:.2g}, delay {r['delay']:.2g}) "
+              f"q {r['q_0']:.3g}->{r['q_inf']:.3g}  Eq51 {r['eq51_committed']:.3g}+-{r['eq51_committed_err']:.2g} "
+              f"(same runs {r['eq51_same_runs']:.3g}, Eq36 {r['eq51_eq36']:.3g}, drag law {r['drag_law']:.3g}) "
+              f"H/u* {r['spin_up']:.3g}  [{r['fit_note']}]")
+
+
+if __name__ == "__main__":
+    main()
