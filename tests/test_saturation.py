@@ -148,3 +148,20 @@ def test_drag_law_slip_balances_the_friction_at_its_own_reynolds_number():
     assert cd * v * v == pytest.approx(4 / 3 * mu_d * (s - 1))
     assert saturation.drag_law_saturation_time(mu_d, s, re, CD_INF, RU_C) < analysis.saturation_time(
         mu_d, 6 * mu_d, s, CD_INF) / 2                 # viscous drag relaxes the grains faster
+
+
+@pytest.mark.parametrize("ustar_from, ustar_to", [(0.45, 0.63), (14.1, 10.0)], ids=["up", "down"])
+def test_spin_up_time_of_a_log_profile_is_its_closed_form(ustar_from, ustar_to):
+    kappa, z0, height = 0.4, 0.1, 1000.0
+    z = np.geomspace(z0, height, 20001)
+    u = lambda us: us / kappa * np.log(z / z0)  # noqa: E731
+    t = saturation.spin_up_time(z, np.zeros_like(z), u(ustar_from), u(ustar_to), ustar_from, ustar_to)
+    closed = ((height * (math.log(height / z0) - 1) + z0) / (kappa * (ustar_from + ustar_to)))
+    assert t == pytest.approx(closed, rel=1e-6)
+
+
+def test_spin_up_time_leaves_out_the_grains_share_of_the_volume():
+    z = np.linspace(0, 10, 11)
+    phi = np.where(z < 5, 0.6, 0.0)
+    t = saturation.spin_up_time(z, phi, np.zeros(11), np.ones(11), 0.0, 1.0)
+    assert t == pytest.approx(4 * 0.4 + 0.5 * (0.4 + 1.0) + 5 * 1.0)   # trapezoids of (1 - phi) du

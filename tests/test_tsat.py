@@ -47,7 +47,9 @@ def test_blocks_align_on_the_step():
 def test_every_case_runs_its_whole_schedule():
     for name, c in tsat.CASES.items():
         args = tsat.run_args(name, 1, tsat.Path("/tmp/x"))
-        assert args[args.index("--max-time") + 1] == args[args.index("--min-average-time") + 1] == f"{c.duration:g}"
+        assert args[args.index("--max-time") + 1] == f"{c.duration:g}"
+        assert float(args[args.index("--min-transient") + 1]) + float(args[args.index("--min-average-time") + 1]) \
+            == pytest.approx(c.duration)
         steps = saturation.schedule_steps(c.forcing, c.high)
         assert len(steps) == 2 * c.cycles and steps[-1][0] + c.half_period == pytest.approx(c.duration)
 
@@ -75,7 +77,7 @@ def test_collect_and_fit_recover_a_known_saturation_time(name, tmp_path, monkeyp
         assert r["repetitions"] == c.cycles * len(c.seeds)
         # the block's lag is its centre: a bias of at most half a record
         assert abs(r["t_sat"] - t_sat) < max(3 * r["t_sat_err"], 0.5 * DT), r
-        assert r["spin_up"] == pytest.approx((Scene(density_ratio=c.density_ratio, shields=c.high).box_height - 10.0)
+        assert r["h_over_ustar"] == pytest.approx((Scene(density_ratio=c.density_ratio, shields=c.high).box_height - 10.0)
                                              / units.shear_velocity(c.density_ratio, r["shields_to"]))
     assert (tmp_path / "summary.csv").read_text().startswith("# tools/tsat.py")
     assert math.isfinite(out["up"]["eq51_eq36"])

@@ -22,7 +22,8 @@ averaged in blocks of ``Case.block``). ``fit`` reads only those two files, so th
 is reproducible from the committed data: per case and direction T_sat (without and with a
 delay) beside Eq. 51 (with the reproduction campaign's mu_s/mu_d and u_d, and with the same
 runs' plateaus), Eq. 51 with u_d of Eq. 36, Eq. 50 linearised with the drag law of Eq. 4,
-the exchange time, and the fluid's spin-up scale H/u_*.
+the exchange time, the scale H/u_* and the column's spin-up time from the momentum it
+takes up between the plateaus' profiles (sedtrans.saturation.spin_up_time).
 """
 from __future__ import annotations
 
@@ -71,17 +72,20 @@ class Case:
 
 #: The campaign. Water: Theta 0.2 <-> 0.4 (both moving in a 100 d box: the quick campaign's
 #: down branch transports to 0.13, a bed at rest starts at 0.2); Eq. 51 gives 1-3 sqrt(d/g),
-#: so a half-period of 25 leaves >= 8 T_sat to relax with the steady column. With inertia
-#: the column's own spin-up over its H ~ 21 d at u_* ~ 0.5 sqrt(gd) (H/u_* ~ 40) sets the
-#: pace, hence 100. Air: Theta 0.05 <-> 0.1 (a bed at rest starts at 0.1, not at 0.05; the
-#: window campaign's runs move at 0.05 from 0.1): Eq. 51 at s = 2000 is ~36 sqrt(d/g) and
-#: H/u_* ~ 1020/10 ~ 100, hence 100 steady and 250 with inertia. ``start``: the transient
-#: from the bed at rest (water ~20, air ~60: the window campaign's start runs).
+#: so a half-period of 25 leaves >= 8 T_sat to relax with the steady column. Air: Theta
+#: 0.05 <-> 0.1 (a bed at rest starts at 0.1, not at 0.05; the window campaign's runs move at
+#: 0.05 from 0.1); Eq. 51 at s = 2000 gives ~36, hence 100. With inertia the whole column
+#: must take up the change of momentum, Delta(int u dz) ~ H Delta u_* (ln(H/z0) - 1)/kappa,
+#: at the rate Delta(u_*^2): ~150 sqrt(d/g) in water (H ~ 20 d above the bed) and ~600 in air
+#: (H ~ 1020 d), hence half-periods of 500 and 600 (in air under one spin-up time: the
+#: budget allows no more). ``start``: the transient from the bed at rest (water ~20, air ~60:
+#: the window campaign's start runs). The number of beds is what the budget of the campaign
+#: (about 70 min on 2 cores) allowed.
 CASES = {
-    "water-steady": Case(2.0, 0.2, 0.4, 25.0, 6, 40.0, False, (1, 2, 3, 4), 1),
-    "water-inertia": Case(2.0, 0.2, 0.4, 100.0, 2, 40.0, True, (1, 2, 3, 4), 4),
-    "air-steady": Case(2000.0, 0.05, 0.1, 100.0, 3, 80.0, False, (1, 2, 3), 4),
-    "air-inertia": Case(2000.0, 0.05, 0.1, 250.0, 2, 80.0, True, (1, 2, 3), 10),
+    "water-steady": Case(2.0, 0.2, 0.4, 25.0, 6, 40.0, False, (1, 2, 3, 4, 5, 6), 1),
+    "air-steady": Case(2000.0, 0.05, 0.1, 100.0, 3, 80.0, False, (1, 2, 3, 4), 4),
+    "air-inertia": Case(2000.0, 0.05, 0.1, 600.0, 1, 80.0, True, (1, 2, 3), 20),
+    "water-inertia": Case(2.0, 0.2, 0.4, 500.0, 1, 40.0, True, (1, 2, 3), 16),
 }
 #: The reproduction campaign's friction coefficients and threshold velocity (REPRODUCTION.md,
 #: the quick campaign: 7 Shields numbers per medium in 100 d boxes): mu_d from n (Eq. 39),
@@ -95,8 +99,9 @@ COMMITTED = {2.0: {"mu_d": (1.05, 0.061), "mu_ratio": (3.06, 0.62), "u_d": (1.66
 PAPER_EXCHANGE_TIME = 70.0  # sqrt(d/g), Fig. 14c
 #: Each plateau is the mean over the last PLATEAU_FRACTION of a half-period.
 PLATEAU_FRACTION = 0.4
-#: The window cut before each step, as a fraction of the half-period (the previous level's
-#: end, which has relaxed); the window after it runs to AFTER_FRACTION of the half-period.
+#: The window cut before each step: BEFORE_FRACTION of the half-period (the previous level's
+#: end, which has relaxed), at most half the start (the first step's window then stays in
+#: the start's second half); the window after it runs to AFTER_FRACTION of the half-period.
 BEFORE_FRACTION = 0.2
 AFTER_FRACTION = 0.96
 
@@ -107,12 +112,13 @@ def run_dir(out: Path, name: str, seed: int) -> Path:
 
 def run_args(name: str, seed: int, out: Path) -> list[str]:
     c = CASES[name]
-    t = f"{c.duration:g}"
+    t, rest = f"{c.duration:g}", f"{c.duration - c.start / 2:g}"
     return ["--density-ratio", f"{c.density_ratio:g}", "--shields", f"{c.high:g}",
             "--param", f"length={c.length:g}", "--param", f"seed={seed}", "--param", f"forcing={c.forcing}",
             "--param", f"fluid_inertia={'true' if c.inertia else 'false'}",
             # the whole schedule, whatever the steadiness test says: no stop before max_time
-            "--max-time", t, "--min-transient", t, "--average-time", t, "--min-average-time", t,
+            "--max-time", t, "--min-transient", f"{c.start / 2:g}", "--average-time", rest,
+            "--min-average-time", rest,
             "--snapshot-interval", "50", "--out", str(run_dir(out, name, seed))]
 
 
@@ -141,6 +147,17 @@ def _blocked(x: np.ndarray, block: int, from_end: bool) -> np.ndarray:
     return x.reshape(*x.shape[:-1], -1, block).mean(axis=-1)
 
 
+def fluid_profiles(run: Path, timestep: float):
+    """The fluid profile records of a run directory's segments (every profile interval):
+    times (sqrt(d/g)), node heights (d), u (sqrt(g d)) and phi; None when it has none."""
+    parts = [np.load(p) for p in sorted(Path(run).glob("segments/*/data.npz"))]
+    parts = [d for d in parts if "fl_steps" in d.files and len(d["fl_steps"])]
+    if not parts:
+        return None
+    t = np.concatenate([d["fl_steps"] for d in parts]) * timestep
+    return t, parts[0]["fl_z"][0], np.vstack([d["fl_u"] for d in parts]), np.vstack([d["fl_phi"] for d in parts])
+
+
 def step_rows(name: str, res) -> tuple[dict, list[dict]]:
     """A run's row of runs.csv and its rows of segments.csv."""
     from sedtrans.scene import Scene
@@ -154,13 +171,21 @@ def step_rows(name: str, res) -> tuple[dict, list[dict]]:
     applied = [float(np.max(np.abs(theta[(t > ts_ + dt) & (t < ts_ + c.half_period - dt)] / after - 1.0)))
                for ts_, _, after in steps if ts_ + c.half_period <= t[-1]]
     area = float(res.attrs["area"])
+    path = getattr(res, "path", None)
+    fluid = fluid_profiles(path.parent, float(res.attrs["timestep"])) if path is not None else None
     plateau = {c.low: [], c.high: []}
+    profile = {c.low: [], c.high: []}
     for ts_, _, after in steps:
         t1 = ts_ + c.half_period
         if t1 <= t[-1] + dt:
-            w = (t >= t1 - PLATEAU_FRACTION * c.half_period) & (t < t1 - 0.5 * dt)
+            t0 = t1 - PLATEAU_FRACTION * c.half_period
+            w = (t >= t0) & (t < t1 - 0.5 * dt)
             n, u = analysis.moving_grains(float(ts["sum_u"][w].mean()), float(ts["sum_u2"][w].mean()), area)
             plateau[after].append((float(q[w].mean()), n, u))
+            if fluid is not None:
+                fw = (fluid[0] >= t0) & (fluid[0] < t1)
+                if fw.any():
+                    profile[after].append((fluid[2][fw].mean(axis=0), fluid[3][fw].mean(axis=0)))
     scene = Scene.from_dict(res.scene)
     height = scene.box_height - float(res.attrs["z_reference"])
     row = {"case": name, "density_ratio": c.density_ratio, "reynolds": float(res.scene["reynolds"]),
@@ -174,11 +199,20 @@ def step_rows(name: str, res) -> tuple[dict, list[dict]]:
         for j, f in enumerate(("q", "n", "u_bar")):
             row[f"{f}_{label}"] = float(np.mean(v[:, j]))
             row[f"{f}_{label}_err"] = float(np.std(v[:, j], ddof=1) / math.sqrt(len(v))) if len(v) > 1 else math.nan
+    # the fluid's spin-up time from the plateaus' mean profiles (sedtrans.saturation.spin_up_time)
+    if profile[c.low] and profile[c.high]:
+        u_lo, u_hi = (np.mean([p[0] for p in profile[lv]], axis=0) for lv in (c.low, c.high))
+        phi = np.mean([p[1] for lv in (c.low, c.high) for p in profile[lv]], axis=0)
+        row["spin_up"] = saturation.spin_up_time(fluid[1], phi, u_lo, u_hi,
+                                                 units.shear_velocity(c.density_ratio, c.low),
+                                                 units.shear_velocity(c.density_ratio, c.high))
+    else:
+        row["spin_up"] = math.nan
     row["git_commit"], row["created"] = res.attrs["git_commit"], res.attrs["created"]
     rows = []
     for direction, pick in (("up", lambda a, b: b > a), ("down", lambda a, b: b < a)):
         times = [ts_ for ts_, a, b in steps if pick(a, b)]
-        lag, seg, kept = saturation.step_segments(t, q, times, BEFORE_FRACTION * c.half_period,
+        lag, seg, kept = saturation.step_segments(t, q, times, min(BEFORE_FRACTION * c.half_period, c.start / 2),
                                                   AFTER_FRACTION * c.half_period)
         if not len(seg):
             continue
@@ -278,7 +312,10 @@ def fit(directory: Path) -> list[dict]:
                 "drag_law": saturation.drag_law_saturation_time(mu_d, c.density_ratio, reynolds),
                 "exchange_time": com["exchange_time"][0], "exchange_time_err": com["exchange_time"][1],
                 "exchange_time_paper": PAPER_EXCHANGE_TIME,
-                "spin_up": height / units.shear_velocity(c.density_ratio, final),
+                "h_over_ustar": height / units.shear_velocity(c.density_ratio, final),
+                # the column's spin-up from the plateaus' profiles, mean over the runs
+                "spin_up": float(np.nanmean([float(r["spin_up"]) for r in mine]))
+                if any(math.isfinite(float(r["spin_up"])) for r in mine) else math.nan,
                 "window_after": float(lag[-1]),
             })
     write_csv(directory / "summary.csv", out, "per case and direction: T_sat fitted to the mean over the steps "
@@ -321,7 +358,7 @@ def main(argv=None) -> None:
               f"(delayed {r['t_sat_delayed']:.3g}+-{r['t_sat_delayed_err']:.2g}, delay {r['delay']:.2g}) "
               f"q {r['q_0']:.3g}->{r['q_inf']:.3g}  Eq51 {r['eq51_committed']:.3g}+-{r['eq51_committed_err']:.2g} "
               f"(same runs {r['eq51_same_runs']:.3g}, Eq36 {r['eq51_eq36']:.3g}, drag law {r['drag_law']:.3g}) "
-              f"H/u* {r['spin_up']:.3g}  [{r['fit_note']}]")
+              f"H/u* {r['h_over_ustar']:.3g} spin-up {r['spin_up']:.3g}  [{r['fit_note']}]")
 
 
 if __name__ == "__main__":

@@ -13,7 +13,8 @@ is fitted to the mean (:func:`fit_relaxation`), with its error from the spread b
 repetitions (a jackknife over them).  Beside it, the model's value: Eq. 51 with the
 measured friction coefficients and threshold velocity (:func:`model_saturation_time`), and
 Eq. 50 linearised with the drag law of Eq. 4 instead of C_d^∞ alone
-(:func:`drag_law_saturation_time`).  Pure functions: arrays in, numbers out; code units
+(:func:`drag_law_saturation_time`), and the fluid's own spin-up time when the column has
+its inertia (:func:`spin_up_time`).  Pure functions: arrays in, numbers out; code units
 (times in √(d/g), q in d √((s−1) g d) as q_sat of Eq. 29).
 """
 from __future__ import annotations
@@ -28,7 +29,7 @@ from .analysis import Fit, failed_fit
 
 __all__ = ["FORM", "MIN_REPETITIONS", "MAX_RELATIVE_ERROR", "MIN_WINDOW_TIMES", "relaxation", "square_wave",
            "schedule_steps", "step_segments", "fit_relaxation", "model_saturation_time", "slip_velocity",
-           "drag_law_saturation_time"]
+           "drag_law_saturation_time", "spin_up_time"]
 
 FORM = "q = q_inf + (q_0 - q_inf) exp(-(t - t_0 - delay)/T_sat), q_0 before t_0 + delay"
 #: A jackknife over fewer repetitions than this has no spread worth the name.
@@ -320,3 +321,39 @@ def drag_law_saturation_time(mu_d: float, density_ratio: float, reynolds: float,
     cd = (a + b / math.sqrt(v)) ** 2
     factor = (a + 0.5 * b / math.sqrt(v)) / (a + b / math.sqrt(v))
     return 2.0 * density_ratio / (3.0 * cd * v * factor)
+
+
+def spin_up_time(z, phi, u_from, u_to, ustar_from: float, ustar_to: float) -> float:
+    """The fluid column's spin-up time after a step of u_*, from its two steady profiles; √(d/g).
+
+    Parameters
+    ----------
+    z : array (m,)
+        Heights of the profile nodes (d), increasing, from inside the bed to the top.
+    phi : array (m,)
+        Volume fraction φ (the bed's; taken the same before and after).
+    u_from, u_to : array (m,)
+        The steady fluid velocity before and after the step (√(gd)).
+    ustar_from, ustar_to : float
+        u_* before and after (√(gd)).
+
+    Notes
+    -----
+    With its inertia the column obeys d/dt ∫ρ_f(1 − φ)u dz = ρ_f u_*² − τ^f(zlo) − Σf_p/A
+    (Eq. 7 integrated over the column).  After a step of u_* the right side jumps by
+    ρ_f Δ(u_*²) and relaxes to 0 while the column takes up ΔP = ρ_f ∫(1 − φ)(u_to − u_from) dz;
+    if it relaxes as exp(−t/T), its integral is ρ_f Δ(u_*²) T, so
+
+        T = ∫(1 − φ)(u_to − u_from) dz / (u_*,to² − u_*,from²)
+
+    (trapezoidal rule on the nodes).  For a log profile u = (u_*/κ) ln(z/z0) over a
+    height H this is H (ln(H/z0) − 1)/(κ (u_*,from + u_*,to)): the time is set by the
+    column's height and its whole velocity, not by the grains.  Without inertia (the
+    paper's steady column) the fluid follows u_* at once.
+    """
+    z, phi, du = (np.asarray(a, float) for a in (z, phi, np.asarray(u_to, float) - np.asarray(u_from, float)))
+    dq = ustar_to ** 2 - ustar_from ** 2
+    if dq == 0.0:
+        return math.nan
+    f = (1.0 - phi) * du
+    return float(np.sum(0.5 * (f[1:] + f[:-1]) * np.diff(z)) / dq)
