@@ -32,7 +32,8 @@ def fake_run(name: str, seed: int, t_sat: float, rng) -> SimpleNamespace:
     ustar = np.sqrt(theta * (c.density_ratio - 1.0))
     n_grains = np.where(theta == c.high, 20.0, 10.0)    # sum_u = n A u, sum_u2 = n A u^2 (Eqs. 32-33)
     scene = Scene(density_ratio=c.density_ratio, shields=c.high, length=c.length, seed=seed).to_dict()
-    return SimpleNamespace(timeseries={"t": t, "q": q, "shear_velocity": ustar, "sum_u": n_grains * 2.0,
+    height = Scene(density_ratio=c.density_ratio, shields=c.high).box_height - 10.0
+    return SimpleNamespace(profiles={"z": np.linspace(-4.0, height, 50)}, timeseries={"t": t, "q": q, "shear_velocity": ustar, "sum_u": n_grains * 2.0,
                                        "sum_u2": n_grains * 4.0},
                            attrs={"area": 100.0, "z_reference": 10.0, "git_commit": "abc1234", "created": "now"},
                            scene=scene)

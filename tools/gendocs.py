@@ -416,6 +416,37 @@ def demo_summary() -> str:
 SUMMARIES = {"default-runs": default_runs_summary, "demo": demo_summary}
 
 
+# ----------------------------------------------------------------------------- the saturation time
+
+TSAT_CSV = ROOT / "reproduce" / "tsat" / "summary.csv"
+
+
+def _pm(row: dict, name: str, digits: int = 2) -> str:
+    v, e = _f(row, name), _f(row, name + "_err")
+    if not math.isfinite(v):
+        return "–"
+    return f"{v:.{digits}g}" + (f" ± {e:.2g}" if math.isfinite(e) else "")
+
+
+def tsat_table() -> str:
+    """The measured saturation times (tools/tsat.py fit) beside the models and T_ex."""
+    with TSAT_CSV.open(newline="") as f:
+        rows = list(csv.DictReader(line for line in f if not line.startswith("#")))
+    out = []
+    for r in rows:
+        note = r["fit_note"]
+        t = _pm(r, "t_sat", 3) + ("" if note == "ok" else f" ({note.split(':')[0]})")
+        out.append([f"s = {number(float(r['density_ratio']))}", "inertia" if r["inertia"] == "True" else "steady",
+                    f"{number(float(r['shields_from']))} → {number(float(r['shields_to']))}",
+                    f"{r['repetitions']} ({r['beds']} beds)", t, _pm(r, "t_sat_delayed", 3) + f", δ = {_pm(r, 'delay')}",
+                    _pm(r, "eq51_committed"), f"{_f(r, 'eq51_eq36'):.3g}", f"{_f(r, 'drag_law'):.2g}",
+                    f"{_f(r, 'spin_up'):.3g}", _pm(r, "exchange_time", 3)])
+    link = os.path.relpath(TSAT_CSV, ROOT / "docs")
+    return (markdown(["medium", "column", "Θ", "steps", "T_sat", "with a delay δ", "Eq. 51 (μ_s/μ_d, u_d of Eq. 38)",
+                      "Eq. 51 (u_d of Eq. 36)", "Eq. 50, drag of Eq. 4", "spin-up", "T_ex (ours; paper 70)"], out)
+            + f"\n\nTimes in √(d/g); data: [{link}]({link}), made by `python tools/tsat.py fit`.")
+
+
 # ----------------------------------------------------------------------------- the renderer
 
 SOURCES = {
@@ -428,6 +459,7 @@ SOURCES = {
     "docs/stress.csv counts": lambda doc_dir: stress_counts(),
     "docs/stress.csv flagged": lambda doc_dir: stress_flagged(),
     "docs/stress.csv findings": lambda doc_dir: stress_findings(),
+    "reproduce/tsat/summary.csv": lambda doc_dir: tsat_table(),
 }
 
 

@@ -17,10 +17,11 @@ over the repetitions as its error (sedtrans.saturation.fit_relaxation).
 
 ``collect`` writes the committed tables from the run directories (never committed):
 ``runs.csv`` (one row per run: the schedule as applied, and the plateaus of q, n and u_bar at
-each level) and ``segments.csv`` (one row per step: its flux on a grid of lags, records
-averaged in blocks of ``Case.block``). ``fit`` reads only those two files, so the summary
+each level) and ``segments.csv`` (one row per step: its flux q, and n and u_bar of Eqs. 32-33
+from each record's sums, on a grid of lags, records averaged in blocks of ``Case.block``). ``fit`` reads only those two files, so the summary
 is reproducible from the committed data: per case and direction T_sat (without and with a
-delay) beside Eq. 51 (with the reproduction campaign's mu_s/mu_d and u_d, and with the same
+delay), the relaxation times of n and of u_bar apart (erosion/deposition against the grains'
+acceleration, Sec. V.A), beside Eq. 51 (with the reproduction campaign's mu_s/mu_d and u_d, and with the same
 runs' plateaus), Eq. 51 with u_d of Eq. 36, Eq. 50 linearised with the drag law of Eq. 4,
 the exchange time, the scale H/u_* and the column's spin-up time from the momentum it
 takes up between the plateaus' profiles (sedtrans.saturation.spin_up_time).
@@ -58,7 +59,7 @@ class Case:
     start: float  # sqrt(d/g) at ``high`` from the bed at rest, before the first step
     inertia: bool  # Numerics.fluid_inertia
     seeds: tuple
-    block: int  # records averaged per lag in segments.csv (one record = one fluid solve)
+    block: int  # records averaged per lag in segments.csv (one record = one fluid solve): ~80 lags a step
     length: float = 100.0  # d: the small box (the paper's: 1000 d)
 
     @property
@@ -82,10 +83,13 @@ class Case:
 #: the window campaign's start runs). The number of beds is what the budget of the campaign
 #: (about 70 min on 2 cores) allowed.
 CASES = {
-    "water-steady": Case(2.0, 0.2, 0.4, 25.0, 6, 40.0, False, (1, 2, 3, 4, 5, 6), 1),
-    "air-steady": Case(2000.0, 0.05, 0.1, 100.0, 3, 80.0, False, (1, 2, 3, 4), 4),
-    "air-inertia": Case(2000.0, 0.05, 0.1, 600.0, 1, 80.0, True, (1, 2, 3), 20),
-    "water-inertia": Case(2.0, 0.2, 0.4, 500.0, 1, 40.0, True, (1, 2, 3), 16),
+    "water-steady": Case(2.0, 0.2, 0.4, 25.0, 6, 40.0, False, (1, 2, 3, 4, 5, 6), 2),
+    # the first four beds of water-steady: q relaxes over ~7 (down) and ~12 sqrt(d/g) (up), u_bar
+    # over 3-4 (Eq. 51's 2-3), n over >~ 30, not resolved in 25: a half-period of 100 for n
+    "water-steady-long": Case(2.0, 0.2, 0.4, 100.0, 3, 40.0, False, (11, 12, 13, 14), 8),
+    "air-steady": Case(2000.0, 0.05, 0.1, 100.0, 3, 80.0, False, (1, 2, 3, 4), 8),
+    "air-inertia": Case(2000.0, 0.05, 0.1, 600.0, 1, 80.0, True, (1, 2, 3), 40),
+    "water-inertia": Case(2.0, 0.2, 0.4, 500.0, 1, 40.0, True, (1, 2, 3), 32),
 }
 #: The reproduction campaign's friction coefficients and threshold velocity (REPRODUCTION.md,
 #: the quick campaign: 7 Shields numbers per medium in 100 d boxes): mu_d from n (Eq. 39),
@@ -160,7 +164,6 @@ def fluid_profiles(run: Path, timestep: float):
 
 def step_rows(name: str, res) -> tuple[dict, list[dict]]:
     """A run's row of runs.csv and its rows of segments.csv."""
-    from sedtrans.scene import Scene
     c = CASES[name]
     ts = res.timeseries
     t, q = ts["t"], ts["q"]
@@ -186,8 +189,7 @@ def step_rows(name: str, res) -> tuple[dict, list[dict]]:
                 fw = (fluid[0] >= t0) & (fluid[0] < t1)
                 if fw.any():
                     profile[after].append((fluid[2][fw].mean(axis=0), fluid[3][fw].mean(axis=0)))
-    scene = Scene.from_dict(res.scene)
-    height = scene.box_height - float(res.attrs["z_reference"])
+    height = float(res.profiles["z"][-1])  # the column's top above the bed surface (profiles: z from it)
     row = {"case": name, "density_ratio": c.density_ratio, "reynolds": float(res.scene["reynolds"]),
            "seed": int(res.scene["seed"]), "length": c.length,
            "inertia": c.inertia, "forcing": c.forcing, "t_end": float(t[-1]), "steps": len(steps),
@@ -209,22 +211,29 @@ def step_rows(name: str, res) -> tuple[dict, list[dict]]:
     else:
         row["spin_up"] = math.nan
     row["git_commit"], row["created"] = res.attrs["git_commit"], res.attrs["created"]
+    # n and u_bar of Eqs. 32-33 from each record's sums (one record, not a time average)
+    s1, s2 = ts["sum_u"], ts["sum_u2"]
+    ok = (s2 > 0) & (s1 != 0)
+    series = {"q": q, "n": np.where(ok, s1 ** 2 / (area * np.where(ok, s2, 1.0)), 0.0),
+              "u_bar": np.where(ok, s2 / np.where(ok, s1, 1.0), 0.0)}
     rows = []
     for direction, pick in (("up", lambda a, b: b > a), ("down", lambda a, b: b < a)):
         times = [ts_ for ts_, a, b in steps if pick(a, b)]
-        lag, seg, kept = saturation.step_segments(t, q, times, min(BEFORE_FRACTION * c.half_period, c.start / 2),
-                                                  AFTER_FRACTION * c.half_period)
-        if not len(seg):
+        window = (min(BEFORE_FRACTION * c.half_period, c.start / 2), AFTER_FRACTION * c.half_period)
+        cut = {f: saturation.step_segments(t, x, times, *window) for f, x in series.items()}
+        lag, _, kept = cut["q"]
+        if not kept:
             continue
         m0 = int(np.count_nonzero(lag < -0.5 * dt))
-        pre, post = _blocked(seg[:, :m0], c.block, True), _blocked(seg[:, m0:], c.block, False)
+        blocked = {f: np.hstack([_blocked(seg[:, :m0], c.block, True), _blocked(seg[:, m0:], c.block, False)])
+                   for f, (_, seg, _) in cut.items()}
+        n_pre = _blocked(cut["q"][1][:, :m0], c.block, True).shape[1]
         bl = c.block * dt
-        grid = np.concatenate([-(np.arange(pre.shape[1])[::-1] + 1) * bl, np.arange(post.shape[1]) * bl])
-        grid = grid + 0.5 * (c.block - 1) * dt  # a block's lag is its centre
-        for k, (ts_, values) in enumerate(zip(kept, np.hstack([pre, post]))):
+        first = -n_pre * bl + 0.5 * (c.block - 1) * dt  # a block's lag is its centre
+        for k, ts_ in enumerate(kept):
             rows.append({"case": name, "direction": direction, "seed": row["seed"], "t_step": ts_,
-                         "lag_start": round(float(grid[0]), 6), "lag_step": round(bl, 6),
-                         "q": " ".join(f"{v:.4g}" for v in values)})
+                         "lag_start": round(float(first), 6), "lag_step": round(bl, 6),
+                         **{f: " ".join(f"{v:.3g}" for v in blocked[f][k]) for f in series}})
     return row, rows
 
 
@@ -243,8 +252,9 @@ def collect(out: Path, directory: Path) -> None:
     commits = sorted({r["git_commit"] for r in runs})
     write_csv(directory / "runs.csv", runs, f"one row per run; runs at {' '.join(commits)}")
     write_csv(directory / "segments.csv", segs,
-              "one row per step: q (d sqrt((s-1) g d), Eq. 29) at lags lag_start + i lag_step (sqrt(d/g)) "
-              "from the step; each value the mean of Case.block records")
+              "one row per step: q (d sqrt((s-1) g d), Eq. 29), n (1/d^2) and u_bar (sqrt(g d)) of Eqs. 32-33 "
+              "from each record's sums, at lags lag_start + i lag_step (sqrt(d/g)) from the step; each value "
+              "the mean of Case.block records")
 
 
 def read_csv(path: Path) -> list[dict]:
@@ -284,10 +294,11 @@ def fit(directory: Path) -> list[dict]:
             rows = [r for r in segs if r["case"] == name and r["direction"] == direction]
             if not rows:
                 continue
-            seg = np.array([[float(x) for x in r["q"].split()] for r in rows])
-            lag = float(rows[0]["lag_start"]) + np.arange(seg.shape[1]) * float(rows[0]["lag_step"])
-            f0 = saturation.fit_relaxation(lag, seg)
-            f1 = saturation.fit_relaxation(lag, seg, with_delay=True)
+            seg = {f: np.array([[float(x) for x in r[f].split()] for r in rows]) for f in ("q", "n", "u_bar")}
+            lag = float(rows[0]["lag_start"]) + np.arange(seg["q"].shape[1]) * float(rows[0]["lag_step"])
+            f0 = saturation.fit_relaxation(lag, seg["q"])
+            f1 = saturation.fit_relaxation(lag, seg["q"], with_delay=True)
+            fn, fu = (saturation.fit_relaxation(lag, seg[f]) for f in ("n", "u_bar"))
             final = c.high if direction == "up" else c.low
             eq51 = saturation.model_saturation_time(com["mu_ratio"][0], com["u_d"][0], c.density_ratio,
                                                     mu_ratio_err=com["mu_ratio"][1], threshold_velocity_err=com["u_d"][1])
@@ -302,6 +313,10 @@ def fit(directory: Path) -> list[dict]:
                 "t_sat": f0["t_sat"], "t_sat_err": f0.error("t_sat"),
                 "q_0": f0["q_0"], "q_0_err": f0.error("q_0"), "q_inf": f0["q_inf"], "q_inf_err": f0.error("q_inf"),
                 "fit_note": f0.reason or "ok",
+                "t_n": fn["t_sat"], "t_n_err": fn.error("t_sat"), "n_0": fn["q_0"], "n_inf": fn["q_inf"],
+                "n_fit_note": fn.reason or "ok",
+                "t_u": fu["t_sat"], "t_u_err": fu.error("t_sat"), "u_0": fu["q_0"], "u_inf": fu["q_inf"],
+                "u_fit_note": fu.reason or "ok",
                 "t_sat_delayed": f1["t_sat"], "t_sat_delayed_err": f1.error("t_sat"),
                 "delay": f1["delay"], "delay_err": f1.error("delay"), "delayed_fit_note": f1.reason or "ok",
                 "eq51_committed": eq51[0], "eq51_committed_err": eq51[1],
@@ -356,7 +371,8 @@ def main(argv=None) -> None:
         print(f"{r['case']:14s} {r['direction']:4s} {r['shields_from']:g}->{r['shields_to']:g} "
               f"reps={r['repetitions']:<3d} T_sat={r['t_sat']:.3g}+-{r['t_sat_err']:.2g} "
               f"(delayed {r['t_sat_delayed']:.3g}+-{r['t_sat_delayed_err']:.2g}, delay {r['delay']:.2g}) "
-              f"q {r['q_0']:.3g}->{r['q_inf']:.3g}  Eq51 {r['eq51_committed']:.3g}+-{r['eq51_committed_err']:.2g} "
+              f"q {r['q_0']:.3g}->{r['q_inf']:.3g} T_n={r['t_n']:.3g}+-{r['t_n_err']:.2g} "
+              f"T_u={r['t_u']:.3g}+-{r['t_u_err']:.2g}  Eq51 {r['eq51_committed']:.3g}+-{r['eq51_committed_err']:.2g} "
               f"(same runs {r['eq51_same_runs']:.3g}, Eq36 {r['eq51_eq36']:.3g}, drag law {r['drag_law']:.3g}) "
               f"H/u* {r['h_over_ustar']:.3g} spin-up {r['spin_up']:.3g}  [{r['fit_note']}]")
 
