@@ -18,6 +18,7 @@ and SOURCE says what it is made from (the keys of :data:`SOURCES`, or a data fil
   (``RANS_COLUMN_REAL_PARAMS``, ``RANS_COLUMN_FIX_DEFAULTS``), so no build is needed;
 - ``sedtrans.scene.SUPPORTED_RANGE``: the supported range :meth:`Scene.validate` warns outside;
 - ``docs/stress.csv counts`` and ``docs/stress.csv flagged``: the committed stability map;
+- ``reproduce/tsat/summary.csv``: the measured saturation times (``tools/tsat.py fit``);
 - ``bench/results/NAME.json``: a measured table in the benchmark schema (name, title,
   command, commit, date, machine, columns, rows, notes), and ``bench/results/NAME.json
   summary`` for the one-line summaries of :data:`SUMMARIES`.

@@ -88,6 +88,9 @@ CASES = {
     # over 3-4 (Eq. 51's 2-3), n over >~ 30, not resolved in 25: a half-period of 100 for n
     "water-steady-long": Case(2.0, 0.2, 0.4, 100.0, 3, 40.0, False, (11, 12, 13, 14), 8),
     "air-steady": Case(2000.0, 0.05, 0.1, 100.0, 3, 80.0, False, (1, 2, 3, 4), 8),
+    # the first two beds of air-steady: q relaxes over 30-50 sqrt(d/g), n over >~ 100, not
+    # resolved in 100: a half-period of 300
+    "air-steady-long": Case(2000.0, 0.05, 0.1, 300.0, 2, 80.0, False, (11, 12, 13), 24),
     "air-inertia": Case(2000.0, 0.05, 0.1, 600.0, 1, 80.0, True, (1, 2, 3), 40),
     "water-inertia": Case(2.0, 0.2, 0.4, 500.0, 1, 40.0, True, (1, 2, 3), 32),
 }
