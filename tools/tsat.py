@@ -14,6 +14,7 @@ over the repetitions as its error (sedtrans.saturation.fit_relaxation).
     python tools/tsat.py run --out DIR [--jobs 2] [--only CASE ...]   # resumable
     python tools/tsat.py collect --out DIR [--dir reproduce/tsat]   # runs.csv, segments.csv
     python tools/tsat.py fit [--dir reproduce/tsat]                 # summary.csv from those
+    python tools/tsat.py plot [--dir reproduce/tsat]                # relaxation.png from segments.csv
 
 ``collect`` writes the committed tables from the run directories (never committed):
 ``runs.csv`` (one row per run: the schedule as applied, and the plateaus of q, n and u_bar at
@@ -104,6 +105,9 @@ COMMITTED = {2.0: {"mu_d": (1.05, 0.061), "mu_ratio": (3.06, 0.62), "u_d": (1.66
              2000.0: {"mu_d": (0.94, 0.016), "mu_ratio": (math.nan, math.nan), "u_d": (math.nan, math.nan),
                       "shields_threshold": (0.00655, 0.00026), "exchange_time": (math.nan, math.nan)}}
 PAPER_EXCHANGE_TIME = 70.0  # sqrt(d/g), Fig. 14c
+#: From this density ratio on, saltation: no bed-load model (Eq. 51) from the same runs (the
+#: paper: bed-load properties for s <~ 10, Sec. VI).
+SALTATION = 10.0
 #: Each plateau is the mean over the last PLATEAU_FRACTION of a half-period.
 PLATEAU_FRACTION = 0.4
 #: The window cut before each step: BEFORE_FRACTION of the half-period (the previous level's
@@ -305,9 +309,12 @@ def fit(directory: Path) -> list[dict]:
             final = c.high if direction == "up" else c.low
             eq51 = saturation.model_saturation_time(com["mu_ratio"][0], com["u_d"][0], c.density_ratio,
                                                     mu_ratio_err=com["mu_ratio"][1], threshold_velocity_err=com["u_d"][1])
-            eq51_same = saturation.model_saturation_time(u_same["mu_ratio"], u_same["threshold_velocity"],
-                                                         c.density_ratio, mu_ratio_err=u_same.error("mu_ratio"),
-                                                         threshold_velocity_err=u_same.error("threshold_velocity"))
+            # Eq. 51 is the bed-load model's: in saltation u_bar is not linear in sqrt(Theta/Theta_d)
+            # (Eq. 45) and the two-point mu_s/mu_d means nothing
+            eq51_same = saturation.model_saturation_time(
+                u_same["mu_ratio"], u_same["threshold_velocity"], c.density_ratio, mu_ratio_err=u_same.error("mu_ratio"),
+                threshold_velocity_err=u_same.error("threshold_velocity")) \
+                if c.density_ratio < SALTATION else (math.nan, math.nan)
             mu_d = com["mu_d"][0]
             out.append({
                 "case": name, "density_ratio": c.density_ratio, "inertia": c.inertia, "direction": direction,
@@ -324,7 +331,8 @@ def fit(directory: Path) -> list[dict]:
                 "delay": f1["delay"], "delay_err": f1.error("delay"), "delayed_fit_note": f1.reason or "ok",
                 "eq51_committed": eq51[0], "eq51_committed_err": eq51[1],
                 "eq51_same_runs": eq51_same[0], "eq51_same_runs_err": eq51_same[1],
-                "mu_ratio_same_runs": u_same["mu_ratio"], "u_d_same_runs": u_same["threshold_velocity"],
+                "mu_ratio_same_runs": u_same["mu_ratio"] if c.density_ratio < SALTATION else math.nan,
+                "u_d_same_runs": u_same["threshold_velocity"] if c.density_ratio < SALTATION else math.nan,
                 # with u_d of Eq. 36, Eq. 51 depends on mu_d alone (mu_s drops out)
                 "eq51_eq36": analysis.saturation_time(mu_d, mu_d, c.density_ratio),
                 "drag_law": saturation.drag_law_saturation_time(mu_d, c.density_ratio, reynolds),
@@ -339,6 +347,44 @@ def fit(directory: Path) -> list[dict]:
     write_csv(directory / "summary.csv", out, "per case and direction: T_sat fitted to the mean over the steps "
               "(jackknife over them), beside the models; times in sqrt(d/g)",
               {r["git_commit"] for r in runs})
+    return out
+
+
+def plot(directory: Path) -> Path:
+    """relaxation.png: per case, the mean q, n and u_bar after the steps, each scaled from its
+    fitted start (0) to its fitted end (1), up steps solid, down steps dashed."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    segs = read_csv(directory / "segments.csv")
+    names = [n for n in CASES if any(r["case"] == n for r in segs)]
+    fig, axes = plt.subplots(2, math.ceil(len(names) / 2), figsize=(4 * math.ceil(len(names) / 2), 6.5),
+                             squeeze=False)
+    for ax, name in zip(axes.T.flat, names):
+        for direction, style in (("up", "-"), ("down", "--")):
+            rows = [r for r in segs if r["case"] == name and r["direction"] == direction]
+            if not rows:
+                continue
+            for f, color in (("q", "k"), ("n", "tab:blue"), ("u_bar", "tab:red")):
+                seg = np.array([[float(x) for x in r[f].split()] for r in rows])
+                lag = float(rows[0]["lag_start"]) + np.arange(seg.shape[1]) * float(rows[0]["lag_step"])
+                fit_ = saturation.fit_relaxation(lag, seg)
+                if not math.isfinite(fit_["t_sat"]):
+                    continue
+                ax.plot(lag, (seg.mean(axis=0) - fit_["q_0"]) / (fit_["q_inf"] - fit_["q_0"]), style, color=color,
+                        lw=1, label=f"{f} {direction}: {fit_['t_sat']:.3g}")
+        ax.axhline(1 - math.exp(-1), color="0.7", lw=0.5)
+        ax.set_ylim(-0.3, 1.3)
+        ax.set_title(name, fontsize=9)
+        ax.set_xlabel("t - t_0 (sqrt(d/g))", fontsize=8)
+        ax.legend(fontsize=6, loc="lower right")
+    for ax in axes.flat[len(names):]:
+        ax.set_visible(False)
+    fig.suptitle("mean over the steps, 0 at the fit's start, 1 at its end; legend: the fitted time (sqrt(d/g))",
+                 fontsize=8)
+    fig.tight_layout()
+    out = directory / "relaxation.png"
+    fig.savefig(out, dpi=80)
     return out
 
 
@@ -357,7 +403,7 @@ def write_csv(path: Path, rows: list[dict], what: str, commits=()) -> None:
 
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("what", choices=["run", "collect", "fit"])
+    ap.add_argument("what", choices=["run", "collect", "fit", "plot"])
     ap.add_argument("--out", type=Path, help="directory of the runs (never committed)")
     ap.add_argument("--dir", type=Path, default=DEFAULT_DIR, help="the committed tables (default reproduce/tsat)")
     ap.add_argument("--jobs", type=int, default=2, help="concurrent runs (default 2)")
@@ -367,6 +413,9 @@ def main(argv=None) -> None:
         ap.error(f"{a.what} needs --out")
     if a.what == "run":
         run_all(a.out, a.jobs, a.only)
+        return
+    if a.what == "plot":
+        print(plot(a.dir))
         return
     if a.what == "collect":
         collect(a.out, a.dir)
