@@ -426,7 +426,19 @@ def _pm(row: dict, name: str, digits: int = 2) -> str:
     v, e = _f(row, name), _f(row, name + "_err")
     if not math.isfinite(v):
         return "–"
+    v = 0.0 if abs(v) < 1e-6 else v
     return f"{v:.{digits}g}" + (f" ± {e:.2g}" if math.isfinite(e) else "")
+
+
+#: The flags of sedtrans.saturation.fit_relaxation, shortened for the table.
+TSAT_FLAGS = {"not relaxed within the window": "not relaxed", "poorly constrained": "poorly constrained",
+              "not resolved": "not resolved", "no step resolved": "no step"}
+
+
+def _flagged(row: dict, name: str, note: str) -> str:
+    flags = [TSAT_FLAGS.get(part.split(":")[0].strip(), part.split(":")[0].strip())
+             for part in row[note].split("; ") if row[note] != "ok"]
+    return _pm(row, name, 3) + (f" ({', '.join(flags)})" if flags else "")
 
 
 def tsat_table() -> str:
@@ -435,17 +447,20 @@ def tsat_table() -> str:
         rows = list(csv.DictReader(line for line in f if not line.startswith("#")))
     out = []
     for r in rows:
-        note = r["fit_note"]
-        t = _pm(r, "t_sat", 3) + ("" if note == "ok" else f" ({note.split(':')[0]})")
         out.append([f"s = {number(float(r['density_ratio']))}", "inertia" if r["inertia"] == "True" else "steady",
                     f"{number(float(r['shields_from']))} → {number(float(r['shields_to']))}",
-                    f"{r['repetitions']} ({r['beds']} beds)", t, _pm(r, "t_sat_delayed", 3) + f", δ = {_pm(r, 'delay')}",
+                    number(float(r["half_period"])), f"{r['repetitions']} ({r['beds']})",
+                    _flagged(r, "t_sat", "fit_note"), _flagged(r, "t_n", "n_fit_note"),
+                    _flagged(r, "t_u", "u_fit_note"), _pm(r, "delay"),
                     _pm(r, "eq51_committed"), f"{_f(r, 'eq51_eq36'):.3g}", f"{_f(r, 'drag_law'):.2g}",
                     f"{_f(r, 'spin_up'):.3g}", _pm(r, "exchange_time", 3)])
     link = os.path.relpath(TSAT_CSV, ROOT / "docs")
-    return (markdown(["medium", "column", "Θ", "steps", "T_sat", "with a delay δ", "Eq. 51 (μ_s/μ_d, u_d of Eq. 38)",
-                      "Eq. 51 (u_d of Eq. 36)", "Eq. 50, drag of Eq. 4", "spin-up", "T_ex (ours; paper 70)"], out)
-            + f"\n\nTimes in √(d/g); data: [{link}]({link}), made by `python tools/tsat.py fit`.")
+    return (markdown(["medium", "column", "Θ", "half-period", "steps (beds)", "T_sat of q", "of n", "of ū",
+                      "delay δ", "Eq. 51, μ_s/μ_d and u_d of Eq. 38", "Eq. 51, u_d of Eq. 36", "Eq. 50, drag of Eq. 4",
+                      "spin-up", "T_ex (paper 70)"], out)
+            + "\n\nTimes in √(d/g). T_sat of q, n and ū: one exponential from the step (the delay δ from a fit "
+              "of q with one); errors: the jackknife over the steps; a flag says why a value is not a measurement "
+              f"(`sedtrans.saturation.fit_relaxation`). Data: [{link}]({link}), made by `python tools/tsat.py fit`.")
 
 
 # ----------------------------------------------------------------------------- the renderer

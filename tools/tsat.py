@@ -319,6 +319,7 @@ def fit(directory: Path) -> list[dict]:
             out.append({
                 "case": name, "density_ratio": c.density_ratio, "inertia": c.inertia, "direction": direction,
                 "shields_from": c.low if direction == "up" else c.high, "shields_to": final,
+                "half_period": c.half_period,
                 "repetitions": f0.n_points, "beds": len({r["seed"] for r in rows}),
                 "t_sat": f0["t_sat"], "t_sat_err": f0.error("t_sat"),
                 "q_0": f0["q_0"], "q_0_err": f0.error("q_0"), "q_inf": f0["q_inf"], "q_inf_err": f0.error("q_inf"),
