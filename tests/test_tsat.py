@@ -52,11 +52,13 @@ def test_every_case_runs_its_whole_schedule():
         assert float(args[args.index("--min-transient") + 1]) + float(args[args.index("--min-average-time") + 1]) \
             == pytest.approx(c.duration)
         steps = saturation.schedule_steps(c.forcing, c.high)
-        assert len(steps) == 2 * c.cycles and steps[-1][0] + c.half_period == pytest.approx(c.duration)
+        assert len(steps) == (1 if c.down_only else 2 * c.cycles)
+        assert steps[-1][0] + c.half_period == pytest.approx(c.duration) and steps[0][0] == c.start
 
 
-@pytest.mark.parametrize("name", ["water-steady", "air-inertia"])
+@pytest.mark.parametrize("name", ["water-steady", "air-inertia", "water-inertia-down"])
 def test_collect_and_fit_recover_a_known_saturation_time(name, tmp_path, monkeypatch):
+    """Every step is cut out and fitted, except an inertia case's first, from the start."""
     c = tsat.CASES[name]
     t_sat = 0.08 * c.half_period
     rng = np.random.default_rng(7)
@@ -68,17 +70,21 @@ def test_collect_and_fit_recover_a_known_saturation_time(name, tmp_path, monkeyp
     assert all(r["schedule_max_rel_dev"] < 1e-12 for r in runs)
     assert runs[0]["q_low"] == pytest.approx(0.2, abs=0.01) and runs[0]["n_high"] == pytest.approx(0.2)
     assert runs[0]["u_bar_high"] == pytest.approx(2.0)
-    assert len(segs) == 2 * c.cycles * len(c.seeds)
+    used = 1 if c.down_only else 2 * c.cycles - (1 if c.inertia else 0)
+    assert len(segs) == used * len(c.seeds)
+    directions = ["down"] if c.down_only else (["up"] if c.inertia else ["up", "down"])
     tsat.write_csv(tmp_path / "runs.csv", runs, "test")
     tsat.write_csv(tmp_path / "segments.csv", segs, "test")
     monkeypatch.setattr(tsat, "CASES", {name: c})
     out = {r["direction"]: r for r in tsat.fit(tmp_path)}
-    for direction in ("up", "down"):
+    assert sorted(out) == sorted(directions)
+    for direction in directions:
         r = out[direction]
-        assert r["repetitions"] == c.cycles * len(c.seeds)
-        # the block's lag is its centre: a bias of at most half a record
-        assert abs(r["t_sat"] - t_sat) < max(3 * r["t_sat_err"], 0.5 * DT), r
+        assert r["repetitions"] == (1 if c.down_only else c.cycles) * len(c.seeds)
+        # the block's lag is its centre: a bias of at most half a record, and the blocks of the
+        # long cases (up to 6 sqrt(d/g)) average a curved exponential: about 1% of T_sat
+        assert abs(r["t_sat"] - t_sat) < max(3 * r["t_sat_err"], 0.5 * DT, 0.015 * t_sat), r
         assert r["h_over_ustar"] == pytest.approx((Scene(density_ratio=c.density_ratio, shields=c.high).box_height - 10.0)
                                              / units.shear_velocity(c.density_ratio, r["shields_to"]))
     assert (tmp_path / "summary.csv").read_text().startswith("# tools/tsat.py")
-    assert math.isfinite(out["up"]["eq51_eq36"])
+    assert math.isfinite(out[directions[0]]["eq51_eq36"])

@@ -62,14 +62,17 @@ class Case:
     seeds: tuple
     block: int  # records averaged per lag in segments.csv (one record = one fluid solve): ~80 lags a step
     length: float = 100.0  # d: the small box (the paper's: 1000 d)
+    down_only: bool = False  # one step down at ``start`` (``step``), no cycles
 
     @property
     def forcing(self) -> str:
+        if self.down_only:
+            return f"step {self.start:g} {self.low:g}"
         return saturation.square_wave(self.low, self.high, self.half_period, self.cycles, self.start)
 
     @property
     def duration(self) -> float:
-        return self.start + 2 * self.half_period * self.cycles
+        return self.start + (1 if self.down_only else 2 * self.cycles) * self.half_period
 
 
 #: The campaign. Water: Theta 0.2 <-> 0.4 (both moving in a 100 d box: the quick campaign's
@@ -94,6 +97,10 @@ CASES = {
     "air-steady-long": Case(2000.0, 0.05, 0.1, 300.0, 2, 80.0, False, (11, 12, 13), 24),
     "air-inertia": Case(2000.0, 0.05, 0.1, 600.0, 1, 80.0, True, (1, 2, 3), 40),
     "water-inertia": Case(2.0, 0.2, 0.4, 500.0, 1, 40.0, True, (1, 2, 3), 32),
+    # with inertia the start from rest overshoots (the fluid, spun up over a bed at rest, is
+    # slowed by the grains only over the column's spin-up: q ~ 4 at t ~ 60 against 1 steady), so
+    # the first step down of water-inertia starts from no steady state: a start of 450 here
+    "water-inertia-down": Case(2.0, 0.2, 0.4, 500.0, 1, 450.0, True, (21, 22, 23), 32, down_only=True),
 }
 #: The reproduction campaign's friction coefficients and threshold velocity (REPRODUCTION.md,
 #: the quick campaign: 7 Shields numbers per medium in 100 d boxes): mu_d from n (Eq. 39),
@@ -108,6 +115,10 @@ PAPER_EXCHANGE_TIME = 70.0  # sqrt(d/g), Fig. 14c
 #: From this density ratio on, saltation: no bed-load model (Eq. 51) from the same runs (the
 #: paper: bed-load properties for s <~ 10, Sec. VI).
 SALTATION = 10.0
+#: FROM_START: with the fluid's inertia the start from the bed at rest overshoots (the column,
+#: in equilibrium over a bed at rest at its first solve, is slowed by the moving grains only
+#: over its spin-up time, hundreds of sqrt(d/g)), so the first step of an inertia case that
+#: cycles is not cut out; a ``down_only`` case starts long enough for its one step.
 #: Each plateau is the mean over the last PLATEAU_FRACTION of a half-period.
 PLATEAU_FRACTION = 0.4
 #: The window cut before each step: BEFORE_FRACTION of the half-period (the previous level's
@@ -179,13 +190,15 @@ def step_rows(name: str, res) -> tuple[dict, list[dict]]:
     dt = float(np.median(np.diff(t)))
     # the schedule as applied: Theta of vector 9 after each step's first solve, against the table
     applied = [float(np.max(np.abs(theta[(t > ts_ + dt) & (t < ts_ + c.half_period - dt)] / after - 1.0)))
-               for ts_, _, after in steps if ts_ + c.half_period <= t[-1]]
+               for ts_, _, after in steps if ts_ + c.half_period <= t[-1] + dt]
     area = float(res.attrs["area"])
     path = getattr(res, "path", None)
     fluid = fluid_profiles(path.parent, float(res.attrs["timestep"])) if path is not None else None
     plateau = {c.low: [], c.high: []}
     profile = {c.low: [], c.high: []}
-    for ts_, _, after in steps:
+    # a down_only case's high level is the end of its start (no half-period at it)
+    levels = [(c.start - c.half_period, c.high)] if c.down_only else []
+    for ts_, after in levels + [(ts_, after) for ts_, _, after in steps]:
         t1 = ts_ + c.half_period
         if t1 <= t[-1] + dt:
             t0 = t1 - PLATEAU_FRACTION * c.half_period
@@ -224,8 +237,10 @@ def step_rows(name: str, res) -> tuple[dict, list[dict]]:
     series = {"q": q, "n": np.where(ok, s1 ** 2 / (area * np.where(ok, s2, 1.0)), 0.0),
               "u_bar": np.where(ok, s2 / np.where(ok, s1, 1.0), 0.0)}
     rows = []
+    # with inertia the start from rest is no steady state (FROM_START): its step is left out
+    cut_from = steps[1:] if c.inertia and not c.down_only else steps
     for direction, pick in (("up", lambda a, b: b > a), ("down", lambda a, b: b < a)):
-        times = [ts_ for ts_, a, b in steps if pick(a, b)]
+        times = [ts_ for ts_, a, b in cut_from if pick(a, b)]
         window = (min(BEFORE_FRACTION * c.half_period, c.start / 2), AFTER_FRACTION * c.half_period)
         cut = {f: saturation.step_segments(t, x, times, *window) for f, x in series.items()}
         lag, _, kept = cut["q"]
