@@ -393,7 +393,8 @@ def plot(directory: Path) -> Path:
         ax.set_ylim(-0.3, 1.3)
         ax.set_title(name, fontsize=9)
         ax.set_xlabel("t - t_0 (sqrt(d/g))", fontsize=8)
-        ax.legend(fontsize=6, loc="lower right")
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=6, loc="lower right")
     for ax in axes.flat[len(names):]:
         ax.set_visible(False)
     fig.suptitle("mean over the steps, 0 at the fit's start, 1 at its end; legend: the fitted time (sqrt(d/g))",
