@@ -94,13 +94,14 @@ CASES = {
     "air-steady": Case(2000.0, 0.05, 0.1, 100.0, 3, 80.0, False, (1, 2, 3, 4), 8),
     # the first two beds of air-steady: q relaxes over 30-50 sqrt(d/g), n over >~ 100, not
     # resolved in 100: a half-period of 300
-    "air-steady-long": Case(2000.0, 0.05, 0.1, 300.0, 2, 80.0, False, (11, 12, 13), 24),
+    "air-steady-long": Case(2000.0, 0.05, 0.1, 300.0, 2, 80.0, False, (11, 12, 13, 14, 15, 16), 24),
     "air-inertia": Case(2000.0, 0.05, 0.1, 600.0, 1, 80.0, True, (1, 2, 3), 40),
     "water-inertia": Case(2.0, 0.2, 0.4, 500.0, 1, 40.0, True, (1, 2, 3), 32),
     # with inertia the start from rest overshoots (the fluid, spun up over a bed at rest, is
     # slowed by the grains only over the column's spin-up: q ~ 4 at t ~ 60 against 1 steady), so
     # the first step down of water-inertia starts from no steady state: a start of 450 here
     "water-inertia-down": Case(2.0, 0.2, 0.4, 500.0, 1, 450.0, True, (21, 22, 23), 32, down_only=True),
+    "air-inertia-down": Case(2000.0, 0.05, 0.1, 600.0, 1, 600.0, True, (21, 22, 23), 40, down_only=True),
 }
 #: The reproduction campaign's friction coefficients and threshold velocity (REPRODUCTION.md,
 #: the quick campaign: 7 Shields numbers per medium in 100 d boxes): mu_d from n (Eq. 39),
