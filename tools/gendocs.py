@@ -451,15 +451,16 @@ def tsat_table() -> str:
                     f"{number(float(r['shields_from']))} → {number(float(r['shields_to']))}",
                     number(float(r["half_period"])), f"{r['repetitions']} ({r['beds']})",
                     _flagged(r, "t_sat", "fit_note"), _flagged(r, "t_n", "n_fit_note"),
-                    _flagged(r, "t_u", "u_fit_note"), _pm(r, "delay"),
+                    _flagged(r, "t_u", "u_fit_note"),
+                    f"{_flagged(r, 't_sat_delayed', 'delayed_fit_note')} after {_pm(r, 'delay')}",
                     _pm(r, "eq51_committed"), f"{_f(r, 'eq51_eq36'):.3g}", f"{_f(r, 'drag_law'):.2g}",
                     f"{_f(r, 'spin_up'):.3g}", _pm(r, "exchange_time", 3)])
     link = os.path.relpath(TSAT_CSV, ROOT / "docs")
     return (markdown(["medium", "column", "Θ", "half-period", "steps (beds)", "T_sat of q", "of n", "of ū",
-                      "delay δ", "Eq. 51, μ_s/μ_d and u_d of Eq. 38", "Eq. 51, u_d of Eq. 36", "Eq. 50, drag of Eq. 4",
+                      "q with a delay: T_sat after δ", "Eq. 51, μ_s/μ_d and u_d of Eq. 38", "Eq. 51, u_d of Eq. 36", "Eq. 50, drag of Eq. 4",
                       "spin-up", "T_ex (paper 70)"], out)
-            + "\n\nTimes in √(d/g). T_sat of q, n and ū: one exponential from the step (the delay δ from a fit "
-              "of q with one); errors: the jackknife over the steps; a flag says why a value is not a measurement "
+            + "\n\nTimes in √(d/g). T_sat of q, n and ū: one exponential from the step; q with a delay: the "
+              "exponential from t_0 + δ, q_0 before; errors: the jackknife over the steps; a flag says why a value is not a measurement "
               f"(`sedtrans.saturation.fit_relaxation`). Data: [{link}]({link}), made by `python tools/tsat.py fit`.")
 
 
