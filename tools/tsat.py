@@ -103,8 +103,10 @@ CASES = {
     "water-inertia-down": Case(2.0, 0.2, 0.4, 500.0, 1, 450.0, True, (21, 22, 23), 32, down_only=True),
     "air-inertia-down": Case(2000.0, 0.05, 0.1, 600.0, 1, 600.0, True, (21, 22, 23), 40, down_only=True),
 }
-#: The reproduction campaign's friction coefficients and threshold velocity (REPRODUCTION.md,
-#: the quick campaign: 7 Shields numbers per medium in 100 d boxes): mu_d from n (Eq. 39),
+#: The reproduction campaign's friction coefficients and threshold velocity (REPRODUCTION.md of
+#: the first quick campaign, Theta_d = 0.133: 7 Shields numbers per medium in 100 d boxes; the
+#: regenerated report gives mu_s/mu_d = 1.72 +- 0.17 at Theta_d = 0.084, mu_d = 1.04 and 0.937,
+#: no u_d and no T_ex, its exchange record being too short): mu_d from n (Eq. 39),
 #: mu_s/mu_d and u_d (the slope of u_bar against sqrt(Theta/Theta_d)) from u_bar (Eq. 38), and
 #: Theta_d; T_ex measured at s = 2 (Eq. 54) and the paper's (Fig. 14c). Air has no mu_s/mu_d
 #: there (u_bar is not linear in sqrt(Theta/Theta_d) in saltation, Eq. 45).
@@ -402,7 +404,7 @@ def plot(directory: Path) -> Path:
                  fontsize=8)
     fig.tight_layout()
     out = directory / "relaxation.png"
-    fig.savefig(out, dpi=80)
+    fig.savefig(out, dpi=60)
     return out
 
 
