@@ -20,6 +20,7 @@ and SOURCE says what it is made from (the keys of :data:`SOURCES`, or a data fil
   keywords of the same names (``RANS_COLUMN_FLUCT_PARAMS``);
 - ``sedtrans.scene.SUPPORTED_RANGE``: the supported range :meth:`Scene.validate` warns outside;
 - ``docs/stress.csv counts`` and ``docs/stress.csv flagged``: the committed stability map;
+- ``reproduce/tsat/summary.csv``: the measured saturation times (``tools/tsat.py fit``);
 - ``bench/results/NAME.json``: a measured table in the benchmark schema (name, title,
   command, commit, date, machine, columns, rows, notes), and ``bench/results/NAME.json
   summary`` for the one-line summaries of :data:`SUMMARIES`.
@@ -429,6 +430,53 @@ def demo_summary() -> str:
 SUMMARIES = {"default-runs": default_runs_summary, "demo": demo_summary}
 
 
+# ----------------------------------------------------------------------------- the saturation time
+
+TSAT_CSV = ROOT / "reproduce" / "tsat" / "summary.csv"
+
+
+def _pm(row: dict, name: str, digits: int = 2) -> str:
+    v, e = _f(row, name), _f(row, name + "_err")
+    if not math.isfinite(v):
+        return "–"
+    v = 0.0 if abs(v) < 1e-6 else v
+    return f"{v:.{digits}g}" + (f" ± {e:.2g}" if math.isfinite(e) else "")
+
+
+#: The flags of sedtrans.saturation.fit_relaxation, shortened for the table.
+TSAT_FLAGS = {"not relaxed within the window": "not relaxed", "poorly constrained": "poorly constrained",
+              "not resolved": "not resolved", "no step resolved": "no step"}
+
+
+def _flagged(row: dict, name: str, note: str) -> str:
+    flags = [TSAT_FLAGS.get(part.split(":")[0].strip(), part.split(":")[0].strip())
+             for part in row[note].split("; ") if row[note] != "ok"]
+    return _pm(row, name, 3) + (f" ({', '.join(flags)})" if flags else "")
+
+
+def tsat_table() -> str:
+    """The measured saturation times (tools/tsat.py fit) beside the models and T_ex."""
+    with TSAT_CSV.open(newline="") as f:
+        rows = list(csv.DictReader(line for line in f if not line.startswith("#")))
+    out = []
+    for r in rows:
+        out.append([f"s = {number(float(r['density_ratio']))}", "inertia" if r["inertia"] == "True" else "steady",
+                    f"{number(float(r['shields_from']))} → {number(float(r['shields_to']))}",
+                    number(float(r["half_period"])), f"{r['repetitions']} ({r['beds']})",
+                    _flagged(r, "t_sat", "fit_note"), _flagged(r, "t_n", "n_fit_note"),
+                    _flagged(r, "t_u", "u_fit_note"),
+                    f"{_flagged(r, 't_sat_delayed', 'delayed_fit_note')} after {_pm(r, 'delay')}",
+                    _pm(r, "eq51_committed"), f"{_f(r, 'eq51_eq36'):.3g}", f"{_f(r, 'drag_law'):.2g}",
+                    f"{_f(r, 'spin_up'):.3g}", _pm(r, "exchange_time", 3)])
+    link = os.path.relpath(TSAT_CSV, ROOT / "docs")
+    return (markdown(["medium", "column", "Θ", "half-period", "steps (beds)", "T_sat of q", "of n", "of ū",
+                      "q with a delay: T_sat after δ", "Eq. 51, μ_s/μ_d and u_d of Eq. 38", "Eq. 51, u_d of Eq. 36", "Eq. 50, drag of Eq. 4",
+                      "spin-up", "T_ex (paper 70)"], out)
+            + "\n\nTimes in √(d/g). T_sat of q, n and ū: one exponential from the step; q with a delay: the "
+              "exponential from t_0 + δ, q_0 before; errors: the jackknife over the steps; a flag says why a value is not a measurement "
+              f"(`sedtrans.saturation.fit_relaxation`). Data: [{link}]({link}), made by `python tools/tsat.py fit`.")
+
+
 # ----------------------------------------------------------------------------- the renderer
 
 SOURCES = {
@@ -442,6 +490,7 @@ SOURCES = {
     "docs/stress.csv counts": lambda doc_dir: stress_counts(),
     "docs/stress.csv flagged": lambda doc_dir: stress_flagged(),
     "docs/stress.csv findings": lambda doc_dir: stress_findings(),
+    "reproduce/tsat/summary.csv": lambda doc_dir: tsat_table(),
 }
 
 
