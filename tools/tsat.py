@@ -31,9 +31,7 @@ from __future__ import annotations
 
 import argparse
 import csv
-import datetime
 import math
-import os
 import subprocess
 import sys
 from concurrent.futures import ThreadPoolExecutor
@@ -42,6 +40,7 @@ from pathlib import Path
 
 import numpy as np
 
+import measured
 from sedtrans import analysis, saturation, units
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -409,16 +408,7 @@ def plot(directory: Path) -> Path:
 
 
 def write_csv(path: Path, rows: list[dict], what: str, commits=()) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    commits = sorted(set(commits) - {""})
-    with open(path, "w", newline="") as fh:
-        fh.write(f"# tools/tsat.py: {what}; made {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC"
-                 f"{'; runs at ' + ' '.join(commits) if commits else ''}; engine "
-                 f"{os.environ.get('SEDTRANS_LIGGGHTS', 'the build of the tree')}; box 100 d x 1 d\n")
-        wr = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        wr.writeheader()
-        for row in rows:
-            wr.writerow({k: (f"{v:.5g}" if isinstance(v, float) else v) for k, v in row.items()})
+    measured.write_csv(path, rows, "tsat.py", what, commits, "box 100 d x 1 d")
 
 
 def main(argv=None) -> None:

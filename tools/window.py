@@ -21,11 +21,8 @@ medium is also averaged over one common window (FIXED_FROM to its end) for q, n 
 from __future__ import annotations
 
 import argparse
-import csv
-import datetime
 import itertools
 import math
-import os
 import subprocess
 import sys
 import threading
@@ -34,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+import measured
 from sedtrans import analysis, blocking
 
 #: Per medium: the moving state it starts from, the Shields numbers measured, the windows
@@ -221,17 +219,9 @@ def compare(rows: list[dict]) -> list[dict]:
 
 
 def write_csv(path: Path, rows: list[dict], what: str, commits=()) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    commits = sorted(({r.get("git_commit", "") for r in rows} | set(commits)) - {""})
-    with open(path, "w", newline="") as fh:
-        fh.write(f"# tools/window.py: {what}; made {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC"
-                 f"{'; runs at ' + ' '.join(commits) if commits else ''}; engine "
-                 f"{os.environ.get('SEDTRANS_LIGGGHTS', 'the build of the tree')}; box {LENGTH:g} d x 1 d; "
-                 "window_time = fluid_window x one solve interval (sqrt(d/g))\n")
-        wr = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        wr.writeheader()
-        for row in rows:
-            wr.writerow({k: (f"{v:.5g}" if isinstance(v, float) else v) for k, v in row.items()})
+    commits = {r.get("git_commit", "") for r in rows} | set(commits)
+    measured.write_csv(path, rows, "window.py", what, commits,
+                       f"box {LENGTH:g} d x 1 d; window_time = fluid_window x one solve interval (sqrt(d/g))")
 
 
 def main(argv=None) -> None:
