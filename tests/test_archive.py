@@ -210,6 +210,25 @@ def test_the_default_store_is_the_full_campaigns_archive_when_it_holds_sweeps(mo
     assert paper.default_store() == tmp_path / "full"
 
 
+def test_a_campaign_archived_in_part_is_not_the_default_store(monkeypatch, tmp_path):
+    """An interrupted full campaign whose exchange sweep alone is archived: the report and the
+    notebooks keep reading the complete quick archive until every sweep of reproduce/full is in."""
+    monkeypatch.delenv("SEDTRANS_STORE", raising=False)
+    monkeypatch.setattr(paper, "archive_dir", lambda c: tmp_path / c)
+    monkeypatch.setattr(paper, "repo_root", lambda: tmp_path / "repo")
+    for campaign, sweeps in (("full", ("water", "exchange")), ("quick", ("water",))):
+        (tmp_path / "repo" / "reproduce" / campaign).mkdir(parents=True)
+        for name in sweeps:
+            (tmp_path / "repo" / "reproduce" / campaign / f"{name}.toml").touch()
+    for store, name in (("quick", "water"), ("full", "exchange")):
+        (tmp_path / store / name).mkdir(parents=True)
+        (tmp_path / store / name / "sweep.h5").touch()
+    assert paper.default_store() == tmp_path / "quick"
+    (tmp_path / "full" / "water").mkdir()
+    (tmp_path / "full" / "water" / "sweep.h5").touch()
+    assert paper.default_store() == tmp_path / "full"
+
+
 def test_a_compact_copy_keeps_every_group_but_the_time_series_and_the_snapshots(stores, tmp_path):
     from sedtrans.results import annotate_result, write_compact
     full, _ = stores

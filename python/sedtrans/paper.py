@@ -227,14 +227,19 @@ def verdict(ours: float, error: float, paper: float, tolerance: float | None = N
 # ---- the store ---------------------------------------------------------------------
 
 def default_store() -> Path:
-    """``$SEDTRANS_STORE``, else the first that holds sweeps of: the committed archive of the
-    full campaign (``reproduce/store/full``, :mod:`sedtrans.archive`), its store
-    ``results/reproduce``, the archive of the quick campaign (``reproduce/store/quick``);
-    else ``results/reproduce-quick``."""
+    """``$SEDTRANS_STORE``, else the first that holds every sweep of its campaign (the sweep
+    files of ``reproduce/full`` or ``reproduce/quick``): the committed archive of the full
+    campaign (``reproduce/store/full``, :mod:`sedtrans.archive`), its store
+    ``results/reproduce``, the archive of the quick campaign (``reproduce/store/quick``); else
+    ``results/reproduce-quick``.  A campaign under way (some of its sweeps archived) is not
+    the default: its report would lack the rest."""
     if os.environ.get("SEDTRANS_STORE"):
         return Path(os.environ["SEDTRANS_STORE"])
-    for store in (archive_dir("full"), repo_root() / "results" / "reproduce", archive_dir("quick")):
-        if store.is_dir() and any((d / "sweep.h5").exists() for d in store.iterdir()):
+    for store, campaign in ((archive_dir("full"), "full"), (repo_root() / "results" / "reproduce", "full"),
+                            (archive_dir("quick"), "quick")):
+        held = {d.name for d in store.iterdir() if (d / "sweep.h5").exists()} if store.is_dir() else set()
+        wanted = {f.stem for f in (repo_root() / "reproduce" / campaign).glob("*.toml")}
+        if held and wanted <= held:
             return store
     return repo_root() / "results" / "reproduce-quick"
 
