@@ -494,7 +494,7 @@ def _shields_span(scene: Scene) -> tuple[float, float]:
     kind, values = forcing.parse(scene.forcing, scene.shields)
     if kind != "table":
         raise ValueError(f"stress case forcing {scene.forcing!r}: only a step, ramp or table has an end value")
-    return values[-1], max(values[1::2])
+    return values[-1], forcing.largest_shields(scene.forcing, scene.shields)
 
 
 def _zhi(scene: Scene, bed) -> float:

@@ -146,11 +146,12 @@ def from_si(spec: str, time_unit: float, shields_of) -> str:
 
 def largest_shields(spec: str, shields: float) -> float:
     """The largest Θ a forcing string drives (``shields`` when steady): a table's largest
-    point, a periodic forcing's Θ (1 + AMPLITUDE)."""
+    point (a step or ramp starts from ``shields``, a table from its first point), a periodic
+    forcing's Θ (1 + AMPLITUDE)."""
     kind, values = parse(spec, shields)
     if kind == "periodic":
         return shields * (1.0 + values[1])
-    return max([shields] + values[1::2]) if kind == "table" else shields
+    return max(values[1::2]) if kind == "table" else shields
 
 
 def fix_keywords(spec: str, density_ratio: float, shields: float) -> list[str]:
