@@ -144,7 +144,27 @@ void FixRansColumn::pre_delete(bool unfixflag) {
 int FixRansColumn::setmask() {
   int mask = 0;
   mask |= POST_FORCE;
+  if (!std::isnan(lid_)) mask |= POST_INTEGRATE;  // no lid: no per-step pass of its own
   return mask;
+}
+
+/* ----------------------------------------------------------------------
+   lid Z: after the position update (initial_integrate), a moving grain centred above Z is
+   mirrored in the plane z = Z and its vertical velocity made downward: a specular, elastic
+   reflection, so x and y momentum and the kinetic energy are unchanged (a frictionless lid,
+   the free surface of a channel seen by its grains).  Grain i moved by at most |w| dt in the
+   step, so the mirrored centre stays within the neighbour skin of where it was.
+------------------------------------------------------------------------- */
+
+void FixRansColumn::post_integrate() {
+  double **x = atom->x, **v = atom->v;
+  const int *mask = atom->mask;
+  for (int i = 0; i < atom->nlocal; ++i) {
+    if (!(mask[i] & groupbit) || !(mask[i] & moving_bit_) || x[i][2] <= lid_) continue;
+    x[i][2] = 2.0 * lid_ - x[i][2];
+    v[i][2] = -std::fabs(v[i][2]);
+    ++lid_reflections_;
+  }
 }
 
 /* ---------------------------------------------------------------------- */
@@ -206,6 +226,7 @@ void FixRansColumn::parse(int narg, char **arg) {
       {"stretch", &stretch_, 1.0, true, 2.0},      {"dzmax", &dzmax_, 0.0, false, INFINITY},
       {"dzfraction", &dz_fraction_, 0.0, false, 1.0},
       {"window", &window_, -INFINITY, true, INFINITY},  // range: check_fix_options below
+      {"lid", &lid_, -INFINITY, true, INFINITY},        // range: (zlo, zhi], below
   };
   struct IntKeyword {
     const char *name;
@@ -392,6 +413,12 @@ void FixRansColumn::parse(int narg, char **arg) {
     snprintf(buf, sizeof(buf), "zhi = %g must be above zlo = %g", zhi_, zlo_);
     bad(buf);
   }
+  if (!std::isnan(lid_) && !(lid_ > zlo_ && lid_ <= zhi_)) {
+    char buf[256];
+    snprintf(buf, sizeof(buf), "lid = %g is out of range: must be above zlo = %g and at most zhi = %g", lid_, zlo_,
+             zhi_);
+    bad(buf);
+  }
   const std::string rules = rans_column::check_fix_options(update_every_, sample_every_, hold_every_, window_);
   if (!rules.empty()) bad(rules);
   offset_ = hold_every_ > 1 && sample_every_ > hold_every_;
@@ -536,6 +563,13 @@ void FixRansColumn::post_run() {
   report();
   if (!shortcuts_) {
     snprintf(line, sizeof(line), "fix rans/column: shortcuts off, ran without its exact shortcuts\n");
+    report();
+  }
+  if (!std::isnan(lid_)) {
+    bigint total = 0;
+    MPI_Allreduce(&lid_reflections_, &total, 1, MPI_LMP_BIGINT, MPI_SUM, world);
+    snprintf(line, sizeof(line), "fix rans/column: lid at z = %g: " BIGINT_FORMAT " reflection(s) since the fix was "
+             "created\n", lid_, total);
     report();
   }
 }
@@ -790,7 +824,8 @@ void FixRansColumn::apply_forces(bool feed_sample) {
       if (z > zhi) {
         char buf[512];
         snprintf(buf, sizeof(buf),
-                 "fix rans/column: step " BIGINT_FORMAT ": grain %d at z = %g is above the column top zhi = %g",
+                 "fix rans/column: step " BIGINT_FORMAT ": grain %d at z = %g is above the column top zhi = %g "
+                 "(keyword lid keeps the grains below a height)",
                  step, atom->tag[i], z, zhi);
         error->one(FLERR, buf);
       }

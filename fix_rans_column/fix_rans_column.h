@@ -33,6 +33,7 @@ class FixRansColumn : public Fix {
   void pre_delete(bool unfixflag);
   void init();
   void setup(int);
+  void post_integrate();
   void post_force(int);
   void post_run();
   double compute_array(int, int);
@@ -80,6 +81,11 @@ class FixRansColumn : public Fix {
   // inertia on: each solve after setup is one backward-Euler step of update x dt (Eq. 7,
   // Column::solve_step); off: the steady solve (Eqs. 15-20), the paper's
   bool inertia_ = false;
+  // lid Z: a moving grain whose centre passes above Z (zlo < Z <= zhi) after the position
+  // update is reflected back below it, its vertical velocity reversed (a frictionless,
+  // elastic lid for the grains: no x momentum exchanged, energy kept); NAN: no lid
+  double lid_ = NAN;
+  bigint lid_reflections_ = 0;  // this rank's reflections since the fix was created (for the log)
   rans_column::Column *column_;
   // grid keywords (negative = derive the default in the constructor)
   double zlo_, zhi_, dz_, dz_fraction_, fine_, stretch_, dzmax_;

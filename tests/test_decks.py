@@ -160,7 +160,7 @@ def test_the_transport_deck_takes_the_resolved_numerics_and_no_retired_keyword(v
     fix = _command(decks.render("transport.in", vals), "fix             fluid grains rans/column")
     assert "update ${fluid_update} sample ${fluid_sample} window ${fluid_window} dzfraction ${dz_fraction} " \
            "hold ${fluid_hold} inertia ${fluid_inertia} ${fluid_schedule} fluctuations ${fluid_fluctuations} " \
-           "moving mobile" in fix
+           "${fluid_lid} moving mobile" in fix
     assert vals["fluid_inertia"] == "off" and vals["fluid_schedule"] == []  # the steady column: adds nothing
     assert "fluctuations ${fluid_fluctuations}" in fix and vals["fluid_fluctuations"] == ["off"]
     on = transport_values(scene.replace(fluctuations=True, fluctuation_seed=12), bed, iv, "bed.restart", 900)
@@ -168,6 +168,9 @@ def test_the_transport_deck_takes_the_resolved_numerics_and_no_retired_keyword(v
     assert on["fluid_fluctuations"] == ["on", "12", "sigma_y", "0"]
     periodic = scene.replace(geometry="periodic", width=2.4, fluctuations=True, fluctuation_seed=12)
     assert transport_values(periodic, bed, iv, "bed.restart", 900)["fluid_fluctuations"] == ["on", "12"]
+    # the lid: at the column top (the top of the box), only when asked for
+    assert vals["fluid_lid"] == [] and transport_values(scene.replace(lid=True), bed, iv, "bed.restart", 900)[
+        "fluid_lid"] == ["lid", vals["zhi"]] == ["lid", scene.box_height]
     assert not {"forces", "follow", "holdlinear", "offset"} & set(fix.split())
     assert not {"fluid_forces", "fluid_follow", "fluid_hold_linear", "fluid_sample_offset"} & \
         set(decks.template_parameters("transport.in"))

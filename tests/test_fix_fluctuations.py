@@ -296,3 +296,36 @@ def test_a_planar_transport_scene_with_fluctuations_runs_and_keeps_its_grains(tm
         atoms = [int(n) for n in re.findall(r"Loop time of \S+ on \d+ procs for \d+ steps with (\d+) atoms", text)]
         assert atoms and len(set(atoms)) == 1
     assert "Resetting per-atom state of Fix rans_column_fluct_fluid" in logs[1].read_text()
+
+
+@pytest.mark.parametrize("lid", [None, 305.0])
+def test_lid_reflects_the_grains_elastically(tmp_path, lid):
+    """fix rans/column's ``lid Z``: nine grains of s = 1e12 (their drag, 18/s per unit slip and
+    time, moves them by ~1e-9 in the run: ballistic) leave z0 = 300 at (u, w) = (u(z0), 1).
+    With a lid at 305 each is mirrored at t = 5 and comes back down: at t = 10 it is at
+    z = 2 x 305 - 310 = 300 with w = -1, its u unchanged (the lid takes no horizontal
+    momentum), and no dumped centre was ever above the lid; the fix counts the 9 reflections.
+    Without it (the negative control) the grains are at 310, still rising."""
+    where = tmp_path / "lid"
+    where.mkdir()
+    col, _, _ = _wall_profile()
+    u0 = float(col.velocity(Z0))
+    vals = {**WALL, "z0": Z0, "u0": u0, "w0": 1.0, "s": 1e12, "seed": SEED, "side": 3, "steps": 1000,
+            "every": 100, "lid": ["lid", lid] if lid is not None else []}
+    decks.write_deck(where / "tracers.in", "tracers.in", vals)
+    engine.run_deck("tracers.in", where, log_name="log.tracers")
+    snaps = list(rawio.iter_dump(where / "tracers.dump"))
+    last = snaps[-1]
+    assert last["step"] == 1000 and len(last["z"]) == 9
+    log = (where / "log.tracers").read_text()
+    if lid is None:
+        np.testing.assert_allclose(last["z"], Z0 + 10.0, atol=1e-6)
+        np.testing.assert_allclose(last["vz"], 1.0, atol=1e-6)
+        assert "lid at" not in log
+        return
+    assert max(float(np.max(s["z"])) for s in snaps) <= lid
+    np.testing.assert_allclose(last["z"], 2.0 * lid - (Z0 + 10.0), atol=1e-6)
+    np.testing.assert_allclose(last["vz"], -1.0, atol=1e-6)
+    np.testing.assert_allclose(last["vx"], u0, rtol=1e-9)
+    np.testing.assert_allclose(last["vy"], 0.0, atol=1e-6)
+    assert "fix rans/column: lid at z = 305: 9 reflection(s) since the fix was created" in log

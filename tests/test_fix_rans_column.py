@@ -488,6 +488,8 @@ def test_restarted_run_continues_with_the_same_fluid(tmp_path, tiny_bed, schedul
     (("buoyancy off", "buoyancy off fluctuations on 1 sigma_z 0"), "sigma_z = 0 is out of range: must be > 0"),
     (("buoyancy off", "buoyancy off sigma_x 0.5"), "sigma_x sigma_z = 0.5 x 1.27 = 0.635 is out of range"),
     (("buoyancy off", "buoyancy off schmidt abc"), "keyword schmidt needs a finite number, got 'abc'"),
+    (("buoyancy off", "buoyancy off lid 150"), "lid = 150 is out of range: must be above zlo = 0 and at most zhi = 100"),
+    (("buoyancy off", "buoyancy off lid 0"), "lid = 0 is out of range: must be above zlo = 0"),
 ])
 def test_bad_keyword_is_named_in_the_error(tmp_path, change, message):
     text = decks.render("smooth_wall.in", {"height": 100.0})
@@ -517,7 +519,8 @@ def test_bad_compute_transport_grain_is_named_in_the_error(tmp_path, args, messa
 def test_grain_above_the_column_top_is_an_error(tmp_path):
     text = decks.render("settling.in", {"steps": 10})
     (tmp_path / "bad.in").write_text(text.replace("zhi ${height}", "zhi 30"))
-    with pytest.raises(engine.LiggghtsError, match=r"grain 1 at z = 60 is above the column top zhi = 30"):
+    with pytest.raises(engine.LiggghtsError, match=r"grain 1 at z = 60 is above the column top zhi = 30 "
+                                                  r"\(keyword lid keeps the grains below a height\)"):
         engine.run_deck("bad.in", tmp_path)
 
 

@@ -61,6 +61,7 @@ def test_keys_made_before_the_fluctuations_are_unchanged_while_they_are_off(valu
     assert scene.replace(fluctuations=False, fluctuation_seed=9).key() == key  # the seed does not act when off
     on = scene.replace(fluctuations=True)
     assert on.key() != key and on.replace(fluctuation_seed=2).key() != on.key()
+    assert scene.replace(lid=False).key() == key and scene.replace(lid=True).key() != key
 
 
 def test_the_key_carries_the_schema_version_and_the_bed_key_does_not(monkeypatch):

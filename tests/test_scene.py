@@ -285,8 +285,8 @@ NAMES_BEFORE = ("density_ratio", "shields", "reynolds", "stiffness", "damping", 
 def test_the_flat_table_keeps_every_name_and_goes_both_ways():
     scene = Scene(density_ratio=2.0, shields=0.3, length=120.0, numerics=Numerics(fluid_hold=1, frozen_depth=3.0))
     table = scene.to_dict()
-    # (the unsteady forcing added two, the fluctuations two)
-    assert set(table) == set(NAMES_BEFORE) | {"forcing", "fluid_inertia", "fluctuations", "fluctuation_seed"}
+    # (the unsteady forcing added two, the fluctuations two, the lid one)
+    assert set(table) == set(NAMES_BEFORE) | {"forcing", "fluid_inertia", "fluctuations", "fluctuation_seed", "lid"}
     assert Scene.from_dict(table) == scene
     assert Scene.from_dict({**dataclasses.asdict(scene)}) == scene       # numerics nested: taken too
     assert scene.replace(seed=2, fluid_update=45) == Scene.from_dict({**table, "seed": 2, "fluid_update": 45})

@@ -37,7 +37,8 @@ SCHEMA_CHANGES = {2: "the held-fluid knobs were retired and the fix offsets the 
 #: Fields added after schema 2, left out of the key while they do not act (name -> whether it
 #: acts), so that the key of every scene made before them is unchanged.
 ADDED_FIELDS = {"fluctuations": lambda scene: scene.fluctuations,
-                "fluctuation_seed": lambda scene: scene.fluctuations}
+                "fluctuation_seed": lambda scene: scene.fluctuations,
+                "lid": lambda scene: scene.lid}
 
 #: The physical scene as a run sees it: the bed's depth and the box height resolved into the
 #: number of grains and the box height (bed_grains overrides bed_depth; height None is chosen).

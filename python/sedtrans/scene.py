@@ -205,6 +205,13 @@ class Scene:
     fluctuation_seed : int
         The fluctuations' seed (a whole number in [0, 2^64)): another seed, another realisation
         on the same bed.  Used only with ``fluctuations``.
+    lid : bool
+        Whether a lid at the top of the box keeps the grains in it: fix rans/column's ``lid``
+        at the column top, a frictionless, elastic reflection of each grain centre that rises
+        above it (no horizontal momentum exchanged: the free surface of a channel as its grains
+        see it).  For suspension (fluctuations on, Rouse number P = w_s/(κ u_*) below about 1),
+        whose grains otherwise rise as high as the column goes and stop the run.  Default
+        False: the paper's box, open at the top (its grains never reach it).
     numerics : Numerics
         How the scene is integrated (:class:`sedtrans.numerics.Numerics`; its fields are
         named in the flat table of :meth:`to_dict` and ``--param`` like the others).
@@ -235,6 +242,7 @@ class Scene:
     forcing: str = ""  # steady: the paper's constant u_*
     fluctuations: bool = False  # the paper's mean flow: a grain sees u(z) only
     fluctuation_seed: int = 1  # any whole number will do: 1, as the bed's seed
+    lid: bool = False  # the paper's box: open at the top
     numerics: Numerics = field(default_factory=Numerics)
 
     def __post_init__(self):
@@ -361,7 +369,7 @@ class Scene:
         optional = {"height", "bed_grains", *(f.name for f in fields(Numerics) if "None" in str(f.type))}
         for name in self.to_dict():
             v = self._value(name)
-            if name in ("geometry", "forcing", "fluid_inertia", "fluctuations") or (v is None and name in optional):
+            if name in ("geometry", "forcing", "fluid_inertia", "fluctuations", "lid") or (v is None and name in optional):
                 continue
             need(name, _finite(v), "must be a finite number")
         need("density_ratio", self.density_ratio > 1.0, "must be > 1 (grains denser than the fluid)")
@@ -373,6 +381,7 @@ class Scene:
             raise SceneError("forcing", self.forcing, str(e), f"forcing = {self.forcing!r} is refused: {e}") from None
         need("fluid_inertia", isinstance(n.fluid_inertia, bool), "must be true or false")
         need("fluctuations", isinstance(self.fluctuations, bool), "must be true or false")
+        need("lid", isinstance(self.lid, bool), "must be true or false")
         need("fluctuation_seed", float(self.fluctuation_seed).is_integer() and 0 <= self.fluctuation_seed < 2**64,
              "must be a whole number in [0, 2^64) (fix rans/column: fluctuations on SEED)")
         need("reynolds", self.reynolds > 0.0, "must be > 0")
