@@ -152,7 +152,12 @@ int FixRansColumn::setmask() {
    lid Z: after the position update (initial_integrate), a moving grain centred above Z is
    mirrored in the plane z = Z and its vertical velocity made downward: a specular, elastic
    reflection, so x and y momentum and the kinetic energy are unchanged (a frictionless lid,
-   the free surface of a channel seen by its grains).  Grain i moved by at most |w| dt in the
+   the free surface of a channel seen by its grains).  With fluctuations on, the vertical
+   fluctuation the grain sees is mirrored with it (eta_z -> -eta_z, so w' -> -w'): the
+   perfect reflection of a random-flight model, which keeps a one-dimensional Gaussian model
+   well mixed at the boundary (Wilson & Flesch, J. Appl. Meteorol. 32, 1695, 1993); without
+   it a grain just reflected would still see the updraught that carried it up, for a time
+   T_L, and the grains would gather under the lid.  Grain i moved by at most |w| dt in the
    step, so the mirrored centre stays within the neighbour skin of where it was.
 ------------------------------------------------------------------------- */
 
@@ -163,6 +168,7 @@ void FixRansColumn::post_integrate() {
     if (!(mask[i] & groupbit) || !(mask[i] & moving_bit_) || x[i][2] <= lid_) continue;
     x[i][2] = 2.0 * lid_ - x[i][2];
     v[i][2] = -std::fabs(v[i][2]);
+    if (fluct_store_) fluct_store_->array_atom[i][2] = -fluct_store_->array_atom[i][2];
     ++lid_reflections_;
   }
 }

@@ -59,10 +59,11 @@ def _released(tmp_path_factory, hold):
     return _RUNS[hold]
 
 
-def _model_walk(fp, z, tags, steps, dt, hold, every):
+def _model_walk(fp, z, tags, steps, dt, hold, every, lid=None, mirror=True):
     """The model's own tracers (sedtrans.fluct, the same draws as the fix: seed, atom tag, step)
     from heights z at step 0: one update every ``hold`` steps at index = the step, moving by
-    w' over the hold.  Heights every ``every`` steps."""
+    w' over the hold; with a ``lid``, a tracer above it mirrored below it, with its w' when
+    ``mirror`` (the fix's rule, its README: keyword lid).  Heights every ``every`` steps."""
     eta = initial_state(SEED, tags, 0)
     w = fp.local(z)["sigma"][:, 2] * eta[:, 2]  # the first state's w' (not advanced at step 0)
     z = np.array(z, float)
@@ -72,6 +73,12 @@ def _model_walk(fp, z, tags, steps, dt, hold, every):
             eta, v = fp.advance(z, hold * dt, SEED, tags, step, eta)
             w = v[:, 2]
         z = z + w * hold * dt
+        if lid is not None:
+            above = z > lid
+            z[above] = 2.0 * lid - z[above]
+            w[above] = -w[above]
+            if mirror:
+                eta[above, 2] = -eta[above, 2]
         if (step + hold) % every == 0:
             out[step + hold] = z.copy()
     return out
@@ -329,3 +336,28 @@ def test_lid_reflects_the_grains_elastically(tmp_path, lid):
     np.testing.assert_allclose(last["vx"], u0, rtol=1e-9)
     np.testing.assert_allclose(last["vy"], 0.0, atol=1e-6)
     assert "fix rans/column: lid at z = 305: 9 reflection(s) since the fix was created" in log
+
+
+def test_lid_mirrors_the_fluctuation_the_grain_sees(tmp_path):
+    """Light grains (s = 1, t_d = T_L/1300) released at z+ = 300 under a lid at 330 (sigma_z t
+    reaches 30 by t = 25).  Draw for draw, a grain and its tracer part at the lid (one is
+    mirrored, the other, a lag ~0.04 lower, turns back untouched and keeps its state), so the
+    check is statistical: from t = 25 to 50 the fraction of grains within 5 of the lid is the
+    model's own with the lid's rule (tracers mirrored with their w': measured 0.069-0.074
+    against 0.069-0.072) within 4 binomial errors of 2025 grains (0.0057 at 0.07), and it is
+    not the pile-up of tracers mirrored without their w' (0.21-0.33: a grain just reflected
+    rides the same updraught back to the lid for T_L ~ 80).  No dumped centre is above the lid."""
+    lid, near = 330.0, 5.0
+    col, prof, fp = _wall_profile()
+    snaps = _tracers(tmp_path / "lid", side=45, steps=5000, hold=1, sample=10, lid=["lid", lid])
+    tags = snaps[0]["id"].astype(np.uint64)
+    assert max(float(np.max(s["z"])) for s in snaps) <= lid
+    walk = _model_walk(fp, snaps[0]["z"], tags, 5000, 0.01, 1, 100, lid=lid)
+    plain = _model_walk(fp, snaps[0]["z"], tags, 5000, 0.01, 1, 100, lid=lid, mirror=False)
+    n = len(tags)
+    for snap in (s for s in snaps if s["step"] >= 2500):
+        ours, model, unmirrored = (float(np.mean(z > lid - near)) for z in
+                                   (snap["z"], walk[snap["step"]], plain[snap["step"]]))
+        err = math.sqrt(model * (1.0 - model) / n)
+        assert model > 0.05 and abs(ours - model) < 4.0 * err, (snap["step"], ours, model)
+        assert unmirrored - ours > 20.0 * err, (snap["step"], ours, unmirrored)
