@@ -477,6 +477,24 @@ def tsat_table() -> str:
               f"(`sedtrans.saturation.fit_relaxation`). Data: [{link}]({link}), made by `python tools/tsat.py fit`.")
 
 
+ROUSE_CSV = ROOT / "reproduce" / "suspension" / "fits.csv"
+
+
+def rouse_table() -> str:
+    """The suspension runs' Rouse numbers (tools/rouse.py fit) beside w_s/(kappa u_*)."""
+    with ROUSE_CSV.open(newline="") as f:
+        rows = list(csv.DictReader(line for line in f if not line.startswith("#")))
+    out = [[number(float(r["shields"])), f"{float(r['ustar']):.3g}", r["seeds"],
+            f"{float(r['z_lo']):.3g}–{float(r['z_hi']):.3g}", f"{float(r['phi_max_in_range']):.2g}",
+            r["range"], f"{float(r['P_rouse']):.3g}", f"{float(r['P_fit']):.3g} ± {float(r['P_err']):.2g}",
+            f"{float(r['ratio']):.3g}", f"{float(r['sigma']):+.1f}"] for r in rows]
+    link = os.path.relpath(ROUSE_CSV, ROOT / "docs")
+    return (markdown(["Θ", "u_* (√(g d))", "seeds", "z − z_o fitted (d)", "φ at most", "range",
+                      "P = w_s/(κ u_*)", "P fitted", "fitted/Rouse", "σ"], out)
+            + "\n\nw_s: the still-fluid settling velocity of Eqs. 3-4; error: the larger of the fit's and the "
+              f"spread of the blocks' fits. Data: [{link}]({link}), made by `python tools/rouse.py fit`.")
+
+
 # ----------------------------------------------------------------------------- the renderer
 
 SOURCES = {
@@ -491,6 +509,7 @@ SOURCES = {
     "docs/stress.csv flagged": lambda doc_dir: stress_flagged(),
     "docs/stress.csv findings": lambda doc_dir: stress_findings(),
     "reproduce/tsat/summary.csv": lambda doc_dir: tsat_table(),
+    "reproduce/suspension/fits.csv": lambda doc_dir: rouse_table(),
 }
 
 

@@ -29,8 +29,6 @@ takes up between the plateaus' profiles (sedtrans.saturation.spin_up_time).
 """
 from __future__ import annotations
 
-import argparse
-import csv
 import math
 import subprocess
 import sys
@@ -281,9 +279,7 @@ def collect(out: Path, directory: Path) -> None:
               "the mean of Case.block records")
 
 
-def read_csv(path: Path) -> list[dict]:
-    with open(path) as fh:
-        return list(csv.DictReader(line for line in fh if not line.startswith("#")))
+read_csv = measured.read_csv
 
 
 def _mean_err(values, errors):
@@ -412,15 +408,10 @@ def write_csv(path: Path, rows: list[dict], what: str, commits=()) -> None:
 
 
 def main(argv=None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("what", choices=["run", "collect", "fit", "plot"])
-    ap.add_argument("--out", type=Path, help="directory of the runs (never committed)")
-    ap.add_argument("--dir", type=Path, default=DEFAULT_DIR, help="the committed tables (default reproduce/tsat)")
-    ap.add_argument("--jobs", type=int, default=2, help="concurrent runs (default 2)")
-    ap.add_argument("--only", nargs="+", choices=sorted(CASES), help="cases to run (default all)")
-    a = ap.parse_args(argv)
-    if a.what in ("run", "collect") and a.out is None:
-        ap.error(f"{a.what} needs --out")
+    def extra(ap):
+        ap.add_argument("--jobs", type=int, default=2, help="concurrent runs (default 2)")
+        ap.add_argument("--only", nargs="+", choices=sorted(CASES), help="cases to run (default all)")
+    a = measured.parse_args(__doc__, ["run", "collect", "fit", "plot"], DEFAULT_DIR, argv, extra)
     if a.what == "run":
         run_all(a.out, a.jobs, a.only)
         return

@@ -26,13 +26,13 @@ import numpy as np
 from .results import Result
 from .scene import RETIRED, Scene
 
-__all__ = ["FORMATS", "box_of", "write_lammps_dump", "write_vtk_series", "export"]
+__all__ = ["FORMATS", "scene_of", "box_of", "write_lammps_dump", "write_vtk_series", "export"]
 
 #: Export formats and the function that writes each.
 FORMATS = ("ovito", "vtk")
 
 
-def _scene(result: Result) -> Scene:
+def scene_of(result: Result) -> Scene:
     """The scene of a result, for its box; a result made before a parameter was retired
     still names it, which the box does not depend on."""
     values = {k: (None if isinstance(v, str) and v == "None" else
@@ -42,7 +42,7 @@ def _scene(result: Result) -> Scene:
 
 def box_of(result: Result) -> dict:
     """The box in the coordinates of the snapshots: bounds (d) and LAMMPS boundary flags."""
-    scene = _scene(result)
+    scene = scene_of(result)
     z_ref = float(result.attrs["z_reference"])
     return {"x": (0.0, float(scene.length)), "y": (0.0, float(scene.width)),
             "z": (-z_ref, float(scene.box_height) - z_ref),
