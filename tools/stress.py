@@ -49,7 +49,7 @@ import time
 import traceback
 import warnings
 from concurrent.futures import ThreadPoolExecutor, as_completed
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 
 import numpy as np
@@ -224,7 +224,8 @@ def _cases() -> list[Case]:
     # turbulent fluctuations (the fix's keyword fluctuations, rans_column_fluct.h): at the
     # model's constants, three times them (a probe: the constants are fix keywords), in air,
     # for light grains in a viscous fluid, in a periodic 3D box (with the spanwise part), and
-    # with the fluid force evaluated every step
+    # with the fluid force evaluated every step; and suspension (Theta = 1 at s = 2: the
+    # Rouse number 0.86) under the lid that keeps it in the box
     fl = {"fluctuations": True, "fluctuation_seed": 7}
     add("fluct", "fluctuations", values=fl)
     add("fluct_strong", "fluctuations", values=fl, fix_keywords="sigma_x 6.9 sigma_z 3.81")
@@ -232,6 +233,7 @@ def _cases() -> list[Case]:
     add("light_fluct", "fluctuations", values={**fl, "density_ratio": 1.1, "reynolds": 0.5})
     add("periodic_fluct", "fluctuations", values={**fl, "geometry": "periodic", "width": 2.4})
     add("fluct_hold1", "fluctuations", values={**fl, "fluid_hold": 1})
+    add("suspension_lid", "fluctuations", values={**fl, "shields": 1.0, "lid": True})
     return c
 
 
@@ -696,12 +698,15 @@ def run_campaign(out: Path, cases=None, cores: int = 2, cache: Path | None = Non
 # table and map
 
 TABLE_COLUMNS = ("case", "axis", "status", *(f"check_{k}" for k in CHECKS), "density_ratio", "shields", "reynolds",
-                 "polydispersity", "geometry", "forcing", "fluctuations", "grid_fraction", "fix_keywords", "fluid_update", "fluid_window",
+                 "polydispersity", "geometry", "forcing", "fluctuations", "lid", "grid_fraction", "fix_keywords", "fluid_update", "fluid_window",
                  "fluid_hold", "steps_per_contact", "timestep", "drag_relaxation_time", "update_time",
                  "hold_time", "n_grains", "fluid_force_grains", "fluid_force_column", "fluid_force_mismatch",
                  "fluid_force_mismatch_err", "exchange_mismatch", "exchange_mismatch_err", "contact_sum", "stress_sum_error", "alternation_u",
                  "alternation_grains", "u_spread", "max_overlap", "max_floor_overlap", "min_bottom", "max_speed",
                  "ke_run_end", "ke_probe_max", "q_sat", "run_seconds", "seconds", "message", "warnings")
+
+
+_SCENE_DEFAULTS = {f.name: f.default for f in fields(scene_module.Scene) if isinstance(f.default, (bool, str))}
 
 
 def _flat(row: dict) -> dict:
@@ -713,7 +718,8 @@ def _flat(row: dict) -> dict:
     for k in TABLE_COLUMNS:
         if k in flat:
             continue
-        v = m.get(k, row.get(k, sc.get(k)))
+        # a case stored before a scene field existed ran at its default (the lid: none)
+        v = m.get(k, row.get(k, sc.get(k, _SCENE_DEFAULTS.get(k))))
         flat[k] = "" if v is None else (f"{v:.6g}" if isinstance(v, float) else v)
     return flat
 
