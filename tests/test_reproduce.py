@@ -1,9 +1,12 @@
 """The reproduction campaign and its report: specs, estimate, a tiny campaign run and
-resumed, and the report's verdicts computed from the numbers (on the synthetic store)."""
+resumed, the report's verdicts computed from the numbers (on the synthetic store), and the
+report beside a reference store (the verdicts that moved)."""
 from __future__ import annotations
 
 import math
 import re
+import shutil
+from pathlib import Path
 
 import pytest
 
@@ -177,3 +180,156 @@ def test_the_coverage_campaign_holds_long_records():
     for spec in specs.values():
         assert spec.control.min_average_time >= 2000.0 and len(spec.grid["seed"]) == 4
         assert all(e.scene.length == 1000.0 for e in __import__("sedtrans.sweep").sweep.entries(spec))
+
+
+# ---- the report beside a reference store ----------------------------------------------
+
+TINY = repo_root() / "tests" / "data" / "tiny-store"
+
+
+def _row(key, verdict, ours, error=math.nan, what=None):
+    return paper.Headline(key, "5a", what or f"the {key}", 0.12, ours, error, f"setup of {key}", verdict)
+
+
+def test_verdict_class_is_the_word_a_verdict_starts_with():
+    assert [reproduce.verdict_class(v) for v in ("agrees (within 0.036: 30%)", "differs: ours/paper = 1.67",
+                                                 "not measured: no runs")] == ["agrees", "differs", "not measured"]
+    with pytest.raises(ValueError, match="verdict 'maybe: 0.1': starts with none of agrees, differs, not measured"):
+        reproduce.verdict_class("maybe: 0.1")
+
+
+def test_compare_rows_finds_the_moved_verdict_and_the_rows_on_one_side():
+    """threshold moves from differs to agrees (0.2 +- 0.01 in the reference, 0.13 +- 0.01 here),
+    mu_d stays agrees at another value; lambda is in the reference only (placed after the row it
+    follows there), exchange here only."""
+    here = [_row("threshold", "agrees (within 0.036: 30%)", 0.13, 0.01), _row("mu_d", "agrees (within 0.5: 50%)", 1.1),
+            _row("exchange", "agrees (within 35: 50%)", 55.1, 0.96)]
+    ref = [_row("threshold", "differs: ours/paper = 1.67, 8.0 sigma", 0.20, 0.01),
+           _row("lambda", "agrees: 0.51-0.79 d within 0.3-1.5 d", 0.649), _row("mu_d", "agrees (within 0.5: 50%)", 0.94)]
+    c = reproduce.compare_rows(here, ref)
+    assert [(x["key"], x["present"], x["moved"]) for x in c] == [
+        ("threshold", "both", True), ("lambda", "reference", False), ("mu_d", "both", False),
+        ("exchange", "here", False)]
+    assert (c[0]["reference_ours"], c[0]["reference_error"], c[0]["reference_word"], c[0]["ours"], c[0]["error"],
+            c[0]["word"]) == (0.20, 0.01, "differs", 0.13, 0.01, "agrees")
+    assert (c[2]["reference_ours"], c[2]["ours"]) == (0.94, 1.1)
+    assert c[1]["reference_ours"] == 0.649 and math.isnan(c[1]["ours"]) and c[1]["word"] == ""
+    assert c[3]["ours"] == 55.1 and math.isnan(c[3]["reference_ours"]) and c[3]["reference_word"] == ""
+
+
+def test_compare_rows_describes_a_row_by_its_measured_side():
+    """A row without runs has a short description ("the flux law, s = 2"): the measured side's is shown."""
+    c = reproduce.compare_rows([_row("flux", "not measured: no runs", math.nan, what="the flux law, s = 2")],
+                               [_row("flux", "agrees (within 0.33: 2 sigma)", 0.149, 0.17, what="slope change")])
+    assert (c[0]["what"], c[0]["moved"], c[0]["reference_word"], c[0]["word"]) == (
+        "slope change", True, "agrees", "not measured")
+
+
+def test_compare_rows_refuses_a_key_twice():
+    rows = [_row("threshold", "agrees", 0.13), _row("threshold", "differs", 0.2)]
+    with pytest.raises(ValueError, match="reference rows: key.s. threshold more than once"):
+        reproduce.compare_rows(rows[:1], rows)
+
+
+def test_comparison_lines_count_the_moves_and_give_both_verdicts():
+    here = [_row("threshold", "agrees (within 0.036: 30%)", 0.13, 0.01), _row("mu_d", "not measured: no runs", math.nan),
+            _row("exchange", "agrees (within 35: 50%)", 55.1, 0.96)]
+    ref = [_row("threshold", "differs: ours/paper = 1.67, 8.0 sigma", 0.20, 0.01),
+           _row("mu_d", "agrees (within 0.5: 50%)", 0.94), _row("lambda", "agrees: 0.51-0.79 d", 0.649)]
+    lines = reproduce.comparison_lines(reproduce.compare_rows(here, ref), "reproduce/store/quick")
+    assert lines[0] == ("**2 of 2 verdicts moved** between `reproduce/store/quick` and this store: 1 between agrees "
+                        "and differs, 1 to not measured, 0 from not measured; 1 result(s) only in "
+                        "`reproduce/store/quick`, 1 only here (some rows are made only when their runs are in the "
+                        "store).")
+    table = [line for line in lines if line.startswith("| the ")]
+    assert table == ["| the threshold | 5a | 0.2 ± 0.01 | differs | 0.13 ± 0.01 | agrees | differs → agrees |",
+                     "| the mu_d | 5a | 0.94 | agrees | — | not measured | agrees → not measured |",
+                     "| the lambda | 5a | 0.649 | agrees | — | — | only in `reproduce/store/quick` |",
+                     "| the exchange | 5a | — | — | 55.1 ± 0.96 | agrees | only here |"]
+    assert ("- `threshold`: in `reproduce/store/quick` differs: ours/paper = 1.67, 8.0 sigma (setup of threshold); "
+            "here agrees (within 0.036: 30%) (setup of threshold).") in lines
+
+
+@pytest.fixture
+def no_figures(monkeypatch):
+    """The report's markdown without rendering its figures (their bytes: tests/test_archive.py)."""
+    def save_none(st, figure_dir):
+        figure_dir.mkdir(parents=True)
+        return []
+
+    monkeypatch.setattr(reproduce.figures, "save_all", save_none)
+
+
+def test_a_report_beside_a_reference_lists_the_moves_and_is_reproducible(no_figures, tmp_path):
+    """The tiny store without its air sweep, beside the tiny store: every air row that agrees there
+    is not measured here (7 of the 22 rows on both sides; the mean lambda in air is made only
+    with air runs), the water and exchange rows are the same numbers; two reports are the same
+    bytes."""
+    store = tmp_path / "store"
+    for name in ("water", "exchange"):
+        shutil.copytree(TINY / name, store / name)
+    c = reproduce.compare_rows(paper.headlines(store), paper.headlines(TINY))
+    assert [x["key"] for x in c if x["moved"]] == ["flux_linearity_air", "threshold_air", "threshold_trend",
+                                                   "hop_height", "focal_air", "mu_d_air", "ubar_log_slope_air"]
+    assert {(x["reference_word"], x["word"]) for x in c if x["moved"]} == {("agrees", "not measured")}
+    assert [x["key"] for x in c if x["present"] != "both"] == ["lambda_air"]
+    for x in c:
+        if x["key"] in ("threshold_water", "mu_d_water", "exchange_time"):
+            assert x["ours"] == x["reference_ours"] and x["error"] == x["reference_error"] > 0, x["key"]
+    a = reproduce.write_report(store, tmp_path / "a" / "REPRODUCTION.md", tmp_path / "a" / "figures", reference=TINY)
+    b = reproduce.write_report(store, tmp_path / "b" / "REPRODUCTION.md", tmp_path / "b" / "figures", reference=TINY)
+    assert a.read_bytes() == b.read_bytes()
+    text = a.read_text()
+    assert "\n## Beside `tests/data/tiny-store`\n" in text and "runs made at commit(s) `d66149a20a`)" in text
+    assert ("**7 of 22 verdicts moved** between `tests/data/tiny-store` and this store: 0 between agrees and differs, "
+            "7 to not measured, 0 from not measured; 1 result(s) only in `tests/data/tiny-store`, 0 only here") in text
+    assert text.index("## Beside") < text.index("## Figures")
+
+
+def test_a_report_beside_its_own_store_has_no_comparison(no_figures, tmp_path):
+    alone = reproduce.write_report(TINY, tmp_path / "a" / "REPRODUCTION.md", tmp_path / "a" / "figures")
+    beside = reproduce.write_report(TINY, tmp_path / "b" / "REPRODUCTION.md", tmp_path / "b" / "figures",
+                                    reference=TINY / ".." / "tiny-store")
+    assert beside.read_bytes() == alone.read_bytes() and "## Beside" not in alone.read_text()
+
+
+def test_the_default_reference_is_the_quick_archive_when_it_holds_every_quick_sweep(monkeypatch, tmp_path):
+    monkeypatch.setattr(reproduce, "archive_dir", lambda c: tmp_path / c)
+    monkeypatch.setattr(paper, "repo_root", lambda: tmp_path / "repo")
+    (tmp_path / "repo" / "reproduce" / "quick").mkdir(parents=True)
+    for name in ("water", "air"):
+        (tmp_path / "repo" / "reproduce" / "quick" / f"{name}.toml").touch()
+    (tmp_path / "quick" / "water").mkdir(parents=True)
+    (tmp_path / "quick" / "water" / "sweep.h5").touch()
+    assert reproduce.default_reference() is None
+    (tmp_path / "quick" / "air").mkdir()
+    (tmp_path / "quick" / "air" / "sweep.h5").touch()
+    assert reproduce.default_reference() == tmp_path / "quick"
+    assert reproduce._reference_title(tmp_path / "quick") == "Beside the quick campaign"
+
+
+@pytest.mark.parametrize("option,expected", [([], "default"), (["--reference", "none"], None),
+                                             (["--reference", "elsewhere"], "elsewhere")])
+def test_report_takes_its_reference_from_the_command_line(monkeypatch, tmp_path, capsys, option, expected):
+    """``report`` passes the quick archive (sedtrans.reproduce.default_reference) unless told
+    another store or none; the line it prints names the reference."""
+    seen = {}
+
+    def fake(store, output, figure_dir, notes=None, reference=None):
+        seen.update(store=store, reference=reference)
+        return output
+
+    monkeypatch.setattr(reproduce, "write_report", fake)
+    monkeypatch.setattr(reproduce, "default_reference", lambda: tmp_path / "quick")
+    assert reproduce.main(["report", "--store", str(tmp_path / "full"), "--output", str(tmp_path / "R.md")]
+                          + option) == 0
+    want = {"default": tmp_path / "quick", None: None, "elsewhere": Path("elsewhere")}[expected]
+    assert seen == {"store": tmp_path / "full", "reference": want}
+    out = capsys.readouterr().out
+    assert (", beside " in out) == (want is not None)
+
+
+def test_reference_goes_with_a_report_only(capsys):
+    with pytest.raises(SystemExit):
+        reproduce.main(["coverage", "--no-run", "--store", "/nonexistent/store", "--reference", "none"])
+    assert "--reference (none) goes with a report: report, quick or full" in capsys.readouterr().err

@@ -40,7 +40,7 @@ __all__ = ["PAPER", "KINDS", "PaperValue", "Headline", "verdict", "default_store
            "moving", "threshold", "smooth_wall", "static_bed_roughness", "flux_curves", "transport_layers",
            "friction", "roughness", "run_roughness", "focal_crossing", "exchange", "headlines", "setup",
            "run_plateau", "run_vertical_energy", "run_exchange_decay", "derived", "DERIVED",
-           "BED_LOAD_MAX_S", "MIN_MOVING_GRAINS",
+           "holds_campaign", "BED_LOAD_MAX_S", "MIN_MOVING_GRAINS",
            "FLUX_LAW_MIN_RATIO", "UBAR_RATIO_RANGE", "MIN_PROFILE_GRAINS", "FOCAL_HEIGHT_FACTOR", "SMOOTH_WALL_FIT"]
 
 #: Density ratios up to this use the bed-load forms (Eq. 40, Fig. 5a's q_sat/√Θ): the
@@ -237,11 +237,18 @@ def default_store() -> Path:
         return Path(os.environ["SEDTRANS_STORE"])
     for store, campaign in ((archive_dir("full"), "full"), (repo_root() / "results" / "reproduce", "full"),
                             (archive_dir("quick"), "quick")):
-        held = {d.name for d in store.iterdir() if (d / "sweep.h5").exists()} if store.is_dir() else set()
-        wanted = {f.stem for f in (repo_root() / "reproduce" / campaign).glob("*.toml")}
-        if held and wanted <= held:
+        if holds_campaign(store, campaign):
             return store
     return repo_root() / "results" / "reproduce-quick"
+
+
+def holds_campaign(store, campaign: str) -> bool:
+    """Whether ``store`` holds a sweep table (``sweep.h5``) for every sweep file of
+    ``reproduce/<campaign>`` (and at least one)."""
+    store = Path(store)
+    held = {d.name for d in store.iterdir() if (d / "sweep.h5").exists()} if store.is_dir() else set()
+    wanted = {f.stem for f in (repo_root() / "reproduce" / campaign).glob("*.toml")}
+    return bool(held) and wanted <= held
 
 
 def load(store=None) -> dict:

@@ -3,6 +3,7 @@
     python -m sedtrans.reproduce quick      # reproduce/quick/*.toml -> results/reproduce-quick, then the report
     python -m sedtrans.reproduce full       # reproduce/full/*.toml  -> results/reproduce, then the report
     python -m sedtrans.reproduce report     # REPRODUCTION.md and reproduce/figures/*.png from a store
+    python -m sedtrans.reproduce report --reference none   # without the rows of the quick archive beside
     python -m sedtrans.reproduce archive full   # archive the finished sweeps of results/reproduce
                                                 # into reproduce/store/full (committed)
     python -m sedtrans.reproduce quick --estimate   # only the estimated run time
@@ -19,7 +20,9 @@ is made from whatever the store holds (:func:`sedtrans.paper.headlines`): the
 paper's value, ours with its error, the runs (box, averaging time, seeds) and a
 verdict computed from the numbers; and the figures of :mod:`sedtrans.figures`.
 Hand-written notes (why we differ) go in ``reproduce/notes.md``, which the report
-includes as it is.
+includes as it is.  A report of another store than the quick campaign's archive sets its
+rows beside that archive's (:func:`compare_rows`): every verdict that moved between the
+quick boxes and this store, with both verdicts.
 
 The ``quick`` and ``full`` campaigns survive the end of a session through their
 committed archive (:mod:`sedtrans.archive`, ``reproduce/store/<campaign>/``): each
@@ -56,6 +59,7 @@ from .slurm import GRAIN_STEP_SECONDS, SEGMENT_START_SECONDS, STEP_SECONDS
 
 __all__ = ["CAMPAIGNS", "ARCHIVED", "BED_STRETCHES", "campaign_specs", "run_seconds", "estimate", "print_estimate",
            "taken_from_archive", "run_campaign",
+           "VERDICTS", "verdict_class", "compare_rows", "comparison_lines", "default_reference",
            "write_report", "coverage", "write_coverage", "COVERAGE_WINDOWS", "main"]
 
 #: The campaigns: name -> (folder of sweep files, store).  ``coverage``: long runs whose
@@ -213,6 +217,10 @@ def _fmt(v: float, e: float = math.nan) -> str:
     return f"{v:.3g} ± {e:.2g}" if np.isfinite(e) else f"{v:.3g}"
 
 
+def _table_row(cells) -> str:
+    return "| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |"
+
+
 def _store_commits(st: dict) -> list[str]:
     commits = set()
     for t in st.values():
@@ -223,24 +231,144 @@ def _store_commits(st: dict) -> list[str]:
     return sorted(commits)
 
 
-def write_report(store: Path, output: Path, figure_dir: Path, notes: Path | None = None) -> Path:
+#: The classes of a verdict, by the words it starts with (:func:`sedtrans.paper.verdict` and
+#: the rows :func:`sedtrans.paper.headlines` words itself).
+VERDICTS = ("agrees", "differs", "not measured")
+
+
+def verdict_class(verdict: str) -> str:
+    """The class of a headline's verdict: the one of :data:`VERDICTS` it starts with."""
+    for word in VERDICTS:
+        if verdict.startswith(word):
+            return word
+    raise ValueError(f"verdict {verdict!r}: starts with none of {', '.join(VERDICTS)}")
+
+
+def compare_rows(rows, reference_rows) -> list[dict]:
+    """The headline rows of a store beside those of a reference store, matched by key.
+
+    Parameters
+    ----------
+    rows, reference_rows : list of sedtrans.paper.Headline
+        The rows of the store and of the reference (:func:`sedtrans.paper.headlines`), each
+        key once.
+
+    Returns
+    -------
+    list of dict
+        One per key of either, in the order of ``rows`` (a key of the reference alone after
+        the key it follows there): ``key``, ``what`` and ``figure`` (of the first side, this
+        store then the reference, whose row is measured: a row without runs has a short
+        description), ``present`` ("both", "here": in ``rows`` only, "reference"), then per
+        side ``ours``, ``error``, ``verdict`` (in full), ``word`` (its class,
+        :func:`verdict_class`) and ``setup``, the reference's prefixed ``reference_`` (NaN and
+        "" on the side without the row); and ``moved``: the row is on both sides and its
+        verdict's class changed.
+    """
+    sides = {}
+    for name, rs in (("here", rows), ("reference", reference_rows)):
+        keys = [r.key for r in rs]
+        twice = sorted({k for k in keys if keys.count(k) > 1})
+        if twice:
+            raise ValueError(f"{name} rows: key(s) {', '.join(twice)} more than once: rows are matched by key")
+        sides[name] = {r.key: r for r in rs}
+    here, ref = sides["here"], sides["reference"]
+    order = list(here)
+    for i, r in enumerate(reference_rows):
+        if r.key not in here:
+            before = [k.key for k in reference_rows[:i] if k.key in order]
+            order.insert(order.index(before[-1]) + 1 if before else 0, r.key)
+    out = []
+    for key in order:
+        mine, theirs = here.get(key), ref.get(key)
+        pair = [r for r in (mine, theirs) if r is not None]
+        shown = next((r for r in pair if verdict_class(r.verdict) != "not measured"), pair[0])
+        row = {"key": key, "what": shown.what, "figure": shown.figure,
+               "present": "both" if len(pair) == 2 else "here" if mine is not None else "reference"}
+        for prefix, r in (("", mine), ("reference_", theirs)):
+            row.update({f"{prefix}ours": r.ours if r else math.nan, f"{prefix}error": r.error if r else math.nan,
+                        f"{prefix}verdict": r.verdict if r else "",
+                        f"{prefix}word": verdict_class(r.verdict) if r else "", f"{prefix}setup": r.setup if r else ""})
+        row["moved"] = row["present"] == "both" and row["word"] != row["reference_word"]
+        out.append(row)
+    return out
+
+
+def comparison_lines(comparison: list[dict], reference_name: str) -> list[str]:
+    """A comparison of :func:`compare_rows` as markdown: the count of verdicts that moved
+    (between agrees and differs, and to or from not measured), the table (each side's value
+    ± error and verdict class) and every moved verdict in full on both sides with its runs,
+    which say why it moved.  ``reference_name`` names the reference's side (its store, as
+    :func:`_shown` gives it)."""
+    both = [c for c in comparison if c["present"] == "both"]
+    moved = [c for c in both if c["moved"]]
+    alone = {side: sum(c["present"] == side for c in comparison) for side in ("here", "reference")}
+    unmeasured = {way: sum(c[side] == "not measured" for c in moved) for way, side in
+                  (("to", "word"), ("from", "reference_word"))}
+    count = (f"**{len(moved)} of {len(both)} verdicts moved** between `{reference_name}` and this store: "
+             f"{len(moved) - unmeasured['to'] - unmeasured['from']} between agrees and differs, {unmeasured['to']} "
+             f"to not measured, {unmeasured['from']} from not measured")
+    if alone["reference"] or alone["here"]:
+        count += (f"; {alone['reference']} result(s) only in `{reference_name}`, {alone['here']} only here "
+                  "(some rows are made only when their runs are in the store)")
+    lines = [count + ".", "", f"| result | Fig. | `{reference_name}` | verdict | here | verdict | moved |",
+             "|---|---|---|---|---|---|---|"]
+    for c in comparison:
+        how = (f"{c['reference_word']} → {c['word']}" if c["moved"] else "no" if c["present"] == "both" else
+               "only here" if c["present"] == "here" else f"only in `{reference_name}`")
+        cells = (c["what"], c["figure"], _fmt(c["reference_ours"], c["reference_error"]), c["reference_word"] or "—",
+                 _fmt(c["ours"], c["error"]), c["word"] or "—", how)
+        lines.append(_table_row(cells))
+    if moved:
+        lines += ["", "The verdicts that moved, in full (the numbers and the runs say why):", ""]
+        lines += [f"- `{c['key']}`: in `{reference_name}` {c['reference_verdict']} ({c['reference_setup']}); "
+                  f"here {c['verdict']} ({c['setup']})." for c in moved]
+    return lines
+
+
+def _same_store(a: Path, b: Path) -> bool:
+    return Path(a).resolve() == Path(b).resolve()
+
+
+def default_reference() -> Path | None:
+    """The store a report's rows are set beside when none is named: the quick campaign's
+    archive when it holds every sweep of ``reproduce/quick`` (a report of that archive
+    itself has none, :func:`write_report`); else None."""
+    quick = archive_dir("quick")
+    return quick if paper.holds_campaign(quick, "quick") else None
+
+
+def _reference_title(reference: Path) -> str:
+    """The comparison's heading: the campaign whose archive or store ``reference`` is, else its path."""
+    for campaign, (_, store) in CAMPAIGNS.items():
+        stores = [repo_root() / store] + ([archive_dir(campaign)] if campaign in ARCHIVED else [])
+        if any(_same_store(reference, s) for s in stores):
+            return f"Beside the {campaign} campaign"
+    return f"Beside `{_shown(reference)}`"
+
+
+def write_report(store: Path, output: Path, figure_dir: Path, notes: Path | None = None,
+                 reference: Path | None = None) -> Path:
     """Write ``output`` (REPRODUCTION.md) and the figures into ``figure_dir`` from ``store``
     (a campaign store or its archive).  Every byte of the report is a function of the
     store, the code and ``notes``: the store is named relative to the repository root (its
     name says the campaign: ``reproduce/store/full``), the runs' commits are read from it,
     and no date is written, so a campaign's report and one regenerated from its archive are
-    the same file."""
+    the same file.  With ``reference``, another store (the same store is ignored), the
+    report's rows are set beside the reference's (:func:`compare_rows`) in a section of
+    their own, a function of the two stores."""
     import matplotlib
     matplotlib.use("Agg")
     store, output, figure_dir = Path(store), Path(output), Path(figure_dir)
     st = paper.load(store)
+    ref_st = paper.load(reference) if reference is not None and not _same_store(reference, store) else None
     rows = paper.headlines(st)
     pngs = figures.save_all(st, figure_dir)
     try:
         rel = figure_dir.resolve().relative_to(output.parent.resolve())
     except ValueError:
         rel = figure_dir.resolve()
-    agree = sum(r.verdict.startswith("agrees") for r in rows)
+    agree = sum(verdict_class(r.verdict) == "agrees" for r in rows)
     lines = [
         "# Reproduction of Durán, Andreotti & Claudin, Phys. Fluids 24, 103306 (2012)",
         "",
@@ -264,13 +392,21 @@ def write_report(store: Path, output: Path, figure_dir: Path, notes: Path | None
     ]
     for r in rows:
         cells = (r.what, r.figure, r.paper_text or _fmt(r.paper), r.kind, _fmt(r.ours, r.error), r.setup, r.verdict)
-        lines.append("| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |")
+        lines.append(_table_row(cells))
     lines += ["", "What each paper value is, and the band its reading supports:", ""]
     lines += [f"- `{r.key}` ({r.kind}): {r.note}. Band: {r.tolerance}." for r in rows]
     caveats = [r for r in rows if r.caveat]
     if caveats:
         lines += ["", "About our values:", ""]
         lines += [f"- `{r.key}`: {r.caveat}." for r in caveats]
+    if ref_st is not None:
+        name = _shown(reference)
+        lines += ["", f"## {_reference_title(reference)}", "",
+                  f"The results above beside the same results from the store `{name}` (runs made at commit(s) "
+                  f"{', '.join(f'`{c}`' for c in _store_commits(ref_st)) or 'none'}), matched by their key (the list "
+                  "above): each side's value and the class of its verdict (agrees, differs, not measured). A verdict "
+                  "*moved* when its class changed.", ""]
+        lines += comparison_lines(compare_rows(rows, paper.headlines(ref_st)), name)
     lines += ["", "## Figures", ""]
     lines += [f"![{p.stem}]({rel / p.name})" for p in pngs]
     if notes is not None and Path(notes).exists():
@@ -405,16 +541,22 @@ def main(argv=None) -> int:
     p.add_argument("--no-report", action="store_true", help="run the campaign only")
     p.add_argument("--no-run", action="store_true", help="coverage: only the coverage of the store's runs")
     p.add_argument("--output", default=None, help="the report (default REPRODUCTION.md at the repository root)")
+    p.add_argument("--reference", default=None,
+                   help="the store whose results the report sets beside its own (default: the quick campaign's "
+                        "archive when it holds every quick sweep and is not the report's store; none: no comparison)")
     args = p.parse_args(argv)
     if args.campaign is not None and args.what != "archive":
         p.error(f"a campaign ({args.campaign}) goes with archive only")
+    if args.reference is not None and args.what in ("archive", "coverage"):
+        p.error(f"--reference ({args.reference}) goes with a report: report, quick or full")
     root = repo_root()
     output = Path(args.output) if args.output else root / "REPRODUCTION.md"
     figure_dir = output.parent / "reproduce" / "figures" if args.output is None else output.parent / "figures"
     notes = root / "reproduce" / "notes.md"
+    reference = None if args.reference == "none" else Path(args.reference) if args.reference else default_reference()
     if args.what == "report":
         store = Path(args.store) if args.store else paper.default_store()
-        print(f"report: {write_report(store, output, figure_dir, notes=notes)} (figures in {figure_dir})")
+        _report(store, output, figure_dir, notes, reference)
         return 0
     if args.what == "archive":
         campaign = args.campaign or "full"
@@ -452,8 +594,13 @@ def main(argv=None) -> int:
         if len(missing) == len(specs):
             print(f"report: none of the sweeps is in the archive {_shown(kept)}: no report")
             return 1
-        print(f"report: {write_report(kept, output, figure_dir, notes)} (figures in {figure_dir})")
+        _report(kept, output, figure_dir, notes, reference)
     return 1 if failed else 0
+
+
+def _report(store: Path, output: Path, figure_dir: Path, notes: Path, reference: Path | None) -> None:
+    beside = f", beside {_shown(reference)}" if reference is not None and not _same_store(reference, store) else ""
+    print(f"report: {write_report(store, output, figure_dir, notes, reference)} (figures in {figure_dir}){beside}")
 
 
 def _print_coverage(store: Path) -> int:
