@@ -59,10 +59,11 @@ def _released(tmp_path_factory, hold):
     return _RUNS[hold]
 
 
-def _model_walk(fp, z, tags, steps, dt, hold, every):
+def _model_walk(fp, z, tags, steps, dt, hold, every, lid=None, mirror=True):
     """The model's own tracers (sedtrans.fluct, the same draws as the fix: seed, atom tag, step)
     from heights z at step 0: one update every ``hold`` steps at index = the step, moving by
-    w' over the hold.  Heights every ``every`` steps."""
+    w' over the hold; with a ``lid``, a tracer above it mirrored below it, with its w' when
+    ``mirror`` (the fix's rule, its README: keyword lid).  Heights every ``every`` steps."""
     eta = initial_state(SEED, tags, 0)
     w = fp.local(z)["sigma"][:, 2] * eta[:, 2]  # the first state's w' (not advanced at step 0)
     z = np.array(z, float)
@@ -72,6 +73,12 @@ def _model_walk(fp, z, tags, steps, dt, hold, every):
             eta, v = fp.advance(z, hold * dt, SEED, tags, step, eta)
             w = v[:, 2]
         z = z + w * hold * dt
+        if lid is not None:
+            above = z > lid
+            z[above] = 2.0 * lid - z[above]
+            w[above] = -w[above]
+            if mirror:
+                eta[above, 2] = -eta[above, 2]
         if (step + hold) % every == 0:
             out[step + hold] = z.copy()
     return out
@@ -296,3 +303,61 @@ def test_a_planar_transport_scene_with_fluctuations_runs_and_keeps_its_grains(tm
         atoms = [int(n) for n in re.findall(r"Loop time of \S+ on \d+ procs for \d+ steps with (\d+) atoms", text)]
         assert atoms and len(set(atoms)) == 1
     assert "Resetting per-atom state of Fix rans_column_fluct_fluid" in logs[1].read_text()
+
+
+@pytest.mark.parametrize("lid", [None, 305.0])
+def test_lid_reflects_the_grains_elastically(tmp_path, lid):
+    """fix rans/column's ``lid Z``: nine grains of s = 1e12 (their drag, 18/s per unit slip and
+    time, moves them by ~1e-9 in the run: ballistic) leave z0 = 300 at (u, w) = (u(z0), 1).
+    With a lid at 305 each is mirrored at t = 5 and comes back down: at t = 10 it is at
+    z = 2 x 305 - 310 = 300 with w = -1, its u unchanged (the lid takes no horizontal
+    momentum), and no dumped centre was ever above the lid; the fix counts the 9 reflections.
+    Without it (the negative control) the grains are at 310, still rising."""
+    where = tmp_path / "lid"
+    where.mkdir()
+    col, _, _ = _wall_profile()
+    u0 = float(col.velocity(Z0))
+    vals = {**WALL, "z0": Z0, "u0": u0, "w0": 1.0, "s": 1e12, "seed": SEED, "side": 3, "steps": 1000,
+            "every": 100, "lid": ["lid", lid] if lid is not None else []}
+    decks.write_deck(where / "tracers.in", "tracers.in", vals)
+    engine.run_deck("tracers.in", where, log_name="log.tracers")
+    snaps = list(rawio.iter_dump(where / "tracers.dump"))
+    last = snaps[-1]
+    assert last["step"] == 1000 and len(last["z"]) == 9
+    log = (where / "log.tracers").read_text()
+    if lid is None:
+        np.testing.assert_allclose(last["z"], Z0 + 10.0, atol=1e-6)
+        np.testing.assert_allclose(last["vz"], 1.0, atol=1e-6)
+        assert "lid at" not in log
+        return
+    assert max(float(np.max(s["z"])) for s in snaps) <= lid
+    np.testing.assert_allclose(last["z"], 2.0 * lid - (Z0 + 10.0), atol=1e-6)
+    np.testing.assert_allclose(last["vz"], -1.0, atol=1e-6)
+    np.testing.assert_allclose(last["vx"], u0, rtol=1e-9)
+    np.testing.assert_allclose(last["vy"], 0.0, atol=1e-6)
+    assert "fix rans/column: lid at z = 305: 9 reflection(s) since the fix was created" in log
+
+
+def test_lid_mirrors_the_fluctuation_the_grain_sees(tmp_path):
+    """Light grains (s = 1, t_d = T_L/1300) released at z+ = 300 under a lid at 330 (sigma_z t
+    reaches 30 by t = 25).  Draw for draw, a grain and its tracer part at the lid (one is
+    mirrored, the other, a lag ~0.04 lower, turns back untouched and keeps its state), so the
+    check is statistical: from t = 25 to 50 the fraction of grains within 5 of the lid is the
+    model's own with the lid's rule (tracers mirrored with their w': measured 0.069-0.074
+    against 0.069-0.072) within 4 binomial errors of 2025 grains (0.0057 at 0.07), and it is
+    not the pile-up of tracers mirrored without their w' (0.21-0.33: a grain just reflected
+    rides the same updraught back to the lid for T_L ~ 80).  No dumped centre is above the lid."""
+    lid, near = 330.0, 5.0
+    col, prof, fp = _wall_profile()
+    snaps = _tracers(tmp_path / "lid", side=45, steps=5000, hold=1, sample=10, lid=["lid", lid])
+    tags = snaps[0]["id"].astype(np.uint64)
+    assert max(float(np.max(s["z"])) for s in snaps) <= lid
+    walk = _model_walk(fp, snaps[0]["z"], tags, 5000, 0.01, 1, 100, lid=lid)
+    plain = _model_walk(fp, snaps[0]["z"], tags, 5000, 0.01, 1, 100, lid=lid, mirror=False)
+    n = len(tags)
+    for snap in (s for s in snaps if s["step"] >= 2500):
+        ours, model, unmirrored = (float(np.mean(z > lid - near)) for z in
+                                   (snap["z"], walk[snap["step"]], plain[snap["step"]]))
+        err = math.sqrt(model * (1.0 - model) / n)
+        assert model > 0.05 and abs(ours - model) < 4.0 * err, (snap["step"], ours, model)
+        assert unmirrored - ours > 20.0 * err, (snap["step"], ours, unmirrored)
