@@ -484,10 +484,15 @@ def rouse_table() -> str:
     """The suspension runs' Rouse numbers (tools/rouse.py fit) beside w_s/(kappa u_*)."""
     with ROUSE_CSV.open(newline="") as f:
         rows = list(csv.DictReader(line for line in f if not line.startswith("#")))
-    out = [[number(float(r["shields"])), f"{float(r['ustar']):.3g}", r["seeds"],
-            f"{float(r['z_lo']):.3g}–{float(r['z_hi']):.3g}", f"{float(r['phi_max_in_range']):.2g}",
-            r["range"], f"{float(r['P_rouse']):.3g}", f"{float(r['P_fit']):.3g} ± {float(r['P_err']):.2g}",
-            f"{float(r['ratio']):.3g}", f"{float(r['sigma']):+.1f}"] for r in rows]
+    def cells(r):
+        head = [number(float(r["shields"])), f"{float(r['ustar']):.3g}", r["seeds"]]
+        if not math.isfinite(float(r["P_fit"])):
+            return head + ["–", "–", r["range"], f"{float(r['P_rouse']):.3g}", "–", "–", "–"]
+        return head + [f"{float(r['z_lo']):.3g}–{float(r['z_hi']):.3g}", f"{float(r['phi_max_in_range']):.2g}",
+                       "Rouse's" if r["range"] == "rouse" else r["range"], f"{float(r['P_rouse']):.3g}",
+                       f"{float(r['P_fit']):.3g} ± {float(r['P_err']):.2g}", f"{float(r['ratio']):.3g}",
+                       f"{float(r['sigma']):+.1f}"]
+    out = [cells(r) for r in rows]
     link = os.path.relpath(ROUSE_CSV, ROOT / "docs")
     return (markdown(["Θ", "u_* (√(g d))", "seeds", "z − z_o fitted (d)", "φ at most", "range",
                       "P = w_s/(κ u_*)", "P fitted", "fitted/Rouse", "σ"], out)

@@ -13,6 +13,7 @@ over the last 400 (the column fills in H/w_s ~ 170 sqrt(d/g)).
     python tools/rouse.py run --out DIR            # the sweep (resumable; ~1 h of one core)
     python tools/rouse.py collect --out DIR        # reproduce/suspension/{profiles,fits}.csv
     python tools/rouse.py fit                      # fits.csv again from profiles.csv
+    python tools/rouse.py tracers                  # tracers.csv: the model's own tracers, same w_s and u_*
     python tools/rouse.py plot                     # reproduce/suspension/rouse.png
 
 ``collect`` reads each run's result (time-averaged profiles) and its segments (the grain
@@ -143,6 +144,27 @@ def _log_binned(z, c, lo, hi):
 
 #: fewest bins of the records, and the least span in z (a ratio), for a Rouse fit
 MIN_BINS, MIN_SPAN = 20, 2.0
+#: the fit starts this far above the log law's origin (d): above the bed-load layer, whose
+#: grains hop and roll instead of being carried by eddies (its mean height z_bar is 0.5-1.6 d
+#: at s = 2, Theta = 0.2-0.3: the water walk of reproduce/fluct)
+Z_MIN = 5.0
+#: and ends below the first log bin holding fewer grain centres than this on average (the
+#: mean of a bin that is mostly empty is a few grains' visits, and ln c of it is biased)
+MIN_GRAINS = 1.0
+#: the box's bed area (d^2: SCENE's length x 1 d) and a grain's volume (d^3, the mean diameter)
+AREA, GRAIN_VOLUME = 100.0, math.pi / 6.0
+
+
+def _resolved_top(z, c, lo, hi) -> float:
+    """The top of [lo, hi] below the first log bin whose mean count of grain centres is under
+    MIN_GRAINS (c x AREA x the bin's height / GRAIN_VOLUME)."""
+    edges = np.geomspace(lo, hi, LOG_BINS + 1)
+    idx = np.clip(np.digitize(z, edges) - 1, 0, LOG_BINS - 1)
+    for j in range(LOG_BINS):
+        m = idx == j
+        if not m.any() or c[m].mean() * AREA * (edges[j + 1] - edges[j]) / GRAIN_VOLUME < MIN_GRAINS:
+            return float(edges[j])
+    return hi
 
 
 def fit(directory: Path) -> list[dict]:
@@ -158,31 +180,91 @@ def fit(directory: Path) -> list[dict]:
         # outside Rouse's dilute limit the same fit is made where the fluid carries the stress, and
         # said so
         used = dilute if in_rouse else [r for r in case if r["clear"] == 1]
+        used = [r for r in used if r["z"] - r["origin"] >= Z_MIN]
         z = np.array([r["z"] - r["origin"] for r in used])
-        lo, hi = float(z.min()), float(z.max())
+        lo = float(z.min())
+        # the seeds' runs together: a bin of each at about the same height
+        hi = _resolved_top(z, np.array([r["c"] for r in used]), lo, float(z.max()))
+        used = [r for r, zz in zip(used, z) if zz <= hi]
+        z = z[z <= hi]
         seeds = sorted({r["seed"] for r in used})
+        r0 = case[0]
+        predicted = float(rouse_exponent(r0["w_s"], r0["ustar"], ColumnParams.kappa))
+        row = {"shields": theta, "ustar": r0["ustar"], "w_s": r0["w_s"], "seeds": len({r["seed"] for r in case}),
+               "range": "rouse" if in_rouse else
+               f"not dilute (phi up to {max(r['phi_fluid'] for r in used):.2g} > {PHI_MAX:g})" if used else "",
+               "P_rouse": predicted}
+        if hi / lo < MIN_SPAN:
+            out.append({**row, "range": f"not resolved: fewer than {MIN_GRAINS:g} grain on average per log bin above "
+                                        f"z = {hi:.3g} d, {Z_MIN:g} d above the log law's origin being the lowest "
+                                        "fitted (the suspension of this box is too thin)", "z_lo": lo, "z_hi": hi})
+            continue
 
         def fit_of(key, sel=lambda r: True):
             pick = [(zz, r[key]) for zz, r in zip(z, used) if sel(r)]
             return fit_rouse(*_log_binned(np.array([p[0] for p in pick]), np.array([p[1] for p in pick]), lo, hi))
 
         whole = fit_of("c")
+        # the same fit with heights from the bed surface instead of the log law's origin
+        zs = np.array([r["z"] for r in used])
+        surface = fit_rouse(*_log_binned(zs, np.array([r["c"] for r in used]), float(zs.min()), float(zs.max())))
         parts = [fit_of(f"c_block{j}", lambda r, s=s: r["seed"] == s) for s in seeds for j in range(BLOCKS)]
         p_blocks = np.array([p.values["exponent"] for p in parts])
-        r0 = used[0]
-        predicted = float(rouse_exponent(r0["w_s"], r0["ustar"], ColumnParams.kappa))
         spread = float(np.std(p_blocks, ddof=1) / math.sqrt(len(p_blocks)))
         err = max(spread, whole.errors["exponent"])
         phi_top = max(r["phi_fluid"] for r in used)
-        out.append({"shields": theta, "ustar": r0["ustar"], "w_s": r0["w_s"], "seeds": len(seeds),
-                    "range": "rouse" if in_rouse else f"not dilute (phi up to {phi_top:.2g} > {PHI_MAX:g})",
-                    "P_rouse": predicted, "P_fit": whole.values["exponent"], "P_err": err, "P_err_blocks": spread,
+        out.append({**row, "P_fit": whole.values["exponent"], "P_err": err, "P_err_blocks": spread,
                     "P_err_fit": whole.errors["exponent"], "P_blocks": " ".join(f"{p:.3f}" for p in p_blocks),
+                    "P_fit_from_surface": surface.values["exponent"],
                     "ratio": whole.values["exponent"] / predicted,
                     "sigma": (whole.values["exponent"] - predicted) / err,
                     "z_lo": lo, "z_hi": hi, "origin": float(np.mean([r["origin"] for r in used])), "lid": r0["lid"],
                     "phi_max_in_range": phi_top, "c_at_z_lo": whole.values["reference_concentration"],
                     "chi2_red": whole.chi2_red, "window": f"{r0['t_steady']:g}-{r0['t_end']:g}"})
+    # a case not fitted has the columns of the others, NaN
+    keys = max((list(r) for r in out), key=len)
+    return [{k: r.get(k, math.nan) for k in keys} for r in out]
+
+
+#: the model's own tracers: a pure log layer (u_t = u_*, du/dz = u_*/(kappa z)) between
+#: reflecting walls at TRACER_WALLS (d), TRACER_COUNT tracers settling at w_s, steps of
+#: TRACER_DT for TRACER_TIME (sqrt(d/g)), heights gathered every 100 steps after the first
+#: quarter
+TRACER_WALLS, TRACER_COUNT, TRACER_DT, TRACER_TIME = (1.0, 50.0), 4000, 0.05, 2000.0
+
+
+def tracers(directory: Path) -> list[dict]:
+    """The fluctuation model's own tracers (sedtrans.fluct.tracer_walk: no inertia, no drag
+    law, no collisions) settling at each case's w_s under its u_*: the Rouse number their
+    steady profile has, fitted over 3-45 d with Poisson weights (an error that ignores the
+    samples' correlation), beside w_s/(kappa u_*).  What the random-flight model gives when
+    the grains' own dynamics are taken away."""
+    from sedtrans.column import ColumnParams
+    from sedtrans.fluct import FluctProfile, tracer_walk
+    from sedtrans.suspension import fit_rouse, rouse_exponent
+    kappa = ColumnParams.kappa
+    cases = {(f["shields"], f["ustar"], f["w_s"]) for f in read_csv(directory / "fits.csv")}
+    out = []
+    for theta, ustar, ws in sorted(cases, reverse=True):
+        nodes = np.geomspace(0.2, 60.0, 400)
+        fp = FluctProfile.from_nodes(nodes, np.full_like(nodes, ustar), ustar / (kappa * nodes))
+        z = np.random.default_rng(1).uniform(2.0, 48.0, TRACER_COUNT)
+        eta, index, heights = None, 1, []
+        blocks = int(TRACER_TIME / (100 * TRACER_DT))
+        for b in range(blocks):
+            z, eta = tracer_walk(fp, z, TRACER_DT, 100, 11, eta=eta, first_index=index, settling_velocity=ws,
+                                 walls=TRACER_WALLS)
+            index += 100
+            if b >= blocks // 4:
+                heights.append(z.copy())
+        counts, edges = np.histogram(np.concatenate(heights), bins=np.geomspace(*TRACER_WALLS, 41))
+        mid = np.sqrt(edges[1:] * edges[:-1])
+        sel = (mid > 3.0) & (mid < 45.0)
+        f = fit_rouse(mid[sel], counts[sel] / np.diff(edges)[sel], counts=counts[sel])
+        predicted = float(rouse_exponent(ws, ustar, kappa))
+        out.append({"shields": theta, "ustar": ustar, "w_s": ws, "P_rouse": predicted,
+                    "P_tracers": f.values["exponent"], "P_tracers_err": f.errors["exponent"],
+                    "ratio": f.values["exponent"] / predicted})
     return out
 
 
@@ -197,7 +279,10 @@ def plot(directory: Path) -> Path:
         case = [r for r in rows if r["shields"] == f["shields"] and r["z"] - r["origin"] > 0.5 and r["c"] > 0]
         z, c = np.array([r["z"] - r["origin"] for r in case]), np.array([r["c"] for r in case])
         zb, cb = _log_binned(z, c, float(z.min()), float(z.max()))
-        ax.loglog(zb, cb, "o", ms=3, color=colour, label=f"Theta = {f['shields']:g}: P fitted {f['P_fit']:.2f}")
+        fitted = f"P fitted {f['P_fit']:.2f}" if math.isfinite(f["P_fit"]) else "not fitted"
+        ax.loglog(zb, cb, "o", ms=3, color=colour, label=f"Theta = {f['shields']:g}: {fitted}")
+        if not math.isfinite(f["P_fit"]):
+            continue
         zz = np.geomspace(f["z_lo"], f["z_hi"], 50)
         ax.loglog(zz, rouse_profile(zz, f["z_lo"], f["c_at_z_lo"], f["P_rouse"]), "-", color=colour, lw=1,
                   label=f"Rouse, P = w_s/(kappa u_*) = {f['P_rouse']:.2f}")
@@ -212,12 +297,20 @@ def plot(directory: Path) -> Path:
 
 
 def main(argv=None) -> None:
-    a = measured.parse_args(__doc__, ["run", "collect", "fit", "plot"], DEFAULT_DIR, argv)
+    a = measured.parse_args(__doc__, ["run", "collect", "fit", "tracers", "plot"], DEFAULT_DIR, argv)
     if a.what == "run":
         run(a.out)
         return
     if a.what == "plot":
         print(plot(a.dir))
+        return
+    if a.what == "tracers":
+        rows = tracers(a.dir)
+        measured.write_csv(a.dir / "tracers.csv", rows, "rouse.py",
+                           "per case: the Rouse number of the fluctuation model's own settling tracers in a log layer "
+                           "(tools/rouse.py tracers) against w_s/(kappa u_*)")
+        for r in rows:
+            print(r)
         return
     if a.what == "collect":
         collect(a.out, a.dir)
@@ -227,6 +320,9 @@ def main(argv=None) -> None:
                        "(z - z_o above the log law's origin, d), against P = w_s/(kappa u_*) of the still-fluid w_s (Eqs. 3-4)",
                        notes="error: the larger of the blocks' spread and the fit's own")
     for f in fits:
+        if not math.isfinite(f["P_fit"]):
+            print(f"Theta={f['shields']:g} P_rouse={f['P_rouse']:.3f}: {f['range']}")
+            continue
         print(f"Theta={f['shields']:g} P_fit={f['P_fit']:.3f}+-{f['P_err']:.2g} (blocks {f['P_blocks']}) "
               f"P_rouse={f['P_rouse']:.3f} ratio={f['ratio']:.3f} ({f['sigma']:.1f} sigma) over z={f['z_lo']:.2f}-"
               f"{f['z_hi']:.2f} d (lid {f['lid']:.1f}), phi<={f['phi_max_in_range']:.2g}")
