@@ -221,9 +221,14 @@ def fit(directory: Path) -> list[dict]:
                     "z_lo": lo, "z_hi": hi, "origin": float(np.mean([r["origin"] for r in used])), "lid": r0["lid"],
                     "phi_max_in_range": phi_top, "c_at_z_lo": whole.values["reference_concentration"],
                     "chi2_red": whole.chi2_red, "window": f"{r0['t_steady']:g}-{r0['t_end']:g}"})
-    # a case not fitted has the columns of the others, NaN
-    keys = max((list(r) for r in out), key=len)
-    return [{k: r.get(k, math.nan) for k in keys} for r in out]
+    # a case not fitted has every column, NaN where it has no value
+    return [{k: r.get(k, math.nan) for k in FIT_COLUMNS} for r in out]
+
+
+#: the columns of fits.csv
+FIT_COLUMNS = ("shields", "ustar", "w_s", "seeds", "range", "P_rouse", "P_fit", "P_err", "P_err_blocks", "P_err_fit",
+               "P_blocks", "P_fit_from_surface", "ratio", "sigma", "z_lo", "z_hi", "origin", "lid",
+               "phi_max_in_range", "c_at_z_lo", "chi2_red", "window")
 
 
 #: the model's own tracers: a pure log layer (u_t = u_*, du/dz = u_*/(kappa z)) between
