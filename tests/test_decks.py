@@ -168,9 +168,10 @@ def test_the_transport_deck_takes_the_resolved_numerics_and_no_retired_keyword(v
     assert on["fluid_fluctuations"] == ["on", "12", "sigma_y", "0"]
     periodic = scene.replace(geometry="periodic", width=2.4, fluctuations=True, fluctuation_seed=12)
     assert transport_values(periodic, bed, iv, "bed.restart", 900)["fluid_fluctuations"] == ["on", "12"]
-    # the lid: at the column top (the top of the box), only when asked for
+    # the lid: at the column top (the top of the box), when asked for or with the fluctuations
     assert vals["fluid_lid"] == [] and transport_values(scene.replace(lid=True), bed, iv, "bed.restart", 900)[
-        "fluid_lid"] == ["lid", vals["zhi"]] == ["lid", scene.box_height]
+        "fluid_lid"] == ["lid", vals["zhi"]] == ["lid", scene.box_height] == on["fluid_lid"]
+    assert transport_values(scene.replace(fluctuations=True, lid=False), bed, iv, "bed.restart", 900)["fluid_lid"] == []
     assert not {"forces", "follow", "holdlinear", "offset"} & set(fix.split())
     assert not {"fluid_forces", "fluid_follow", "fluid_hold_linear", "fluid_sample_offset"} & \
         set(decks.template_parameters("transport.in"))

@@ -62,6 +62,8 @@ def test_keys_made_before_the_fluctuations_are_unchanged_while_they_are_off(valu
     on = scene.replace(fluctuations=True)
     assert on.key() != key and on.replace(fluctuation_seed=2).key() != on.key()
     assert scene.replace(lid=False).key() == key and scene.replace(lid=True).key() != key
+    # the fluctuations bring the lid (lid None): the same run as asking for both
+    assert on.has_lid and on.key() == on.replace(lid=True).key() != on.replace(lid=False).key()
 
 
 def test_the_key_carries_the_schema_version_and_the_bed_key_does_not(monkeypatch):

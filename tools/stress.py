@@ -706,7 +706,9 @@ TABLE_COLUMNS = ("case", "axis", "status", *(f"check_{k}" for k in CHECKS), "den
                  "ke_run_end", "ke_probe_max", "q_sat", "run_seconds", "seconds", "message", "warnings")
 
 
-_SCENE_DEFAULTS = {f.name: f.default for f in fields(scene_module.Scene) if isinstance(f.default, (bool, str))}
+#: a case stored before a scene field existed ran at its default; before the lid, with none
+_SCENE_DEFAULTS = {**{f.name: f.default for f in fields(scene_module.Scene) if isinstance(f.default, (bool, str))},
+                   "lid": False}
 
 
 def _flat(row: dict) -> dict:
@@ -718,7 +720,6 @@ def _flat(row: dict) -> dict:
     for k in TABLE_COLUMNS:
         if k in flat:
             continue
-        # a case stored before a scene field existed ran at its default (the lid: none)
         v = m.get(k, row.get(k, sc.get(k, _SCENE_DEFAULTS.get(k))))
         flat[k] = "" if v is None else (f"{v:.6g}" if isinstance(v, float) else v)
     return flat

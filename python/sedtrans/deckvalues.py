@@ -73,7 +73,7 @@ def transport_values(scene: Scene, bed, iv: records.Intervals, restart_in: Path,
     zfreeze = surface - r.frozen_depth if r.frozen_depth is not None else -1.0e9
     return {"restart_in": str(restart_in), "restart_out": "segment.restart", "prefix": "seg_",
             "dt": iv.dt, "steps": steps, **fluid_values(scene), "zlo": zlo, "zhi": zhi,
-            "fluid_lid": ["lid", zhi] if scene.lid else [],
+            "fluid_lid": ["lid", zhi] if scene.has_lid else [],
             "zcut": bed.surface - ABOVE_CUT, "zfreeze": zfreeze,
             "fluid_update": r.update_every, "fluid_sample": r.sample_every, "fluid_hold": r.hold_every,
             "gp_sample": r.update_every, "skin": r.skin, "dz_fraction": r.grid_fraction, "fluid_window": r.window,

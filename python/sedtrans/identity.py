@@ -38,7 +38,9 @@ SCHEMA_CHANGES = {2: "the held-fluid knobs were retired and the fix offsets the 
 #: acts), so that the key of every scene made before them is unchanged.
 ADDED_FIELDS = {"fluctuations": lambda scene: scene.fluctuations,
                 "fluctuation_seed": lambda scene: scene.fluctuations,
-                "lid": lambda scene: scene.lid}
+                "lid": lambda scene: scene.has_lid}
+#: and the value each enters the key with, where it is not the field itself
+_KEY_VALUE = {"lid": lambda scene: scene.has_lid}
 
 #: The physical scene as a run sees it: the bed's depth and the box height resolved into the
 #: number of grains and the box height (bed_grains overrides bed_depth; height None is chosen).
@@ -55,7 +57,8 @@ def scene_values(scene) -> dict:
     """The physical values a run of ``scene`` uses (every field of the physical scene, with
     ``bed_depth``, ``bed_grains`` and ``height`` resolved into ``n_grains`` and ``box_height``;
     the :data:`ADDED_FIELDS` only where they act)."""
-    values = {f.name: getattr(scene, f.name) for f in dataclasses.fields(scene)
+    values = {f.name: _KEY_VALUE.get(f.name, lambda sc, n=f.name: getattr(sc, n))(scene)
+              for f in dataclasses.fields(scene)
               if f.name not in ("numerics", "bed_depth", "bed_grains", "height")
               and (f.name not in ADDED_FIELDS or ADDED_FIELDS[f.name](scene))}
     values.update({name: getattr(scene, name) for name in _RESOLVED_BOX})

@@ -205,13 +205,15 @@ class Scene:
     fluctuation_seed : int
         The fluctuations' seed (a whole number in [0, 2^64)): another seed, another realisation
         on the same bed.  Used only with ``fluctuations``.
-    lid : bool
+    lid : bool or None
         Whether a lid at the top of the box keeps the grains in it: fix rans/column's ``lid``
         at the column top, a frictionless, elastic reflection of each grain centre that rises
         above it (no horizontal momentum exchanged: the free surface of a channel as its grains
-        see it).  For suspension (fluctuations on, Rouse number P = w_s/(κ u_*) below about 1),
-        whose grains otherwise rise as high as the column goes and stop the run.  Default
-        False: the paper's box, open at the top (its grains never reach it).
+        see it).  Default None: a lid exactly when the grains see the fluctuations
+        (:attr:`has_lid`), which can carry any grain to the top of the box (suspension;
+        measured: s = 2, Θ = 0.3 in the default 100 d box lost a grain through the top after
+        ~200 √(d/g)); without them the paper's box, open at the top (its grains never reach
+        it).  True or False forces it.
     numerics : Numerics
         How the scene is integrated (:class:`sedtrans.numerics.Numerics`; its fields are
         named in the flat table of :meth:`to_dict` and ``--param`` like the others).
@@ -242,7 +244,7 @@ class Scene:
     forcing: str = ""  # steady: the paper's constant u_*
     fluctuations: bool = False  # the paper's mean flow: a grain sees u(z) only
     fluctuation_seed: int = 1  # any whole number will do: 1, as the bed's seed
-    lid: bool = False  # the paper's box: open at the top
+    lid: bool | None = None  # a lid with the fluctuations, else the paper's open top
     numerics: Numerics = field(default_factory=Numerics)
 
     def __post_init__(self):
@@ -277,6 +279,11 @@ class Scene:
     @property
     def shear_velocity(self) -> float:
         return units.shear_velocity(self.density_ratio, self.shields)
+
+    @property
+    def has_lid(self) -> bool:
+        """Whether the run has the lid: ``lid``, or when None, ``fluctuations``."""
+        return self.fluctuations if self.lid is None else self.lid
 
     @property
     def max_diameter(self) -> float:
@@ -381,7 +388,8 @@ class Scene:
             raise SceneError("forcing", self.forcing, str(e), f"forcing = {self.forcing!r} is refused: {e}") from None
         need("fluid_inertia", isinstance(n.fluid_inertia, bool), "must be true or false")
         need("fluctuations", isinstance(self.fluctuations, bool), "must be true or false")
-        need("lid", isinstance(self.lid, bool), "must be true or false")
+        need("lid", self.lid is None or isinstance(self.lid, bool), "must be true, false or None (with the "
+             "fluctuations)")
         need("fluctuation_seed", float(self.fluctuation_seed).is_integer() and 0 <= self.fluctuation_seed < 2**64,
              "must be a whole number in [0, 2^64) (fix rans/column: fluctuations on SEED)")
         need("reynolds", self.reynolds > 0.0, "must be > 0")
