@@ -42,8 +42,11 @@ def run(out: Path) -> None:
 def collect(out: Path, directory: Path) -> None:
     from sedtrans.results import read_sweep
     t = read_sweep(Path(out) / "sweep.h5")
-    rows = [{c: (bool(t[c][i]) if c == "fluctuations" else t[c][i].item() if hasattr(t[c][i], "item") else t[c][i])
-             for c in COLUMNS} for i in range(len(t))]
+    def value(c, v):
+        if c == "fluctuations":  # a text column of the table: "True" or "False"
+            return {"True": True, "False": False}[str(v)]
+        return v.item() if hasattr(v, "item") else v
+    rows = [{c: value(c, t[c][i]) for c in COLUMNS} for i in range(len(t))]
     commits = {str(t.result(i).attrs.get("git_commit", ""))[:10] for i in np.nonzero(t.finished)[0]}
     measured.write_csv(directory / "threshold-runs.csv", rows, "fluct_threshold.py",
                        "one row per run of reproduce/fluct/threshold.toml: q_sat (d sqrt((s-1) g d)), n (1/d^2)",

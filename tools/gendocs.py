@@ -500,6 +500,24 @@ def rouse_table() -> str:
               f"spread of the blocks' fits. Data: [{link}]({link}), made by `python tools/rouse.py fit`.")
 
 
+THRESHOLD_CSV = ROOT / "reproduce" / "fluct" / "threshold.csv"
+
+
+def threshold_table() -> str:
+    """The walks down at s = 2 with and without fluctuations (tools/fluct_threshold.py summary)."""
+    with THRESHOLD_CSV.open(newline="") as f:
+        rows = list(csv.DictReader(line for line in f if not line.startswith("#")))
+    out = [["on" if r["fluctuations"] == "True" else "off", r["beds"], r["brackets"].replace(" ", ", "),
+            _pm({"v": r["theta_stop"], "v_err": r["theta_stop_err"]}, "v", 3),
+            _pm({"v": r["theta_d_fit"], "v_err": r["theta_d_fit_err"]}, "v", 3) + f" ({r['fit_runs']} runs)",
+            f"{float(r['q_at_0.3']):.3g}", f"{float(r['q_at_0.2']):.3g}"] for r in rows]
+    link = os.path.relpath(THRESHOLD_CSV, ROOT / "docs")
+    return (markdown(["fluctuations", "beds", "each walk stops between", "Θ where it stops", "Θ_d, Eq. 40 fit",
+                      "q_sat at 0.3", "at 0.2"], out)
+            + "\n\nΘ where it stops: the mean of the brackets' midpoints ± their standard error over the beds. "
+              f"Data: [{link}]({link}), made by `python tools/fluct_threshold.py summary`.")
+
+
 # ----------------------------------------------------------------------------- the renderer
 
 SOURCES = {
@@ -515,6 +533,7 @@ SOURCES = {
     "docs/stress.csv findings": lambda doc_dir: stress_findings(),
     "reproduce/tsat/summary.csv": lambda doc_dir: tsat_table(),
     "reproduce/suspension/fits.csv": lambda doc_dir: rouse_table(),
+    "reproduce/fluct/threshold.csv": lambda doc_dir: threshold_table(),
 }
 
 
