@@ -22,9 +22,14 @@ def store(tmp_path_factory):
     return synthetic.write_store(tmp_path_factory.mktemp("store"))
 
 
+#: and the notebooks of measurements beyond the paper (named beyond_*), read from committed tables
+BEYOND = ("beyond_tsat_suspension_threshold.ipynb",)
+
+
 def test_there_is_a_notebook_per_figure_group():
-    assert [next((n.name for n in NOTEBOOKS if n.name.startswith(g + "_")), None) for g in GROUPS] == \
-        [n.name for n in NOTEBOOKS]
+    figures = [n.name for n in NOTEBOOKS if not n.name.startswith("beyond_")]
+    assert [next((n for n in figures if n.startswith(g + "_")), None) for g in GROUPS] == figures
+    assert [n.name for n in NOTEBOOKS if n.name.startswith("beyond_")] == list(BEYOND)
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
