@@ -34,13 +34,11 @@ SCHEMA_VERSION = 2
 #: What changed at each version, for the message that refuses an older run directory.
 SCHEMA_CHANGES = {2: "the held-fluid knobs were retired and the fix offsets the samples of every hold by itself"}
 
-#: Fields added after schema 2, left out of the key while they do not act (name -> whether it
-#: acts), so that the key of every scene made before them is unchanged.
-ADDED_FIELDS = {"fluctuations": lambda scene: scene.fluctuations,
-                "fluctuation_seed": lambda scene: scene.fluctuations,
-                "lid": lambda scene: scene.has_lid}
-#: and the value each enters the key with, where it is not the field itself
-_KEY_VALUE = {"lid": lambda scene: scene.has_lid}
+#: Fields added after schema 2: name -> the value the key takes, or None while the field does
+#: not act (then it is left out, so that the key of every scene made before it is unchanged).
+ADDED_FIELDS = {"fluctuations": lambda scene: True if scene.fluctuations else None,
+                "fluctuation_seed": lambda scene: scene.fluctuation_seed if scene.fluctuations else None,
+                "lid": lambda scene: True if scene.has_lid else None}
 
 #: The physical scene as a run sees it: the bed's depth and the box height resolved into the
 #: number of grains and the box height (bed_grains overrides bed_depth; height None is chosen).
@@ -57,10 +55,9 @@ def scene_values(scene) -> dict:
     """The physical values a run of ``scene`` uses (every field of the physical scene, with
     ``bed_depth``, ``bed_grains`` and ``height`` resolved into ``n_grains`` and ``box_height``;
     the :data:`ADDED_FIELDS` only where they act)."""
-    values = {f.name: _KEY_VALUE.get(f.name, lambda sc, n=f.name: getattr(sc, n))(scene)
-              for f in dataclasses.fields(scene)
-              if f.name not in ("numerics", "bed_depth", "bed_grains", "height")
-              and (f.name not in ADDED_FIELDS or ADDED_FIELDS[f.name](scene))}
+    values = {f.name: getattr(scene, f.name) for f in dataclasses.fields(scene)
+              if f.name not in ("numerics", "bed_depth", "bed_grains", "height", *ADDED_FIELDS)}
+    values.update({name: v for name, value in ADDED_FIELDS.items() if (v := value(scene)) is not None})
     values.update({name: getattr(scene, name) for name in _RESOLVED_BOX})
     return values
 
