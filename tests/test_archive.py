@@ -12,7 +12,7 @@ import h5py
 import numpy as np
 import pytest
 
-from sedtrans import archive, integrity, paper, reproduce, sweep, synthetic
+from sedtrans import archive, engine, integrity, paper, reproduce, sweep, synthetic
 from sedtrans.paths import repo_root
 from sedtrans.results import read_result, read_store, read_sweep
 
@@ -156,6 +156,17 @@ def test_a_campaign_takes_the_sweeps_of_its_archive_and_runs_the_others(stores, 
     assert "water: runs again: the archive" in capsys.readouterr().out
     assert archive.taken(specs["water"], tmp_path / "nowhere") == (False, "")
 
+
+def test_a_campaign_without_its_engine_runs_and_archives_nothing(stores, tmp_path, monkeypatch):
+    """The engine is checked before the first sweep: without it the campaign refuses, naming
+    the path, and neither its store nor its archive records a run (an archive of failed runs
+    would be taken as finished by the next campaign)."""
+    _, arc = stores
+    specs = {"water": _specs(arc)["water"]}
+    monkeypatch.setenv("SEDTRANS_LIGGGHTS", str(tmp_path / "no-engine"))
+    with pytest.raises(engine.LiggghtsError, match="no-engine"):
+        reproduce.run_campaign(specs, tmp_path / "store", 2, archive_root=tmp_path / "archive")
+    assert not (tmp_path / "archive").exists() and not list((tmp_path / "store").rglob("failed.json"))
 
 def test_a_change_of_the_scene_identity_runs_the_sweep_again(stores, tmp_path):
     _, arc = stores

@@ -193,3 +193,15 @@ def test_cli_refuses_a_walk_on_slurm(tmp_path):
     from sedtrans.cli import main
     assert main(["sweep", "--grid", "shields=0.1,0.2", "--param", "density_ratio=2", "--walk", "shields:down",
                  "--scheduler", "slurm", "--out", str(tmp_path / "x")]) == 2
+
+
+def test_a_missing_engine_stops_the_sweep_before_any_run(tmp_path, monkeypatch):
+    """A missing engine is said once, by its path, before any run: no scene directory records
+    a failure (which a campaign would archive as a finished sweep of failed runs)."""
+    missing = tmp_path / "no-such-liggghts"
+    monkeypatch.setenv("SEDTRANS_LIGGGHTS", str(missing))
+    spec = load_spec(grid={"shields": [0.2, 0.3]}, fixed=FIXED, control=CONTROL, walk={"parameter": "shields"})
+    out = tmp_path / "sweep"
+    with pytest.raises(engine.LiggghtsError, match=str(missing)):
+        run_sweep(spec, out, cores=2, progress=False, cache=tmp_path / "cache")
+    assert not list(out.rglob("failed.json")) and not (out / "sweep.h5").exists()

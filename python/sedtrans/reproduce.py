@@ -51,7 +51,7 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
-from . import analysis, archive, blocking, figures, paper, sweep
+from . import analysis, archive, blocking, engine, figures, paper, sweep
 from .paths import archive_dir, repo_root
 from .results import git_commit, read_result, read_sweep
 from .scene import MIN_TARGET_BLOCKS
@@ -185,6 +185,8 @@ def run_campaign(specs: dict, store: Path, cores: int, cache: Path | None = None
     counts = {n: {"done": 0, "failed": 0, "skipped": len(sweep.entries(specs[n])), "archived": True} for n in taken}
     est = estimate(specs, store, cores)
     order = sorted((n for n in specs if n not in taken), key=lambda n: -est["sweeps"][n][1])
+    if any(est["sweeps"][n][0] for n in order):
+        engine.liggghts_path()  # before any sweep starts (sweep.run_sweep checks it again for itself)
     workers = max(1, cores // max(int(s.control.nprocs) for s in specs.values()))
     start = time.monotonic()
     with ThreadPoolExecutor(max_workers=workers) as pool:
@@ -577,7 +579,12 @@ def main(argv=None) -> int:
     if args.estimate:
         return 0
     start = time.monotonic()
-    counts = run_campaign(specs, store, args.cores, archive_root=kept)
+    try:
+        counts = run_campaign(specs, store, args.cores, archive_root=kept)
+    except engine.LiggghtsError as exc:
+        print(f"campaign {args.what}: error: {exc} (or point $SEDTRANS_LIGGGHTS at one); nothing run or archived",
+              file=sys.stderr)
+        return 1
     failed = sum(c["failed"] for c in counts.values())
     print(f"campaign {args.what}: done in {(time.monotonic() - start) / 60:.1f} min, {failed} failed run(s)")
     if args.what == "coverage":

@@ -44,7 +44,7 @@ import numpy as np
 
 from . import physical
 from . import identity, integrity, schema
-from .engine import LiggghtsError
+from .engine import LiggghtsError, liggghts_path as engine_path
 from .results import Result, atomic_h5
 from .run import run_scene
 from .scene import RunControl, Scene, SceneError
@@ -321,6 +321,10 @@ def run_sweep(spec: SweepSpec, out: Path, *, cores: int | None = None, progress:
     write_spec(out, spec)
     report_older_runs(out, runs)
     finished = {e.index for e in runs if (e.directory(out) / "result.h5").exists()}
+    if len(finished) < len(runs):
+        # Before any run: a missing engine would otherwise fail every run of the sweep
+        # (and of every walk after it) and leave a complete-looking table of failures.
+        engine_path()
     counts = {"skipped": len(finished), "done": 0, "failed": 0}
     overall = _Overall(runs, spec.control, progress)
     for i in finished:
