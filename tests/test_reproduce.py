@@ -3,6 +3,7 @@ resumed, the report's verdicts computed from the numbers (on the synthetic store
 report beside a reference store (the verdicts that moved)."""
 from __future__ import annotations
 
+import csv
 import math
 import re
 import shutil
@@ -171,6 +172,25 @@ def test_coverage_counts_the_windows_that_cover_the_converged_flux(store):
         paper.by_density_ratio(store)[2.0].select(paper.by_density_ratio(store)[2.0]["shields"] == 0.4)["q_sat"][0],
         rel=0.1)
 
+
+def test_the_coverage_table_pools_per_medium_and_reads_back(store, tmp_path):
+    """The CSV of write_coverage reads back to the same pooled table; pooling weights each
+    scene by its windows; runs that do not transport (paper.MIN_MOVING_GRAINS) are left out."""
+    rows = reproduce.write_coverage(store, tmp_path / "c.md", tmp_path / "c.png", table=tmp_path / "c.csv")
+    assert rows and all(r["converged"] > 0 for r in rows) and (tmp_path / "c.png").stat().st_size > 0
+    text = (tmp_path / "c.csv").read_text()
+    assert text.startswith(f"# sedtrans.reproduce coverage: the {len(rows)} (scene, window) rows of ")
+    back = list(csv.DictReader(line for line in text.splitlines() if not line.startswith("#")))
+    for a, b in zip(reproduce.pool_coverage(back), reproduce.pool_coverage(rows), strict=True):
+        assert a["medium"] == b["medium"] and a["windows"] == b["windows"]
+        assert a["after"] == pytest.approx(b["after"], rel=1e-4) and a["before"] == pytest.approx(b["before"], rel=1e-4)
+    hand = [{"density_ratio": 2, "window": 50, "windows": 3, "after": 1.0, "before": 0.0, "rms": 0.02, "error_after": 0.01},
+            {"density_ratio": 5, "window": 50, "windows": 1, "after": 0.0, "before": 1.0, "rms": 0.03, "error_after": 0.01},
+            {"density_ratio": 2000, "window": 50, "windows": 2, "after": 0.5, "before": 0.5, "rms": 0.01, "error_after": 0.01}]
+    bed, salt = reproduce.pool_coverage(hand)
+    assert (bed["medium"], bed["scenes"], bed["windows"], bed["after"], bed["before"]) == ("bed load", 2, 4, 0.75, 0.25)
+    assert bed["understated"] == pytest.approx(2.5) and bed["band"] == pytest.approx(3 * math.sqrt(0.95 * 0.05 / 4))
+    assert (salt["medium"], salt["windows"], salt["after"], salt["understated"]) == ("saltation", 2, 0.5, 1.0)
 
 def test_the_coverage_campaign_holds_long_records():
     """reproduce/coverage: bed load and saltation at the paper's size, four beds each, at least

@@ -21,6 +21,10 @@ and SOURCE says what it is made from (the keys of :data:`SOURCES`, or a data fil
 - ``sedtrans.scene.SUPPORTED_RANGE``: the supported range :meth:`Scene.validate` warns outside;
 - ``docs/stress.csv counts`` and ``docs/stress.csv flagged``: the committed stability map;
 - ``reproduce/tsat/summary.csv``: the measured saturation times (``tools/tsat.py fit``);
+- ``reproduce/suspension/fits.csv``, ``reproduce/fluct/threshold.csv``: Rouse's fits and the
+  walks with fluctuations (``tools/rouse.py``, ``tools/fluct_threshold.py``);
+- ``reproduce/coverage/campaign-full.csv``: the coverage of the error bars on the paper-size
+  campaign's runs (``python -m sedtrans.reproduce coverage --table``), pooled per medium;
 - ``bench/results/NAME.json``: a measured table in the benchmark schema (name, title,
   command, commit, date, machine, columns, rows, notes), and ``bench/results/NAME.json
   summary`` for the one-line summaries of :data:`SUMMARIES`.
@@ -518,6 +522,27 @@ def threshold_table() -> str:
               f"Data: [{link}]({link}), made by `python tools/fluct_threshold.py summary`.")
 
 
+COVERAGE_CSV = ROOT / "reproduce" / "coverage" / "campaign-full.csv"
+
+
+def coverage_table() -> str:
+    """The coverage of the error bars on the paper-size campaign's runs, pooled per medium
+    and window (sedtrans.reproduce.pool_coverage of the committed CSV)."""
+    from sedtrans.reproduce import pool_coverage
+    with COVERAGE_CSV.open() as f:
+        rows = list(csv.DictReader(line for line in f if not line.startswith("#")))
+    out = [[p["medium"], f"{p['window']:g}", str(p["scenes"]), str(p["windows"]), f"{p['after']:.0%}",
+            f"{p['before']:.0%}", f"±{p['band']:.0%}", f"{p['understated']:.1f}"] for p in pool_coverage(rows)]
+    link = os.path.relpath(COVERAGE_CSV, ROOT / "docs")
+    return (markdown(["medium", "window (√(d/g))", "scenes", "windows", "covered now", "before (5-blocks)",
+                      "band (3σ of 95%)", "rms off / error"], out)
+            + "\n\n*rms off / error*: the median over the scenes of the windows' rms deviation from the converged "
+              "flux over their median error (1 for error bars of the right size). "
+              f"Data: [{link}]({link}), made by "
+              "`python -m sedtrans.reproduce coverage --no-run --store results/reproduce --table "
+              "reproduce/coverage/campaign-full.csv`.")
+
+
 # ----------------------------------------------------------------------------- the renderer
 
 SOURCES = {
@@ -534,6 +559,7 @@ SOURCES = {
     "reproduce/tsat/summary.csv": lambda doc_dir: tsat_table(),
     "reproduce/suspension/fits.csv": lambda doc_dir: rouse_table(),
     "reproduce/fluct/threshold.csv": lambda doc_dir: threshold_table(),
+    "reproduce/coverage/campaign-full.csv": lambda doc_dir: coverage_table(),
 }
 
 

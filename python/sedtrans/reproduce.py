@@ -60,7 +60,8 @@ from .slurm import GRAIN_STEP_SECONDS, SEGMENT_START_SECONDS, STEP_SECONDS
 __all__ = ["CAMPAIGNS", "ARCHIVED", "BED_STRETCHES", "campaign_specs", "run_seconds", "estimate", "print_estimate",
            "taken_from_archive", "run_campaign",
            "VERDICTS", "verdict_class", "compare_rows", "comparison_lines", "default_reference",
-           "write_report", "coverage", "write_coverage", "COVERAGE_WINDOWS", "main"]
+           "write_report", "coverage", "write_coverage", "pool_coverage", "plot_coverage", "COVERAGE_WINDOWS",
+           "COVERAGE_COLUMNS", "main"]
 
 #: The campaigns: name -> (folder of sweep files, store).  ``coverage``: long runs whose
 #: windows test the error bars (:func:`coverage`).
@@ -427,9 +428,8 @@ COVERAGE_WINDOWS = (50.0, 100.0, 200.0, 400.0, 800.0)
 def coverage(store, windows=COVERAGE_WINDOWS, confidence: float = 0.95) -> list[dict]:
     """How often a window's error bar covers the converged flux, before and after.
 
-    For each scene of the store (its runs differing only by seed pooled; a walk's branches
-    apart), the steady
-    record of every run [t_steady, t_end) is cut into consecutive windows of each length;
+    For each scene of the store that transports (:data:`sedtrans.paper.MIN_MOVING_GRAINS`;
+    its runs differing only by seed pooled; a walk's branches apart), the steady record of every run [t_steady, t_end) is cut into consecutive windows of each length;
     the converged value is the mean of the runs' whole records (weighted by their lengths).
     A window covers it when its ``confidence`` interval holds it: by
     :func:`sedtrans.blocking.window` (Student's t on its blocks; "after"), and by
@@ -449,7 +449,8 @@ def coverage(store, windows=COVERAGE_WINDOWS, confidence: float = 0.95) -> list[
     z = float(stats.norm.ppf(0.5 + 0.5 * confidence))
     out = []
     for name, table in paper.load(store).items():
-        t = table.select(table.finished)
+        # runs that transport (paper.MIN_MOVING_GRAINS): a record decaying to rest has no converged flux to cover
+        t = table.select(table.finished & (table["n"] * table["length"] * table["width"] >= paper.MIN_MOVING_GRAINS))
         scenes: dict = {}
         branch = t["branch"] if "branch" in t else np.full(len(t), "")
         for i in range(len(t)):    # runs that differ by seed only are one scene
@@ -489,14 +490,80 @@ def coverage(store, windows=COVERAGE_WINDOWS, confidence: float = 0.95) -> list[
     return out
 
 
-def write_coverage(store, output: Path, figure: Path, confidence: float = 0.95) -> list[dict]:
+def pool_coverage(rows, confidence: float = 0.95) -> list[dict]:
+    """The coverage rows (:func:`coverage`, or the strings of its CSV) pooled per medium
+    (``bed load``: s < :data:`sedtrans.paper.BED_LOAD_MAX_S`; ``saltation``: above) and window length: ``medium``, ``window``,
+    ``scenes``, ``windows``, ``after``, ``before`` (the fractions covering over every window
+    of the medium), ``band`` (3 binomial standard deviations of ``confidence`` over them),
+    ``understated`` (the median over the scenes of the windows' rms deviation from the
+    converged flux over their median error after; 1 for right-sized error bars)."""
+    pooled: dict = {}
+    for r in rows:
+        s, w, n = float(r["density_ratio"]), float(r["window"]), int(r["windows"])
+        p = pooled.setdefault(("bed load" if s < paper.BED_LOAD_MAX_S else "saltation", w), {"scenes": 0, "windows": 0, "after": 0.0,
+                                                                          "before": 0.0, "ratio": []})
+        p["scenes"] += 1
+        p["windows"] += n
+        p["after"] += n * float(r["after"])
+        p["before"] += n * float(r["before"])
+        p["ratio"].append(float(r["rms"]) / float(r["error_after"]))
+    return [{"medium": m, "window": w, "scenes": p["scenes"], "windows": p["windows"],
+             "after": p["after"] / p["windows"], "before": p["before"] / p["windows"],
+             "band": 3.0 * math.sqrt(confidence * (1 - confidence) / p["windows"]),
+             "understated": float(np.median(p["ratio"]))} for (m, w), p in sorted(pooled.items())]
+
+
+def plot_coverage(rows, figure: Path, confidence: float = 0.95) -> None:
+    """The pooled coverage (:func:`pool_coverage`) against the window length, before and
+    after, one panel per medium, with the nominal ``confidence`` and its binomial band."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    pooled = pool_coverage(rows, confidence)
+    media = sorted({p["medium"] for p in pooled})
+    fig, axes = plt.subplots(1, len(media), figsize=(3.2 * len(media), 3.0), sharey=True, squeeze=False)
+    for ax, m in zip(axes[0], media):
+        ps = [p for p in pooled if p["medium"] == m]
+        w = np.array([p["window"] for p in ps])
+        band = np.array([p["band"] for p in ps])
+        ax.fill_between(w, confidence - band, np.minimum(1.0, confidence + band), color="0.9", lw=0)
+        ax.axhline(confidence, color="0.5", lw=0.8)
+        ax.plot(w, [p["after"] for p in ps], "o-", color="C0", label="blocking to a plateau (now)")
+        ax.plot(w, [p["before"] for p in ps], "s--", color="C3", mfc="none", label="fixed 5-blocks (before)")
+        for p in ps:
+            ax.annotate(str(p["windows"]), (p["window"], p["after"]), textcoords="offset points", xytext=(3, -10),
+                        fontsize=6, color="C0")
+        ax.set_xscale("log")
+        ax.set_xticks(w, [f"{x:g}" for x in w])
+        ax.minorticks_off()
+        ax.set_title(f"{m} ({ps[0]['scenes']} scenes; numbers: windows)", fontsize=8)
+        ax.set_xlabel(r"window $/\sqrt{d/g}$")
+    axes[0][0].set_ylabel("fraction of 95% intervals covering")
+    axes[0][0].set_ylim(0.0, 1.02)
+    axes[0][0].legend(fontsize=6, frameon=False, loc="lower right")
+    fig.tight_layout()
+    fig.savefig(figure, dpi=80)
+    plt.close(fig)
+
+
+#: The columns of the coverage table's CSV (:func:`write_coverage`, ``table``).
+COVERAGE_COLUMNS = ("sweep", "density_ratio", "shields", "runs", "window", "windows", "converged", "converged_err",
+                    "rms", "error_after", "error_before", "plateau", "after", "after_plateau", "before", "band")
+
+
+def write_coverage(store, output: Path, figure: Path, confidence: float = 0.95, table: Path | None = None) -> list[dict]:
     """The coverage table (:func:`coverage`) as markdown in ``output`` and its figure (the
     fraction of windows covering the converged flux against the window length, before and
-    after, per scene) in ``figure``.  Returns the rows."""
+    after, per scene) in ``figure``; with ``table``, its rows as CSV there too (the
+    :data:`COVERAGE_COLUMNS`, under a line saying the store, the code's commit and the date,
+    for docs/reproduction.md to be generated from).  Returns the rows."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     rows = coverage(store, confidence=confidence)
+    if table is not None:
+        _write_coverage_csv(rows, Path(table), store)
+        plot_coverage(rows, Path(table).with_suffix(".png"), confidence)
     lines = [f"# Coverage of the error bars ({confidence:.0%} intervals of window means of q_sat)", "",
              f"Generated by `python -m sedtrans.reproduce coverage` from `{store}` (code at `{git_commit()[:10]}`). "
              "A window covers when its interval holds the converged flux (the mean of every run's whole steady "
@@ -542,6 +609,9 @@ def main(argv=None) -> int:
     p.add_argument("--estimate", action="store_true", help="print the estimated run time and stop")
     p.add_argument("--no-report", action="store_true", help="run the campaign only")
     p.add_argument("--no-run", action="store_true", help="coverage: only the coverage of the store's runs")
+    p.add_argument("--table", default=None, help="coverage: also write its rows as CSV there and the pooled figure "
+                                                 "beside it as .png (e.g. reproduce/coverage/campaign-full.csv, which "
+                                                 "the docs are made from)")
     p.add_argument("--output", default=None, help="the report (default REPRODUCTION.md at the repository root)")
     p.add_argument("--reference", default=None,
                    help="the store whose results the report sets beside its own (default: the quick campaign's "
@@ -569,8 +639,11 @@ def main(argv=None) -> int:
         return 1 if any(a == "kept" for a, _ in done.values()) else 0   # a refusal; an unfinished sweep is normal
     folder, default = CAMPAIGNS[args.what]
     store = Path(args.store) if args.store else root / default
+    if args.table is not None and args.what != "coverage":
+        p.error(f"--table ({args.table}) goes with coverage only")
+    table = Path(args.table) if args.table else None
     if args.what == "coverage" and args.no_run:
-        return _print_coverage(store)
+        return _print_coverage(store, table)
     kept = archive_dir(args.what) if args.what in ARCHIVED else None
     specs = campaign_specs(root / folder)
     print(f"campaign {args.what}: {len(specs)} sweeps from {folder} into {store}"
@@ -588,7 +661,7 @@ def main(argv=None) -> int:
     failed = sum(c["failed"] for c in counts.values())
     print(f"campaign {args.what}: done in {(time.monotonic() - start) / 60:.1f} min, {failed} failed run(s)")
     if args.what == "coverage":
-        return _print_coverage(store) or (1 if failed else 0)
+        return _print_coverage(store, table) or (1 if failed else 0)
     if not args.no_report:
         # the report reads the archive: what a fresh clone regenerates (an unfinished sweep is not in it)
         missing = [n for n in specs if not (kept / n / "sweep.h5").exists()]
@@ -610,10 +683,27 @@ def _report(store: Path, output: Path, figure_dir: Path, notes: Path, reference:
     print(f"report: {write_report(store, output, figure_dir, notes, reference)} (figures in {figure_dir}){beside}")
 
 
-def _print_coverage(store: Path) -> int:
-    rows = write_coverage(store, Path(store) / "coverage.md", Path(store) / "coverage.png")
+def _write_coverage_csv(rows: list[dict], path: Path, store) -> None:
+    import csv
+    import datetime
+    path.parent.mkdir(parents=True, exist_ok=True)
+    commits = sorted({str(t.result(i).attrs.get("git_commit", ""))[:10] for t in paper.load(store).values()
+                      for i in np.flatnonzero(t.finished)} - {""})
+    with open(path, "w", newline="") as fh:
+        fh.write(f"# sedtrans.reproduce coverage: the {len(rows)} (scene, window) rows of {_shown(Path(store))}; "
+                 f"made {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC by the code at "
+                 f"{git_commit()[:10]}; runs at {' '.join(commits) or 'unknown commits'}\n")
+        wr = csv.DictWriter(fh, fieldnames=COVERAGE_COLUMNS)
+        wr.writeheader()
+        for r in rows:
+            wr.writerow({k: (f"{r[k]:.5g}" if isinstance(r[k], float) else r[k]) for k in COVERAGE_COLUMNS})
+
+
+def _print_coverage(store: Path, table: Path | None = None) -> int:
+    rows = write_coverage(store, Path(store) / "coverage.md", Path(store) / "coverage.png", table=table)
     print(Path(store, "coverage.md").read_text(), end="")
-    print(f"coverage: {Path(store) / 'coverage.md'}, {Path(store) / 'coverage.png'} ({len(rows)} rows)")
+    print(f"coverage: {Path(store) / 'coverage.md'}, {Path(store) / 'coverage.png'}"
+          + (f", {table}" if table is not None else "") + f" ({len(rows)} rows)")
     return 0
 
 
