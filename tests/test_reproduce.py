@@ -192,6 +192,35 @@ def test_the_coverage_table_pools_per_medium_and_reads_back(store, tmp_path):
     assert bed["understated"] == pytest.approx(2.5) and bed["band"] == pytest.approx(3 * math.sqrt(0.95 * 0.05 / 4))
     assert (salt["medium"], salt["windows"], salt["after"], salt["understated"]) == ("saltation", 2, 0.5, 1.0)
 
+def test_the_campaign_cost_is_the_engine_loop_time_merged_across_machines(tmp_path):
+    """run_timing sums LIGGGHTS's 'Loop time' (times its ranks) over a finished run's segment
+    logs, beside the estimate; write_timing keeps the rows of runs whose store is gone and
+    replaces the ones measured again; the cost section totals them."""
+    from sedtrans import sweep
+    spec = load_spec(grid={"shields": [0.2, 0.3]}, fixed={"density_ratio": 2.0, "length": 12.0})
+    store = tmp_path / "store"
+    done, left = sweep.entries(spec)
+    d = done.directory(store / "water")
+    for k, (sec, ranks) in enumerate(((100.0, 1), (25.5, 2))):
+        (d / "segments" / f"{k:04d}").mkdir(parents=True)
+        (d / "segments" / f"{k:04d}" / "log.liggghts").write_text(
+            f"x\nLoop time of {sec} on {ranks} procs for 10 steps with 9 atoms\n")
+    (d / "result.h5").touch()
+    left.directory(store / "water").mkdir(parents=True)      # unfinished: no row
+    rows = reproduce.run_timing(store, {"water": spec})
+    assert [(r["run"], r["segments"], r["engine_seconds"]) for r in rows] == [(d.name, 2, 151.0)]
+    assert rows[0]["estimate_seconds"] == pytest.approx(reproduce.run_seconds(done.scene, spec.control))
+    path = tmp_path / "archive" / "timing.csv"
+    path.parent.mkdir()
+    path.write_text("sweep,run,segments,engine_seconds,estimate_seconds\nair,gone-run,20,3600.0,1800.0\n"
+                    f"water,{d.name},1,1.0,1.0\n")
+    merged = reproduce.write_timing(store, {"water": spec}, path)
+    assert [(r["sweep"], r["engine_seconds"]) for r in merged] == [("air", "3600.0"), ("water", "151.0")]
+    lines = reproduce.timing_lines(path)
+    assert "| air | 1 | 1.00 | 0.50 | 2.00 |" in lines
+    est = rows[0]["estimate_seconds"]
+    assert f"| all | 2 | {3751 / 3600:.2f} | {(1800 + est) / 3600:.2f} | {3751 / (1800 + est):.2f} |" in lines
+
 def test_the_coverage_campaign_holds_long_records():
     """reproduce/coverage: bed load and saltation at the paper's size, four beds each, at least
     2000 sqrt(d/g) of steady record (the plateau needs ~320 correlation times)."""

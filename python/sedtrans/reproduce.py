@@ -7,6 +7,7 @@
     python -m sedtrans.reproduce archive full   # archive the finished sweeps of results/reproduce
                                                 # into reproduce/store/full (committed)
     python -m sedtrans.reproduce quick --estimate   # only the estimated run time
+    python -m sedtrans.reproduce timing     # the finished runs' engine time into the archive's timing.csv
     python -m sedtrans.reproduce coverage   # reproduce/coverage/*.toml -> results/reproduce-coverage, then
                                             # the coverage of the error bars (coverage.md, coverage.png)
 
@@ -43,6 +44,7 @@ from __future__ import annotations
 import argparse
 import heapq
 import math
+import re
 import sys
 import time
 from concurrent.futures import ThreadPoolExecutor, as_completed
@@ -61,7 +63,7 @@ __all__ = ["CAMPAIGNS", "ARCHIVED", "BED_STRETCHES", "campaign_specs", "run_seco
            "taken_from_archive", "run_campaign",
            "VERDICTS", "verdict_class", "compare_rows", "comparison_lines", "default_reference",
            "write_report", "coverage", "write_coverage", "pool_coverage", "plot_coverage", "COVERAGE_WINDOWS",
-           "COVERAGE_COLUMNS", "main"]
+           "COVERAGE_COLUMNS", "TIMING_COLUMNS", "run_timing", "write_timing", "timing_lines", "main"]
 
 #: The campaigns: name -> (folder of sweep files, store).  ``coverage``: long runs whose
 #: windows test the error bars (:func:`coverage`).
@@ -202,7 +204,76 @@ def run_campaign(specs: dict, store: Path, cores: int, cache: Path | None = None
             if archive_root is not None:
                 action, message = archive.archive_sweep(store / n, Path(archive_root) / n)
                 print(f"  {n}: archive {_shown(Path(archive_root) / n)} {action}: {message}", file=log, flush=True)
+                write_timing(store, {n: specs[n]}, Path(archive_root) / "timing.csv")
     return counts
+
+
+#: The columns of a campaign's cost table (:func:`write_timing`).
+TIMING_COLUMNS = ("sweep", "run", "segments", "engine_seconds", "estimate_seconds")
+_LOOP_TIME = re.compile(r"^Loop time of ([0-9.eE+-]+) on (\d+) procs", re.M)
+
+
+def run_timing(store: Path, specs: dict) -> list[dict]:
+    """The measured cost of every finished run of a campaign's store: the engine's own
+    ``Loop time`` summed over its segments' logs (core-seconds: times the ranks), beside
+    :func:`run_seconds` (the estimate the campaign printed).  A run's bed preparation (cached,
+    shared by the runs of a bed) is not in it."""
+    rows = []
+    for name, spec in specs.items():
+        for e in sweep.entries(spec):
+            d = e.directory(Path(store) / name)
+            if not (d / "result.h5").exists():
+                continue
+            logs = sorted(d.glob("segments/*/log.liggghts"))
+            loops = [float(sec) * int(ranks) for log in logs for sec, ranks in _LOOP_TIME.findall(log.read_text(errors="replace"))]
+            rows.append({"sweep": name, "run": d.name, "segments": len(logs), "engine_seconds": sum(loops),
+                         "estimate_seconds": run_seconds(e.scene, spec.control)})
+    return rows
+
+
+def write_timing(store: Path, specs: dict, path: Path) -> list[dict]:
+    """:func:`run_timing` into the CSV ``path`` (in a campaign's archive), merged with the rows
+    already there: a run measured before (on another machine, whose store is gone) keeps its
+    row; one measured again is replaced.  Returns the rows written."""
+    import csv
+    path = Path(path)
+    old = {}
+    if path.exists():
+        with open(path, newline="") as fh:
+            old = {(r["sweep"], r["run"]): r for r in csv.DictReader(fh)}
+    for r in run_timing(store, specs):
+        old[(r["sweep"], r["run"])] = {k: (f"{v:.1f}" if isinstance(v, float) else v) for k, v in r.items()}
+    rows = [old[k] for k in sorted(old)]
+    if rows:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with open(path, "w", newline="") as fh:
+            wr = csv.DictWriter(fh, fieldnames=TIMING_COLUMNS, lineterminator="\n")
+            wr.writeheader()
+            wr.writerows(rows)
+    return rows
+
+
+def timing_lines(path: Path) -> list[str]:
+    """The report's cost section from a campaign's ``timing.csv`` (:func:`write_timing`):
+    per sweep and in all, the engine's core-hours measured against the estimate."""
+    import csv
+    with open(path, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    by: dict = {}
+    for r in rows:
+        b = by.setdefault(r["sweep"], [0, 0.0, 0.0])
+        b[0] += 1
+        b[1] += float(r["engine_seconds"])
+        b[2] += float(r["estimate_seconds"])
+    total = [sum(v[i] for v in by.values()) for i in range(3)]
+    out = ["The engine's own loop time of every finished run, summed over its segments (core-hours; the beds' "
+           "preparation, cached and shared, not counted), against the estimate the campaign printed before it "
+           "ran (`sedtrans.reproduce.run_seconds`: the engine's cost per step and per grain-step measured on one "
+           "free core; the notes say why they differ).",
+           "", "| sweep | runs | measured (core-h) | estimated (core-h) | measured / estimated |", "|---|---|---|---|---|"]
+    for name, (n, meas, est) in sorted(by.items()) + [("all", total)]:
+        out.append(f"| {name} | {n} | {meas / 3600:.2f} | {est / 3600:.2f} | {meas / est:.2f} |")
+    return out
 
 
 def _shown(path: Path) -> str:
@@ -410,6 +481,8 @@ def write_report(store: Path, output: Path, figure_dir: Path, notes: Path | None
                   "above): each side's value and the class of its verdict (agrees, differs, not measured). A verdict "
                   "*moved* when its class changed.", ""]
         lines += comparison_lines(compare_rows(rows, paper.headlines(ref_st)), name)
+    if (store / "timing.csv").exists():
+        lines += ["", "## What the campaign cost", ""] + timing_lines(store / "timing.csv")
     lines += ["", "## Figures", ""]
     lines += [f"![{p.stem}]({rel / p.name})" for p in pngs]
     if notes is not None and Path(notes).exists():
@@ -600,9 +673,9 @@ def write_coverage(store, output: Path, figure: Path, confidence: float = 0.95, 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m sedtrans.reproduce", description=__doc__.split("\n\n")[0])
-    p.add_argument("what", choices=("quick", "full", "coverage", "report", "archive"))
+    p.add_argument("what", choices=("quick", "full", "coverage", "report", "archive", "timing"))
     p.add_argument("campaign", nargs="?", choices=ARCHIVED,
-                   help="archive: the campaign whose store is archived (default full)")
+                   help="archive, timing: the campaign whose store is read (default full)")
     p.add_argument("--store", help="the store (default: the campaign's, or for report the default store of "
                                    "sedtrans.paper)")
     p.add_argument("--cores", type=int, default=2, help="core budget (default 2)")
@@ -617,8 +690,8 @@ def main(argv=None) -> int:
                    help="the store whose results the report sets beside its own (default: the quick campaign's "
                         "archive when it holds every quick sweep and is not the report's store; none: no comparison)")
     args = p.parse_args(argv)
-    if args.campaign is not None and args.what != "archive":
-        p.error(f"a campaign ({args.campaign}) goes with archive only")
+    if args.campaign is not None and args.what not in ("archive", "timing"):
+        p.error(f"a campaign ({args.campaign}) goes with archive or timing only")
     if args.reference is not None and args.what in ("archive", "coverage"):
         p.error(f"--reference ({args.reference}) goes with a report: report, quick or full")
     root = repo_root()
@@ -629,6 +702,15 @@ def main(argv=None) -> int:
     if args.what == "report":
         store = Path(args.store) if args.store else paper.default_store()
         _report(store, output, figure_dir, notes, reference)
+        return 0
+    if args.what == "timing":
+        campaign = args.campaign or "full"
+        folder, default = CAMPAIGNS[campaign]
+        store = Path(args.store) if args.store else root / default
+        target = archive_dir(campaign) / "timing.csv"
+        rows = write_timing(store, campaign_specs(root / folder), target)
+        print(f"timing of campaign {campaign}: {len(rows)} run(s) from {store} into {_shown(target)}")
+        print("\n".join(timing_lines(target)[2:]) if rows else "no finished run")
         return 0
     if args.what == "archive":
         campaign = args.campaign or "full"
