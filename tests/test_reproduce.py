@@ -220,6 +220,17 @@ def test_the_campaign_cost_is_the_engine_loop_time_merged_across_machines(tmp_pa
     assert "| air | 1 | 1.00 | 0.50 | 2.00 |" in lines
     est = rows[0]["estimate_seconds"]
     assert f"| all | 2 | {3751 / 3600:.2f} | {(1800 + est) / 3600:.2f} | {3751 / (1800 + est):.2f} |" in lines
+    # the estimate of what is left: scaled by the sweep's measured factor, less an interrupted run's segments
+    factors = reproduce.cost_factors(path)
+    assert factors == pytest.approx({"air": 2.0, "water": 151.0 / est, "bed load": 151.0 / est}, rel=1e-3)  # CSV: 0.1 s
+    before = reproduce.estimate({"water": spec}, store, 2, path.parent)
+    assert before["factors"] == {"water": pytest.approx(151.0 / est, rel=1e-3)} and before["runs"] == 1
+    (left.directory(store / "water") / "segments" / "0000").mkdir(parents=True)
+    (left.directory(store / "water") / "segments" / "0000" / "done.json").write_text("{}")
+    after = reproduce.estimate({"water": spec}, store, 2, path.parent)
+    saved = reproduce.run_seconds(left.scene, spec.control) - reproduce.run_seconds(
+        left.scene, spec.control, spec.control.segment_time)
+    assert saved > 0 and before["core_seconds"] - after["core_seconds"] == pytest.approx(151.0 / est * saved, rel=1e-3)
 
 def test_the_coverage_campaign_holds_long_records():
     """reproduce/coverage: bed load and saltation at the paper's size, four beds each, at least

@@ -60,7 +60,7 @@ from .scene import MIN_TARGET_BLOCKS
 from .slurm import GRAIN_STEP_SECONDS, SEGMENT_START_SECONDS, STEP_SECONDS
 
 __all__ = ["CAMPAIGNS", "ARCHIVED", "BED_STRETCHES", "campaign_specs", "run_seconds", "estimate", "print_estimate",
-           "taken_from_archive", "run_campaign",
+           "taken_from_archive", "run_campaign", "cost_factors",
            "VERDICTS", "verdict_class", "compare_rows", "comparison_lines", "default_reference",
            "write_report", "coverage", "write_coverage", "pool_coverage", "plot_coverage", "COVERAGE_WINDOWS",
            "COVERAGE_COLUMNS", "TIMING_COLUMNS", "run_timing", "write_timing", "timing_lines", "main"]
@@ -86,7 +86,7 @@ def campaign_specs(folder: Path) -> dict:
     return {f.stem: sweep.load_spec(f) for f in files}
 
 
-def run_seconds(scene, control) -> float:
+def run_seconds(scene, control, done_time: float = 0.0) -> float:
     """Expected wall time of one run in s: the steps of the transient (``min_transient``),
     the steadiness test (:data:`MIN_TARGET_BLOCKS` blocks) and the averaging
     (``average_time``; with an error target, up to ``max_time``: the target stops a run
@@ -94,9 +94,11 @@ def run_seconds(scene, control) -> float:
     correlation times of record, more than a run's ``max_time`` at the 10-30 sqrt(d/g)
     measured in 100 d boxes), at most ``max_time``, at the engine's measured cost per
     step and per grain-step (:data:`sedtrans.slurm.STEP_SECONDS`, ``GRAIN_STEP_SECONDS``),
-    plus the start of each segment."""
+    plus the start of each segment; ``done_time`` (√(d/g)) of it already run (an interrupted
+    run's finished segments) is not counted."""
     averaging = control.average_time if control.target_error is None else control.max_time
     simulated = min(control.max_time, control.min_transient + MIN_TARGET_BLOCKS * control.block_time + averaging)
+    simulated = max(0.0, simulated - done_time)
     per_step = STEP_SECONDS + GRAIN_STEP_SECONDS * scene.n_grains / int(control.nprocs)
     segments = math.ceil(simulated / control.segment_time)
     return simulated / scene.resolved.timestep * per_step + segments * SEGMENT_START_SECONDS
@@ -107,9 +109,30 @@ def _bed_seconds(scene, control) -> float:
     return BED_STRETCHES * control.settle_time / scene.resolved.timestep * per_step
 
 
+def cost_factors(timing: Path) -> dict:
+    """Measured over estimated engine time (:func:`write_timing`'s CSV) per sweep and per
+    medium (``bed load``, ``saltation``: the density ratio in the run's name against
+    :data:`sedtrans.paper.BED_LOAD_MAX_S`); empty without the file."""
+    import csv
+    if not Path(timing).exists():
+        return {}
+    sums: dict = {}
+    with open(timing, newline="") as fh:
+        for r in csv.DictReader(fh):
+            m = re.match(r"s([0-9.eE+-]+)_", r["run"])
+            medium = () if not m else ("bed load",) if float(m[1]) < paper.BED_LOAD_MAX_S else ("saltation",)
+            for key in (r["sweep"], *medium):
+                a = sums.setdefault(key, [0.0, 0.0])
+                a[0] += float(r["engine_seconds"])
+                a[1] += float(r["estimate_seconds"])
+    return {k: a / b for k, (a, b) in sums.items() if b > 0}
+
+
 def estimate(specs: dict, store: Path, cores: int, archive_root: Path | None = None) -> dict:
     """Estimated run time of what is left of a campaign: a sweep taken from the archive
-    ``archive_root`` (:func:`sedtrans.archive.taken`) counts 0.
+    ``archive_root`` (:func:`sedtrans.archive.taken`) counts 0, an interrupted run only the
+    segments it has left; with the archive's ``timing.csv`` (:func:`cost_factors`) each
+    sweep's engine cost model is scaled by what its finished runs measured (or its medium's).
 
     Returns
     -------
@@ -119,29 +142,35 @@ def estimate(specs: dict, store: Path, cores: int, archive_root: Path | None = N
         :func:`run_campaign` runs them; bed preparation counted once per bed), ``runs``,
         ``archived`` (the sweeps taken from the archive).
     """
-    out, beds, total, archived = {}, set(), 0.0, []
+    out, beds, total, archived, factors = {}, set(), 0.0, [], {}
+    measured = cost_factors(Path(archive_root) / "timing.csv") if archive_root is not None else {}
     for name, spec in specs.items():
         left, secs = 0, 0.0
         if archive_root is not None and archive.taken(spec, Path(archive_root) / name)[0]:
             out[name] = (0, 0.0)
             archived.append(name)
             continue
+        medium = "bed load" if float(spec.fixed.get("density_ratio", 2.0)) < paper.BED_LOAD_MAX_S else "saltation"
+        factor = measured.get(name, measured.get(medium, 1.0))
         for e in sweep.entries(spec):
-            if (e.directory(Path(store) / name) / "result.h5").exists():
+            d = e.directory(Path(store) / name)
+            if (d / "result.h5").exists():
                 continue
             left += 1
-            secs += run_seconds(e.scene, spec.control)
+            secs += factor * run_seconds(e.scene, spec.control,
+                                         len(list(d.glob("segments/*/done.json"))) * spec.control.segment_time)
             if e.scene.bed_key() not in beds:
                 beds.add(e.scene.bed_key())
-                secs += _bed_seconds(e.scene, spec.control)
+                secs += factor * _bed_seconds(e.scene, spec.control)
         out[name] = (left, secs)
+        factors[name] = factor
         total += secs
     workers = max(1, cores // max(int(s.control.nprocs) for s in specs.values()))
     loads = [0.0] * workers
     for secs in sorted((v[1] for v in out.values()), reverse=True):
         heapq.heapreplace(loads, loads[0] + secs)
     return {"sweeps": out, "core_seconds": total, "wall_seconds": max(loads), "runs": sum(v[0] for v in out.values()),
-            "archived": archived}
+            "archived": archived, "factors": factors}
 
 
 def _hours(seconds: float) -> str:
@@ -149,11 +178,15 @@ def _hours(seconds: float) -> str:
 
 
 def print_estimate(est: dict, cores: int, file=None) -> None:
+    factors = est.get("factors", {})
     for name, (left, secs) in est["sweeps"].items():
-        print(f"  {name:<16} {left:3d} runs left, {_hours(secs)} of one core"
+        scaled = f" (x{factors[name]:.2f}, as measured)" if left and factors.get(name, 1.0) != 1.0 else ""
+        print(f"  {name:<16} {left:3d} runs left, {_hours(secs)} of one core{scaled}"
               + (" (taken from the archive)" if name in est.get("archived", ()) else ""), file=file)
+    how = ("engine cost model of sedtrans.slurm scaled by the campaign's measured timing.csv"
+           if any(f != 1.0 for f in factors.values()) else "engine cost model of sedtrans.slurm")
     print(f"estimated run time: {_hours(est['wall_seconds'])} on {cores} cores ({est['runs']} runs, "
-          f"{_hours(est['core_seconds'])} of one core; engine cost model of sedtrans.slurm)", file=file, flush=True)
+          f"{_hours(est['core_seconds'])} of one core; {how})", file=file, flush=True)
 
 
 def taken_from_archive(specs: dict, archive_root: Path, log=None) -> list[str]:
