@@ -115,7 +115,8 @@ def test_report_of_the_synthetic_store_finds_what_it_was_made_from(store, tmp_pa
     solver, not the store (the closure's own smooth-wall value is the row that agrees)."""
     out = reproduce.write_report(store, tmp_path / "REPRODUCTION.md", tmp_path / "figures")
     text = out.read_text()
-    lines = [line for line in text.splitlines() if line.startswith("| ") and not line.startswith("| result")]
+    table = text.split("| result | Fig. |", 1)[1].split("\n\n", 1)[0]     # the headline table only
+    lines = [line for line in table.splitlines() if line.startswith("| ")]
     rows = {r.key: r for r in paper.headlines(store)}
     assert len(lines) == len(rows) >= 23
     assert [k for k, r in rows.items() if not r.verdict.startswith("agrees")] == ["z0_smooth"]
@@ -135,6 +136,11 @@ def test_report_of_the_synthetic_store_finds_what_it_was_made_from(store, tmp_pa
     for key, r in rows.items():      # every paper value is listed with its kind and its band's reason
         assert f"- `{key}` ({r.kind}): " in text and r.kind in paper.KINDS.values()
     assert "Band: " in text and "q_sat error plateau in" in text
+    # how the runs were made, read from their results: the synthetic store's box and media
+    setup = text.split("## How the runs were made", 1)[1].split("\n## ", 1)[0]
+    assert "| density ratio s | " in setup and "| steps per contact | 15 |" in setup
+    ratios = sorted({float(s) for t in paper.load(store).values() for s in t["density_ratio"][t.finished]})
+    assert len(ratios) > 4 and f"| density ratio s | {ratios[0]:g}–{ratios[-1]:g} |" in setup  # > 4 values: a range
 
 
 def test_paper_values_name_their_kind_and_reason():

@@ -63,7 +63,8 @@ __all__ = ["CAMPAIGNS", "ARCHIVED", "BED_STRETCHES", "campaign_specs", "run_seco
            "taken_from_archive", "run_campaign", "cost_factors",
            "VERDICTS", "verdict_class", "compare_rows", "comparison_lines", "default_reference",
            "write_report", "coverage", "write_coverage", "pool_coverage", "plot_coverage", "COVERAGE_WINDOWS",
-           "COVERAGE_COLUMNS", "TIMING_COLUMNS", "run_timing", "write_timing", "timing_lines", "main"]
+           "COVERAGE_COLUMNS", "TIMING_COLUMNS", "run_timing", "write_timing", "timing_lines",
+           "setup_lines", "main"]
 
 #: The campaigns: name -> (folder of sweep files, store).  ``coverage``: long runs whose
 #: windows test the error bars (:func:`coverage`).
@@ -309,6 +310,57 @@ def timing_lines(path: Path) -> list[str]:
     return out
 
 
+def _values(vals) -> str:
+    """Distinct values, as the report's setup section shows them: one, a few, or a range."""
+    vals = [v for v in vals if v is not None]
+    if not vals:
+        return "the default"
+    if all(isinstance(v, (int, float, np.floating, np.integer)) and not isinstance(v, bool) for v in vals):
+        u = sorted({float(f"{float(v):.4g}") for v in vals})
+        return f"{u[0]:g}" if len(u) == 1 else ", ".join(f"{x:g}" for x in u) if len(u) <= 4 else f"{u[0]:g}–{u[-1]:g}"
+    u = sorted({str(v) for v in vals})
+    return ", ".join(u)
+
+
+def setup_lines(st: dict) -> list[str]:
+    """How the store's finished runs were made, read from each run's own result (its scene,
+    control and time step; the fluid's numerics as :meth:`Scene.resolved` gives them for the
+    scene, which its key fixes): the values every run shares, or their range."""
+    from collections import Counter
+    from .export import scene_of
+    got: dict = {}
+    stops: Counter = Counter()
+    for t in st.values():
+        for i in np.flatnonzero(t.finished):
+            r = t.result(int(i))
+            sc = scene_of(r)
+            rn = sc.resolved
+            for key, v in (("box", f"{sc.length:g} d × {sc.width:g} d, {sc.geometry}"),
+                           ("box height (d)", sc.box_height), ("bed depth (d)", sc.bed_depth),
+                           ("density ratio s", sc.density_ratio), ("R_e", sc.reynolds),
+                           ("polydispersity", sc.polydispersity), ("contact stiffness", sc.stiffness),
+                           ("restitution damping", sc.damping), ("friction", sc.friction), ("seeds", sc.seed),
+                           ("steps per contact", rn.steps_per_contact), ("time step (√(d/g))", r.attrs.get("timestep")),
+                           ("fluid solve every (steps)", rn.update_every), ("drag sampled every (steps)", rn.sample_every),
+                           ("fluid force held (steps)", rn.hold_every), ("fluid window (blocks)", rn.window),
+                           ("neighbour skin (d)", rn.skin),
+                           ("deep bed frozen below (d)", "none: every grain moves" if rn.frozen_depth is None
+                            else rn.frozen_depth),
+                           ("fluid inertia", str(rn.fluid_inertia)), ("fluctuations", str(sc.fluctuations)),
+                           *((f"control: {k}", r.attrs.get(f"control.{k}")) for k in
+                             ("settle_time", "min_transient", "average_time", "min_average_time", "max_time",
+                              "target_error", "segment_time", "block_time"))):
+                got.setdefault(key, []).append(v)
+            stops[str(r.attrs.get("stop_reason", "unknown"))] += 1
+    if not got:
+        return ["No finished run."]
+    out = [f"Read from the {sum(stops.values())} finished runs' own results (times in √(d/g)); the fluid's numerics "
+           "as `Scene.resolved` gives them for each run's scene. A run stops at: "
+           + ", ".join(f"{k} ({n})" for k, n in sorted(stops.items())) + ".", "", "| | |", "|---|---|"]
+    out += [f"| {k} | {_values(v)} |" for k, v in got.items()]
+    return out
+
+
 def _shown(path: Path) -> str:
     """A path as the report and the log show it: relative to the repository root when inside it."""
     path = Path(path)
@@ -514,6 +566,7 @@ def write_report(store: Path, output: Path, figure_dir: Path, notes: Path | None
                   "above): each side's value and the class of its verdict (agrees, differs, not measured). A verdict "
                   "*moved* when its class changed.", ""]
         lines += comparison_lines(compare_rows(rows, paper.headlines(ref_st)), name)
+    lines += ["", "## How the runs were made", ""] + setup_lines(st)
     if (store / "timing.csv").exists():
         lines += ["", "## What the campaign cost", ""] + timing_lines(store / "timing.csv")
     lines += ["", "## Figures", ""]
