@@ -153,6 +153,11 @@ def test_a_power_law_through_a_value_at_zero_within_its_error_is_refused_not_rai
     water's 0.084 ± 0.10: the log-log weights leave the line undetermined."""
     g = an.power_law_fit([2.0, 2000.0], [0.084, 2.7e-18], [0.10, 0.0025])
     assert not g.ok and "undetermined" in g.reason and math.isnan(g["exponent"])
+    # the same with water's error at 0.146 (the quick store without one water run): the normal
+    # matrix inverts, to negative variances (round-off), which used to raise a math domain error
+    g = an.power_law_fit([2.0, 2000.0], [0.08422159145707274, 2.69854474370363e-18],
+                         [0.14617095318093734, 0.002466342000915535])
+    assert not g.ok and "undetermined" in g.reason and math.isnan(g["exponent"])
 
 
 def test_transport_layer_proportional_to_the_drag_length():

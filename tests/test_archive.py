@@ -201,6 +201,28 @@ def test_the_committed_tiny_store_regenerates_its_report_byte_for_byte(tmp_path)
             (tmp_path / "b" / "figures" / p).read_bytes()] == []
 
 
+def test_diagnose_recomputes_a_row_on_each_bed_and_without_each_run():
+    """On the tiny store with its water walk also given as a second bed (water-mid, the same
+    runs): each bed alone gives the whole store's value; leaving out each of its finished
+    runs in turn gives one variant per run, and the row computed without runs (the column
+    solver's z0) never moves."""
+    st = paper.load(TINY)
+    st["water-mid"] = st["water"]
+    rows = reproduce.diagnose(st, ["threshold_water", "z0_smooth"])
+    runs = sum(int(t.finished.sum()) for t in st.values())
+    by = {(r["key"], r["variant"]): r for r in rows}
+    whole = by[("threshold_water", "all")]
+    assert whole["runs"] == runs and np.isfinite(whole["ours"])
+    for bed in ("bed 1 (water)", "bed 2 (water-mid)"):
+        assert by[("threshold_water", bed)]["ours"] == pytest.approx(whole["ours"], rel=1e-9)
+    loo = [r for r in rows if r["key"] == "threshold_water" and r["variant"].startswith("without ")]
+    assert len(loo) == runs and all(r["runs"] == runs - 1 for r in loo)
+    assert {r["ours"] for r in rows if r["key"] == "z0_smooth"} == {by[("z0_smooth", "all")]["ours"]}
+    lines = reproduce.diagnosis_lines(rows)
+    assert lines[2].startswith("| threshold_water | ") and lines[3].endswith("| none |")
+    with pytest.raises(ValueError, match="unknown headline key"):
+        reproduce.diagnose(st, ["no_such_row"])
+
 def test_the_tiny_store_is_small_and_compact():
     files = [p for p in TINY.rglob("*") if p.is_file()]
     assert sum(p.stat().st_size for p in files) < 800e3

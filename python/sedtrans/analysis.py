@@ -661,6 +661,8 @@ def power_law_fit(x, y, yerr=None) -> Fit:
                        f"{len(x)} point(s) with x > 0 and y > 0 at distinct x: a power law needs 2")
     try:
         coef, cov, chi2 = weighted_line(np.log(x), np.log(y), None if e is None else e / y)
+        if cov[0, 0] < 0 or cov[1, 1] < 0:  # singular up to round-off (NaN: no spread to scale by, kept)
+            raise np.linalg.LinAlgError("negative variance")
     except np.linalg.LinAlgError:  # e.g. all weight on one point: a value at zero within its huge relative error
         return failed_fit(form, ("exponent", "prefactor"), len(x),
                           f"the weights (y/sigma_y = {', '.join(f'{v:.3g}' for v in y / e)}) leave the log-log line "

@@ -8,6 +8,7 @@
                                                 # into reproduce/store/full (committed)
     python -m sedtrans.reproduce quick --estimate   # only the estimated run time
     python -m sedtrans.reproduce timing     # the finished runs' engine time into the archive's timing.csv
+    python -m sedtrans.reproduce diagnose   # the rows that differ, on each bed and leaving each run out
     python -m sedtrans.reproduce coverage   # reproduce/coverage/*.toml -> results/reproduce-coverage, then
                                             # the coverage of the error bars (coverage.md, coverage.png)
 
@@ -64,7 +65,7 @@ __all__ = ["CAMPAIGNS", "ARCHIVED", "BED_STRETCHES", "campaign_specs", "run_seco
            "VERDICTS", "verdict_class", "compare_rows", "comparison_lines", "default_reference",
            "write_report", "coverage", "write_coverage", "pool_coverage", "plot_coverage", "COVERAGE_WINDOWS",
            "COVERAGE_COLUMNS", "TIMING_COLUMNS", "run_timing", "write_timing", "timing_lines",
-           "setup_lines", "main"]
+           "setup_lines", "DIAGNOSIS_COLUMNS", "diagnose", "diagnosis_lines", "main"]
 
 #: The campaigns: name -> (folder of sweep files, store).  ``coverage``: long runs whose
 #: windows test the error bars (:func:`coverage`).
@@ -307,6 +308,75 @@ def timing_lines(path: Path) -> list[str]:
            "", "| sweep | runs | measured (core-h) | estimated (core-h) | measured / estimated |", "|---|---|---|---|---|"]
     for name, (n, meas, est) in sorted(by.items()) + [("all", total)]:
         out.append(f"| {name} | {n} | {meas / 3600:.2f} | {est / 3600:.2f} | {meas / est:.2f} |")
+    return out
+
+
+#: The columns of a diagnosis table (:func:`diagnose`).
+DIAGNOSIS_COLUMNS = ("key", "variant", "runs", "ours", "error", "verdict")
+
+
+def diagnose(store, keys=None, log=None) -> list[dict]:
+    """What moves a headline row: the row recomputed (:func:`sedtrans.paper.headlines`) on
+    variants of the store that each isolate one cause the store itself can test.
+
+    ``all``: the store as it is; ``bed 1`` / ``bed 2``: each bed's walks alone, where a sweep
+    ``X`` has a second bed ``X-mid`` (the bed-to-bed spread, for one seed per walk);
+    ``without <sweep> Θ=<θ>``: every finished run left out in turn (the Θ grid: a verdict
+    that rests on one run).  ``keys``: the rows (default: every row whose verdict is not
+    *agrees*).  Rows computed without runs (the column solver's) have no variant.
+
+    Returns one dict per (row, variant): :data:`DIAGNOSIS_COLUMNS`, ``verdict`` its class.
+    """
+    st = paper.load(store)
+    base = {r.key: r for r in paper.headlines(st)}
+    keys = [k for k, r in base.items() if verdict_class(r.verdict) != "agrees"] if keys is None else list(keys)
+    unknown = sorted(set(keys) - set(base))
+    if unknown:
+        raise ValueError(f"unknown headline key(s) {unknown}: known are {sorted(base)}")
+    finished = sum(int(t.finished.sum()) for t in st.values())
+
+    def rows_of(variant: str, variant_store: dict, runs: int) -> list[dict]:
+        got = {r.key: r for r in paper.headlines(variant_store)}
+        return [{"key": k, "variant": variant, "runs": runs, "ours": float(got[k].ours), "error": float(got[k].error),
+                 "verdict": verdict_class(got[k].verdict)} for k in keys]
+
+    out = rows_of("all", st, finished)
+    pairs = [n for n in st if f"{n}-mid" in st]
+    if pairs:
+        mids = {f"{n}-mid" for n in pairs}
+        for label, drop in (("bed 1 (" + ", ".join(pairs) + ")", mids),
+                            ("bed 2 (" + ", ".join(sorted(mids)) + ")", set(pairs))):
+            sub = {n: t for n, t in st.items() if n not in drop}
+            out += rows_of(label, sub, sum(int(t.finished.sum()) for t in sub.values()))
+    for name, t in st.items():
+        for i in np.flatnonzero(t.finished):
+            keep = np.ones(len(t), bool)
+            keep[i] = False
+            sub = dict(st)
+            sub[name] = t.select(keep)
+            out += rows_of(f"without {name} Θ={float(t['shields'][i]):g}", sub, finished - 1)
+            if log is not None:
+                print(f"  diagnose: without {name} Θ={float(t['shields'][i]):g}", file=log, flush=True)
+    return out
+
+
+def diagnosis_lines(rows: list[dict]) -> list[str]:
+    """Per row of :func:`diagnose`: the value and verdict on the whole store, on each bed,
+    and the range over the leave-one-run-out variants with the runs whose removal changes
+    the verdict."""
+    out = ["| result | all runs | bed 1 | bed 2 | leaving one run out: range | verdict changes without |",
+           "|---|---|---|---|---|---|"]
+    for key in dict.fromkeys(r["key"] for r in rows):
+        mine = [r for r in rows if r["key"] == key]
+        whole = mine[0]
+        beds = [r for r in mine if r["variant"].startswith("bed ")]
+        loo = [r for r in mine if r["variant"].startswith("without ")]
+        cell = lambda r: f"{_fmt(r['ours'], r['error'])} ({r['verdict']})"
+        vals = [r["ours"] for r in loo if np.isfinite(r["ours"])]
+        flips = [r["variant"][len("without "):] for r in loo if r["verdict"] != whole["verdict"]]
+        out.append(_table_row((key, cell(whole), cell(beds[0]) if beds else "—", cell(beds[1]) if len(beds) > 1 else "—",
+                               f"{min(vals):.3g} – {max(vals):.3g}" if vals else "—",
+                               ", ".join(flips) if flips else "none")))
     return out
 
 
@@ -759,7 +829,7 @@ def write_coverage(store, output: Path, figure: Path, confidence: float = 0.95, 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m sedtrans.reproduce", description=__doc__.split("\n\n")[0])
-    p.add_argument("what", choices=("quick", "full", "coverage", "report", "archive", "timing"))
+    p.add_argument("what", choices=("quick", "full", "coverage", "report", "archive", "timing", "diagnose"))
     p.add_argument("campaign", nargs="?", choices=ARCHIVED,
                    help="archive, timing: the campaign whose store is read (default full)")
     p.add_argument("--store", help="the store (default: the campaign's, or for report the default store of "
@@ -768,6 +838,8 @@ def main(argv=None) -> int:
     p.add_argument("--estimate", action="store_true", help="print the estimated run time and stop")
     p.add_argument("--no-report", action="store_true", help="run the campaign only")
     p.add_argument("--no-run", action="store_true", help="coverage: only the coverage of the store's runs")
+    p.add_argument("--keys", default=None, help="diagnose: the rows (comma-separated keys; default the rows that do "
+                                                "not agree)")
     p.add_argument("--table", default=None, help="coverage: also write its rows as CSV there and the pooled figure "
                                                  "beside it as .png (e.g. reproduce/coverage/campaign-full.csv, which "
                                                  "the docs are made from)")
@@ -778,6 +850,10 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     if args.campaign is not None and args.what not in ("archive", "timing"):
         p.error(f"a campaign ({args.campaign}) goes with archive or timing only")
+    if args.table is not None and args.what not in ("coverage", "diagnose"):
+        p.error(f"--table ({args.table}) goes with coverage or diagnose only")
+    if args.keys is not None and args.what != "diagnose":
+        p.error(f"--keys ({args.keys}) goes with diagnose only")
     if args.reference is not None and args.what in ("archive", "coverage"):
         p.error(f"--reference ({args.reference}) goes with a report: report, quick or full")
     root = repo_root()
@@ -785,6 +861,14 @@ def main(argv=None) -> int:
     figure_dir = output.parent / "reproduce" / "figures" if args.output is None else output.parent / "figures"
     notes = root / "reproduce" / "notes.md"
     reference = None if args.reference == "none" else Path(args.reference) if args.reference else default_reference()
+    if args.what == "diagnose":
+        store = Path(args.store) if args.store else paper.default_store()
+        rows = diagnose(store, args.keys.split(",") if args.keys else None, log=sys.stderr)
+        if args.table:
+            _write_table(Path(args.table), rows, DIAGNOSIS_COLUMNS,
+                         f"sedtrans.reproduce diagnose: {len(rows)} (row, variant) pairs of {_shown(Path(store))}")
+        print("\n".join(diagnosis_lines(rows)))
+        return 0
     if args.what == "report":
         store = Path(args.store) if args.store else paper.default_store()
         _report(store, output, figure_dir, notes, reference)
@@ -807,8 +891,6 @@ def main(argv=None) -> int:
         return 1 if any(a == "kept" for a, _ in done.values()) else 0   # a refusal; an unfinished sweep is normal
     folder, default = CAMPAIGNS[args.what]
     store = Path(args.store) if args.store else root / default
-    if args.table is not None and args.what != "coverage":
-        p.error(f"--table ({args.table}) goes with coverage only")
     table = Path(args.table) if args.table else None
     if args.what == "coverage" and args.no_run:
         return _print_coverage(store, table)
@@ -851,20 +933,27 @@ def _report(store: Path, output: Path, figure_dir: Path, notes: Path, reference:
     print(f"report: {write_report(store, output, figure_dir, notes, reference)} (figures in {figure_dir}){beside}")
 
 
-def _write_coverage_csv(rows: list[dict], path: Path, store) -> None:
+def _write_table(path: Path, rows: list[dict], columns, what: str, store=None) -> None:
+    """``rows`` as CSV under a line saying ``what``, when, the code's commit and (with
+    ``store``) the commits its runs were made at; floats to 5 digits."""
     import csv
     import datetime
     path.parent.mkdir(parents=True, exist_ok=True)
     commits = sorted({str(t.result(i).attrs.get("git_commit", ""))[:10] for t in paper.load(store).values()
-                      for i in np.flatnonzero(t.finished)} - {""})
+                      for i in np.flatnonzero(t.finished)} - {""}) if store is not None else []
     with open(path, "w", newline="") as fh:
-        fh.write(f"# sedtrans.reproduce coverage: the {len(rows)} (scene, window) rows of {_shown(Path(store))}; "
-                 f"made {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC by the code at "
-                 f"{git_commit()[:10]}; runs at {' '.join(commits) or 'unknown commits'}\n")
-        wr = csv.DictWriter(fh, fieldnames=COVERAGE_COLUMNS)
+        fh.write(f"# {what}; made {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC by the code at "
+                 f"{git_commit()[:10]}" + (f"; runs at {' '.join(commits) or 'unknown commits'}" if store is not None
+                                           else "") + "\n")
+        wr = csv.DictWriter(fh, fieldnames=columns, lineterminator="\n")
         wr.writeheader()
         for r in rows:
-            wr.writerow({k: (f"{r[k]:.5g}" if isinstance(r[k], float) else r[k]) for k in COVERAGE_COLUMNS})
+            wr.writerow({k: (f"{r[k]:.5g}" if isinstance(r[k], float) else r[k]) for k in columns})
+
+
+def _write_coverage_csv(rows: list[dict], path: Path, store) -> None:
+    _write_table(path, rows, COVERAGE_COLUMNS,
+                 f"sedtrans.reproduce coverage: the {len(rows)} (scene, window) rows of {_shown(Path(store))}", store)
 
 
 def _print_coverage(store: Path, table: Path | None = None) -> int:
