@@ -168,11 +168,17 @@ def test_band_verdicts_for_a_paper_value_of_zero():
 def test_coverage_counts_the_windows_that_cover_the_converged_flux(store):
     """On the synthetic store (white 5% noise on q sampled every 0.1, 100 sqrt(d/g) of record per
     run): two windows of 50 per run, each with a plateau (blocks of 10 correlation times, 0.5,
-    and 32 of them fit), and the fractions are fractions of the windows cut."""
+    and 32 of them fit) and held against the other 50 (COVERAGE_REST: a rest of one window);
+    none of 60 (its rest, 40, is shorter); white noise's intervals cover about 95% of them."""
+    assert reproduce.COVERAGE_REST == 1.0
+    assert not [r for r in reproduce.coverage(store, windows=(60.0,)) if r["sweep"] == "water" and r["runs"] == 1]
     rows = reproduce.coverage(store, windows=(50.0,))
     water = [r for r in rows if r["sweep"] == "water"]
     assert water and all(r["windows"] == 2 * r["runs"] and r["plateau"] == 1.0 for r in water)
     assert all(0.0 <= r["after"] <= 1.0 and 0.0 <= r["before"] <= 1.0 for r in rows)
+    n = sum(r["windows"] for r in rows)
+    covered = sum(r["after"] * r["windows"] for r in rows) / n
+    assert n >= 100 and abs(covered - 0.95) < 3 * math.sqrt(0.95 * 0.05 / n), (covered, n)
     water = [r for r in rows if r["density_ratio"] == 2.0 and r["shields"] == 0.4]
     assert water and water[0]["converged"] == pytest.approx(
         paper.by_density_ratio(store)[2.0].select(paper.by_density_ratio(store)[2.0]["shields"] == 0.4)["q_sat"][0],

@@ -654,25 +654,35 @@ def write_report(store: Path, output: Path, figure_dir: Path, notes: Path | None
 COVERAGE_WINDOWS = (50.0, 100.0, 200.0, 400.0, 800.0)
 
 
+#: The shortest rest of the records a window of the coverage check is held against, in windows.
+COVERAGE_REST = 1.0
+
+
 def coverage(store, windows=COVERAGE_WINDOWS, confidence: float = 0.95) -> list[dict]:
     """How often a window's error bar covers the converged flux, before and after.
 
     For each scene of the store that transports (:data:`sedtrans.paper.MIN_MOVING_GRAINS`;
-    its runs differing only by seed pooled; a walk's branches apart), the steady record of every run [t_steady, t_end) is cut into consecutive windows of each length;
-    the converged value is the mean of the runs' whole records (weighted by their lengths).
-    A window covers it when its ``confidence`` interval holds it: by
-    :func:`sedtrans.blocking.window` (Student's t on its blocks; "after"), and by
-    :func:`sedtrans.blocking.fixed_block_error` (± the normal quantile; "before").
+    its runs differing only by seed pooled; a walk's branches apart), the steady record of
+    every run [t_steady, t_end) is cut into consecutive windows of each length.  Each window
+    is held against the mean of the rest of the scene's records (every other sample, weighted
+    by time), so that a window is never part of what it is compared with; a window whose rest
+    is shorter than :data:`COVERAGE_REST` windows is not counted.  It covers when the
+    difference is within its ``confidence`` interval widened by √(1 + T/T_rest) for the rest's
+    own error (the same error per unit time): by :func:`sedtrans.blocking.window` (Student's t
+    on its blocks; "after"), and by :func:`sedtrans.blocking.fixed_block_error` (± the normal
+    quantile; "before").  The rest includes the window's neighbours, whose slow wander it
+    shares: a bias towards covering, small when the rest is long.
 
     Returns
     -------
     list of dict
         Per scene and window length: ``sweep``, ``density_ratio``, ``shields``, ``runs``,
-        ``window``, ``windows``, ``converged`` and its standard error (seed-to-seed, NaN
-        with one run), ``plateau`` (fraction of windows with a plateau), ``after``,
+        ``window``, ``windows`` (counted), ``converged`` (the mean of the whole records) and
+        its standard error (seed-to-seed, NaN with one run), ``plateau`` (fraction of windows with a plateau), ``after``,
         ``after_plateau`` (the coverage among them), ``before``, ``band`` (three binomial
         standard deviations of ``confidence`` over that many windows), ``rms`` (of the
-        windows' relative deviation from the converged value), ``error_after`` and
+        windows' deviation from their rest, over √(1 + T/T_rest), relative to the converged
+        value), ``error_after`` and
         ``error_before`` (their median relative errors).
     """
     z = float(stats.norm.ppf(0.5 + 0.5 * confidence))
@@ -694,26 +704,31 @@ def coverage(store, windows=COVERAGE_WINDOWS, confidence: float = 0.95) -> list[
             converged = float(np.sum(means * weights) / weights.sum())
             conv_err = analysis.seed_average(means)[1] if len(whole) > 1 else math.nan
             scale = abs(converged) if converged != 0 else math.nan   # relative values; none without transport
+            total, span = float(np.sum(means * weights)), float(weights.sum())
             for length in windows:
                 cut = [(tt, q, a0, a0 + length) for tt, q, a, b in series for a0 in np.arange(a, b - length + 1e-9,
                                                                                             length)]
-                if not cut:
-                    continue
                 cut = [c for c in cut if np.sum((c[0] >= c[2] - 1e-9) & (c[0] < c[3] - 1e-9)) >= blocking.MIN_BLOCKS]
-                if not cut:
-                    continue
                 new = [blocking.window(tt, q, a, b) for tt, q, a, b in cut]
+                keep = [k for k, w in enumerate(new) if span - w.duration >= COVERAGE_REST * length]
+                if not keep:
+                    continue
+                cut, new = [cut[k] for k in keep], [new[k] for k in keep]
                 old = [blocking.fixed_block_error(tt, q, a, b) for tt, q, a, b in cut]
+                rest = np.array([(total - w.mean * w.duration) / (span - w.duration) for w in new])
+                widen = np.array([math.sqrt(1.0 + w.duration / (span - w.duration)) for w in new])
+                dev = np.array([w.mean for w in new]) - rest
+                half = np.array([w.interval(confidence)[1] - w.mean for w in new])
                 plateau = np.array([w.plateau for w in new])
-                after = np.array([w.covers(converged, confidence) for w in new])
-                before = np.array([abs(m - converged) <= z * e for m, e, _ in old])
+                after = np.abs(dev) <= half * widen
+                before = np.array([abs(m - r) <= z * e * f for (m, e, _), r, f in zip(old, rest, widen)])
                 out.append({"sweep": name, "density_ratio": s, "shields": th, "runs": len(results), "window": length,
                             "windows": len(cut), "converged": converged, "converged_err": conv_err,
                             "plateau": float(plateau.mean()), "after": float(after.mean()),
                             "after_plateau": float(after[plateau].mean()) if plateau.any() else math.nan,
                             "before": float(before.mean()),
                             "band": 3.0 * math.sqrt(confidence * (1 - confidence) / len(cut)),
-                            "rms": float(np.sqrt(np.mean([(w.mean - converged) ** 2 for w in new]))) / scale,
+                            "rms": float(np.sqrt(np.mean((dev / widen) ** 2))) / scale,
                             "error_after": float(np.median([w.error for w in new])) / scale,
                             "error_before": float(np.median([e for _, e, _ in old])) / scale})
     return out
