@@ -63,7 +63,7 @@ from .slurm import GRAIN_STEP_SECONDS, SEGMENT_START_SECONDS, STEP_SECONDS
 __all__ = ["CAMPAIGNS", "ARCHIVED", "BED_STRETCHES", "campaign_specs", "run_seconds", "estimate", "print_estimate",
            "taken_from_archive", "run_campaign", "cost_factors",
            "VERDICTS", "verdict_class", "compare_rows", "comparison_lines", "default_reference",
-           "write_report", "coverage", "write_coverage", "pool_coverage", "plot_coverage", "COVERAGE_WINDOWS",
+           "write_report", "coverage", "write_coverage", "pool_coverage", "plot_coverage", "COVERAGE_WINDOWS", "COVERAGE_REST",
            "COVERAGE_COLUMNS", "TIMING_COLUMNS", "run_timing", "write_timing", "timing_lines",
            "setup_lines", "DIAGNOSIS_COLUMNS", "diagnose", "diagnosis_lines", "main"]
 
