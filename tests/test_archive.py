@@ -157,6 +157,20 @@ def test_a_campaign_takes_the_sweeps_of_its_archive_and_runs_the_others(stores, 
     assert archive.taken(specs["water"], tmp_path / "nowhere") == (False, "")
 
 
+def test_a_campaign_runs_the_sweeps_asked_for_in_their_order(stores, tmp_path, capsys):
+    _, arc = stores
+    specs = _specs(arc)
+    with pytest.raises(ValueError, match=r"unknown sweep\(s\) \['nope'\]"):
+        reproduce.run_campaign(specs, tmp_path / "store", 2, archive_root=arc, order=["water", "nope"])
+    counts = reproduce.run_campaign(specs, tmp_path / "store", 2, archive_root=arc, order=["water"])
+    assert all(c["archived"] and c["done"] == 0 for c in counts.values())    # taken: nothing to run
+    with pytest.raises(SystemExit):
+        reproduce.main(["full", "--sweeps", "water,nope", "--estimate"])
+    assert "--sweeps: unknown sweep(s) ['nope']" in capsys.readouterr().err
+    assert reproduce.main(["full", "--sweeps", "water-mid,air", "--estimate"]) == 0
+    out = capsys.readouterr().out
+    assert "2 sweeps from" in out and "in the order water-mid, air" in out
+
 def test_a_campaign_without_its_engine_runs_and_archives_nothing(stores, tmp_path, monkeypatch):
     """The engine is checked before the first sweep: without it the campaign refuses, naming
     the path, and neither its store nor its archive records a run (an archive of failed runs

@@ -210,19 +210,26 @@ def taken_from_archive(specs: dict, archive_root: Path, log=None) -> list[str]:
 
 
 def run_campaign(specs: dict, store: Path, cores: int, cache: Path | None = None, log=None,
-                 archive_root: Path | None = None) -> dict:
+                 archive_root: Path | None = None, order: list | None = None) -> dict:
     """Run every sweep of a campaign into ``store/<name>``, the sweeps longest first, as
     many at once as ``cores // nprocs`` allows (each sweep's chains then one after
     another).  Resumable.  With ``archive_root``: a sweep taken from the archive
     (:func:`taken_from_archive`) is not run (its counts: ``archived`` True), and every
-    other is archived as it finishes (:func:`sedtrans.archive.archive_sweep`).
+    other is archived as it finishes (:func:`sedtrans.archive.archive_sweep`).  ``order``:
+    only these sweeps, started in this order (default: every sweep, the longest first).
     Returns ``{name: counts}`` (:func:`sedtrans.sweep.run_sweep`)."""
     store = Path(store)
     store.mkdir(parents=True, exist_ok=True)
     taken = taken_from_archive(specs, archive_root, log) if archive_root is not None else []
     counts = {n: {"done": 0, "failed": 0, "skipped": len(sweep.entries(specs[n])), "archived": True} for n in taken}
     est = estimate(specs, store, cores)
-    order = sorted((n for n in specs if n not in taken), key=lambda n: -est["sweeps"][n][1])
+    if order is None:
+        order = sorted((n for n in specs if n not in taken), key=lambda n: -est["sweeps"][n][1])
+    else:
+        unknown = [n for n in order if n not in specs]
+        if unknown:
+            raise ValueError(f"unknown sweep(s) {unknown}: the campaign has {sorted(specs)}")
+        order = [n for n in order if n not in taken]
     if any(est["sweeps"][n][0] for n in order):
         engine.liggghts_path()  # before any sweep starts (sweep.run_sweep checks it again for itself)
     workers = max(1, cores // max(int(s.control.nprocs) for s in specs.values()))
@@ -852,6 +859,8 @@ def main(argv=None) -> int:
     p.add_argument("--cores", type=int, default=2, help="core budget (default 2)")
     p.add_argument("--estimate", action="store_true", help="print the estimated run time and stop")
     p.add_argument("--no-report", action="store_true", help="run the campaign only")
+    p.add_argument("--sweeps", default=None, help="quick, full, coverage: run only these sweeps (comma-separated "
+                                                  "names), started in this order (default: all, the longest first)")
     p.add_argument("--no-run", action="store_true", help="coverage: only the coverage of the store's runs")
     p.add_argument("--keys", default=None, help="diagnose: the rows (comma-separated keys; default the rows that do "
                                                 "not agree)")
@@ -910,15 +919,19 @@ def main(argv=None) -> int:
     if args.what == "coverage" and args.no_run:
         return _print_coverage(store, table)
     kept = archive_dir(args.what) if args.what in ARCHIVED else None
-    specs = campaign_specs(root / folder)
+    every = campaign_specs(root / folder)
+    chosen = [n.strip() for n in args.sweeps.split(",") if n.strip()] if args.sweeps else None
+    if chosen is not None and sorted(set(chosen) - set(every)):
+        p.error(f"--sweeps: unknown sweep(s) {sorted(set(chosen) - set(every))}: {folder} has {sorted(every)}")
+    specs = every if chosen is None else {n: every[n] for n in chosen}
     print(f"campaign {args.what}: {len(specs)} sweeps from {folder} into {store}"
-          + (f", archived in {_shown(kept)}" if kept else ""))
+          + (f", archived in {_shown(kept)}" if kept else "") + (f", in the order {', '.join(chosen)}" if chosen else ""))
     print_estimate(estimate(specs, store, args.cores, kept), args.cores)
     if args.estimate:
         return 0
     start = time.monotonic()
     try:
-        counts = run_campaign(specs, store, args.cores, archive_root=kept)
+        counts = run_campaign(specs, store, args.cores, archive_root=kept, order=chosen)
     except engine.LiggghtsError as exc:
         print(f"campaign {args.what}: error: {exc} (or point $SEDTRANS_LIGGGHTS at one); nothing run or archived",
               file=sys.stderr)
@@ -929,14 +942,14 @@ def main(argv=None) -> int:
         return _print_coverage(store, table) or (1 if failed else 0)
     if not args.no_report:
         # the report reads the archive: what a fresh clone regenerates (an unfinished sweep is not in it)
-        missing = [n for n in specs if not (kept / n / "sweep.h5").exists()]
-        retired = sorted(d.name for d in kept.iterdir() if (d / "sweep.h5").exists() and d.name not in specs) \
+        missing = [n for n in every if not (kept / n / "sweep.h5").exists()]
+        retired = sorted(d.name for d in kept.iterdir() if (d / "sweep.h5").exists() and d.name not in every) \
             if kept.is_dir() else []
         if missing:
             print(f"report: not in the archive (not finished): {', '.join(missing)}")
         if retired:
             print(f"report: in the archive without a sweep file (reported; remove it if retired): {', '.join(retired)}")
-        if len(missing) == len(specs):
+        if len(missing) == len(every):
             print(f"report: none of the sweeps is in the archive {_shown(kept)}: no report")
             return 1
         _report(kept, output, figure_dir, notes, reference)
