@@ -299,3 +299,11 @@ def test_an_archive_without_what_the_report_reads_now_is_archived_again(stores, 
         paper.run_vertical_energy(read_result(stale))
     assert archive.archive_sweep(full / "exchange", target)[0] == "written"
     assert set(read_result(stale).derived) == set(paper.DERIVED)
+
+
+def test_a_campaign_s_report_takes_that_campaign_s_notes_only(tmp_path):
+    root = repo_root()
+    assert reproduce.notes_path(root / "reproduce" / "store" / "quick") == root / "reproduce" / "notes" / "quick.md"
+    assert reproduce.notes_path(root / "results" / "reproduce") == root / "reproduce" / "notes" / "full.md"
+    assert reproduce.notes_path(TINY) is None and reproduce.notes_path(tmp_path) is None
+    assert (root / "reproduce" / "notes" / "quick.md").exists()
