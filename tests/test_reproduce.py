@@ -9,6 +9,7 @@ import re
 import shutil
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from sedtrans import paper, reproduce, synthetic
@@ -405,3 +406,23 @@ def test_reference_goes_with_a_report_only(capsys):
     with pytest.raises(SystemExit):
         reproduce.main(["coverage", "--no-run", "--store", "/nonexistent/store", "--reference", "none"])
     assert "--reference (none) goes with a report: report, quick or full" in capsys.readouterr().err
+
+
+def test_the_exchange_time_of_one_exponential_does_not_depend_on_the_lags_fitted(store):
+    """Eq. 54 fitted to an exact exponential (T_ex = 70, n_inf/n_0 = 0.3) up to lags of 100 to
+    600 gives 70 every time. On the synthetic store's decays (a two-state chain of 400 grains
+    whose n_t relaxes as one exponential of T_ex = 70) the ranges scatter around it by up to
+    a third: the noise of 400 grains over long lags (the fit's own error, which treats the
+    lags as independent, is far smaller)."""
+    from sedtrans import analysis
+    lag = np.arange(0.0, 700.0, 1.0)
+    exact = 0.7 * np.exp(-lag / 70.0) + 0.3
+    for top in paper.EXCHANGE_LAG_SCAN:
+        m = lag <= top
+        assert analysis.exchange_fit(lag[m], exact[m])["exchange_time"] == pytest.approx(70.0, rel=1e-6), top
+    rows = paper.exchange_by_lag(store)
+    assert rows and {r["max_lag"] for r in rows} >= {100.0, 300.0, math.inf}
+    for r in rows:
+        assert r["exchange_time"] == pytest.approx(synthetic.TRUTH["exchange_time"], rel=0.35), r
+    lines = reproduce.exchange_lag_lines(rows)
+    assert lines[0].startswith("| Θ | record | lags ≤ 100 |") and lines[0].endswith("| all lags |")

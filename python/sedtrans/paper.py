@@ -39,7 +39,8 @@ from .units import viscosity
 __all__ = ["PAPER", "KINDS", "PaperValue", "Headline", "verdict", "default_store", "load", "by_density_ratio",
            "moving", "threshold", "smooth_wall", "static_bed_roughness", "flux_curves", "transport_layers",
            "friction", "roughness", "run_roughness", "focal_crossing", "exchange", "headlines", "setup",
-           "run_plateau", "run_vertical_energy", "run_exchange_decay", "derived", "DERIVED",
+           "run_plateau", "run_vertical_energy", "run_exchange_decay", "exchange_by_lag", "EXCHANGE_LAG_SCAN",
+           "derived", "DERIVED",
            "holds_campaign", "BED_LOAD_MAX_S", "MIN_MOVING_GRAINS",
            "FLUX_LAW_MIN_RATIO", "UBAR_RATIO_RANGE", "MIN_PROFILE_GRAINS", "FOCAL_HEIGHT_FACTOR", "SMOOTH_WALL_FIT"]
 
@@ -680,6 +681,34 @@ def exchange(store=None) -> dict:
     mean, err = analysis.seed_average([f["exchange_time"] for f in good], [f.error("exchange_time") for f in good])
     reason = "" if good else "; ".join(x["fit"].reason for x in runs) or "no finished exchange run"
     return {"runs": runs, "mean": mean, "mean_err": err, "reason": reason, "table": t}
+
+
+#: The longest lags (√(d/g)) :func:`exchange_by_lag` fits Eq. 54 up to.
+EXCHANGE_LAG_SCAN = (100.0, 150.0, 200.0, 300.0, 400.0, 600.0)
+
+
+def exchange_by_lag(store=None, lags=EXCHANGE_LAG_SCAN) -> list[dict]:
+    """Eq. 54 fitted to each exchange run's decay (:func:`run_exchange_decay`) over the lags
+    up to each of ``lags`` in turn, and over all of them (``max_lag`` inf): T_ex and n_∞/n_0
+    against the range fitted.  For a single exponential they do not depend on it; a slower
+    tail makes T_ex grow with the range (and so with the record, whose half is the longest
+    lag).  One dict per (run, range): ``shields``, ``max_lag``, ``exchange_time``, its
+    error, ``ratio``, ``record``."""
+    st = load(store)
+    if "exchange" not in st:
+        return []
+    t = st["exchange"].select(st["exchange"].finished)
+    out = []
+    for i in range(len(t)):
+        d = run_exchange_decay(t.result(i))
+        lag, nt, err = (np.asarray(d[k], float) for k in ("lag", "n_t", "n_t_err"))
+        for top in (*[x for x in lags if x < lag.max()], math.inf):
+            m = lag <= top
+            f = analysis.exchange_fit(lag[m], nt[m], err[m] if np.all(np.isfinite(err[m]) & (err[m] > 0)) else None)
+            out.append({"shields": float(t["shields"][i]), "max_lag": float(top), "record": float(d["record"]),
+                        "exchange_time": f["exchange_time"], "exchange_time_err": f.error("exchange_time"),
+                        "ratio": f["ratio"] if f.ok else math.nan})
+    return out
 
 
 # ---- the headline table --------------------------------------------------------------

@@ -65,7 +65,8 @@ __all__ = ["CAMPAIGNS", "ARCHIVED", "BED_STRETCHES", "campaign_specs", "run_seco
            "VERDICTS", "verdict_class", "compare_rows", "comparison_lines", "default_reference",
            "write_report", "coverage", "write_coverage", "pool_coverage", "plot_coverage", "COVERAGE_WINDOWS", "COVERAGE_REST",
            "COVERAGE_COLUMNS", "TIMING_COLUMNS", "run_timing", "write_timing", "timing_lines",
-           "setup_lines", "notes_path", "DIAGNOSIS_COLUMNS", "diagnose", "diagnosis_lines", "main"]
+           "setup_lines", "notes_path", "DIAGNOSIS_COLUMNS", "diagnose", "diagnosis_lines",
+           "exchange_lag_lines", "main"]
 
 #: The campaigns: name -> (folder of sweep files, store).  ``coverage``: long runs whose
 #: windows test the error bars (:func:`coverage`).
@@ -384,6 +385,18 @@ def diagnosis_lines(rows: list[dict]) -> list[str]:
         out.append(_table_row((key, cell(whole), cell(beds[0]) if beds else "—", cell(beds[1]) if len(beds) > 1 else "—",
                                f"{min(vals):.3g} – {max(vals):.3g}" if vals else "—",
                                ", ".join(flips) if flips else "none")))
+    return out
+
+
+def exchange_lag_lines(rows: list[dict]) -> list[str]:
+    """:func:`sedtrans.paper.exchange_by_lag` as a table: one row per run, one column per range."""
+    tops = sorted({r["max_lag"] for r in rows})
+    out = ["| Θ | record | " + " | ".join(f"lags ≤ {x:g}" if np.isfinite(x) else "all lags" for x in tops) + " |",
+           "|---|---|" + "---|" * len(tops)]
+    for th in sorted({r["shields"] for r in rows}):
+        mine = {r["max_lag"]: r for r in rows if r["shields"] == th}
+        cells = [_fmt(mine[x]["exchange_time"], mine[x]["exchange_time_err"]) if x in mine else "—" for x in tops]
+        out.append(f"| {th:g} | {next(iter(mine.values()))['record']:.0f} | " + " | ".join(cells) + " |")
     return out
 
 
@@ -902,6 +915,9 @@ def main(argv=None) -> int:
             _write_table(Path(args.table), rows, DIAGNOSIS_COLUMNS,
                          f"sedtrans.reproduce diagnose: {len(rows)} (row, variant) pairs of {_shown(Path(store))}")
         print("\n".join(diagnosis_lines(rows)))
+        if any(r["key"] == "exchange_time" for r in rows):
+            print("\nT_ex (Eq. 54) against the longest lag fitted (inf: all, up to half the record):\n")
+            print("\n".join(exchange_lag_lines(paper.exchange_by_lag(store))))
         return 0
     if args.what == "report":
         store = Path(args.store) if args.store else paper.default_store()
