@@ -238,6 +238,10 @@ def test_the_campaign_cost_is_the_engine_loop_time_merged_across_machines(tmp_pa
     assert factors == pytest.approx({"air": 2.0, "water": 151.0 / est, "bed load": 151.0 / est}, rel=1e-3)  # CSV: 0.1 s
     before = reproduce.estimate({"water": spec}, store, 2, path.parent)
     assert before["factors"] == {"water": pytest.approx(151.0 / est, rel=1e-3)} and before["runs"] == 1
+    # a campaign without an archive, scaled by another's timing: its medium's factor
+    other = reproduce.estimate({"bedload": spec}, store, 2, timing=path)
+    assert other["factors"] == {"bedload": pytest.approx(151.0 / est, rel=1e-3)}
+    assert reproduce.estimate({"bedload": spec}, store, 2)["factors"] == {"bedload": 1.0}
     (left.directory(store / "water") / "segments" / "0000").mkdir(parents=True)
     (left.directory(store / "water") / "segments" / "0000" / "done.json").write_text("{}")
     after = reproduce.estimate({"water": spec}, store, 2, path.parent)

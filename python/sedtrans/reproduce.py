@@ -131,11 +131,13 @@ def cost_factors(timing: Path) -> dict:
     return {k: a / b for k, (a, b) in sums.items() if b > 0}
 
 
-def estimate(specs: dict, store: Path, cores: int, archive_root: Path | None = None) -> dict:
+def estimate(specs: dict, store: Path, cores: int, archive_root: Path | None = None,
+             timing: Path | None = None) -> dict:
     """Estimated run time of what is left of a campaign: a sweep taken from the archive
     ``archive_root`` (:func:`sedtrans.archive.taken`) counts 0, an interrupted run only the
-    segments it has left; with the archive's ``timing.csv`` (:func:`cost_factors`) each
-    sweep's engine cost model is scaled by what its finished runs measured (or its medium's).
+    segments it has left; with a ``timing.csv`` (:func:`cost_factors`; default the
+    archive's) each sweep's engine cost model is scaled by what its finished runs measured
+    (or its medium's).
 
     Returns
     -------
@@ -146,7 +148,9 @@ def estimate(specs: dict, store: Path, cores: int, archive_root: Path | None = N
         ``archived`` (the sweeps taken from the archive).
     """
     out, beds, total, archived, factors = {}, set(), 0.0, [], {}
-    measured = cost_factors(Path(archive_root) / "timing.csv") if archive_root is not None else {}
+    if timing is None and archive_root is not None:
+        timing = Path(archive_root) / "timing.csv"
+    measured = cost_factors(timing) if timing is not None else {}
     for name, spec in specs.items():
         left, secs = 0, 0.0
         if archive_root is not None and archive.taken(spec, Path(archive_root) / name)[0]:
@@ -952,7 +956,9 @@ def main(argv=None) -> int:
     specs = every if chosen is None else {n: every[n] for n in chosen}
     print(f"campaign {args.what}: {len(specs)} sweeps from {folder} into {store}"
           + (f", archived in {_shown(kept)}" if kept else "") + (f", in the order {', '.join(chosen)}" if chosen else ""))
-    print_estimate(estimate(specs, store, args.cores, kept), args.cores)
+    # a campaign without an archive (coverage) is scaled by the full campaign's measured cost
+    print_estimate(estimate(specs, store, args.cores, kept,
+                            None if kept is not None else archive_dir("full") / "timing.csv"), args.cores)
     if args.estimate:
         return 0
     start = time.monotonic()
