@@ -726,6 +726,16 @@ def _few_grains(density_ratios, grains) -> str:
     return f"from runs with fewer than {MIN_PROFILE_GRAINS:g} moving grains ({'; '.join(few)})" if few else ""
 
 
+@functools.lru_cache(maxsize=1)
+def _column_rows() -> tuple:
+    """The column solver's rows of :func:`headlines` (Figs. 1-2), which no store enters: the
+    smooth wall, the static beds at d u_*/ν = 0.1 and 100, and the smooth wall fitted over
+    the first bed's range; computed once per process (a diagnosis recomputes the headlines
+    once per variant of the store)."""
+    bed = static_bed_roughness([0.1, 100.0])
+    return smooth_wall(), bed, smooth_wall(fit_range=bed["fit_plus"][0])
+
+
 def headlines(store=None) -> list[Headline]:
     """Every headline result, each as the paper defines it: the paper's value (:data:`PAPER`,
     with its kind and tolerance), ours with its error, the runs it comes from and the
@@ -749,11 +759,9 @@ def headlines(store=None) -> list[Headline]:
         rows.append(Headline(key, figure, what, value, ours, err, setup_text, v, pv.where, text, KINDS[pv.kind], tol,
                              caveat))
 
-    wall = smooth_wall()
+    wall, bed, same = _column_rows()
     add("rc_vs_van_driest", "1", "largest u+ difference over u+, Eq. 20 (R_c = 7) vs van Driest",
         wall["relative_difference"], math.nan, "column solver, wall units")
-    bed = static_bed_roughness([0.1, 100.0])
-    same = smooth_wall(fit_range=bed["fit_plus"][0])
     closure, closure_wide = same["z0_differential"], wall["z0_differential"]
     add("z0_smooth_closure", "2", "z0 u_*/nu at d u_*/nu = 0.1, against the closure over a smooth wall",
         float(bed["z0_plus"][0]), math.nan, "column solver, static bed (tanh phi step)", reason=bed["reasons"][0],

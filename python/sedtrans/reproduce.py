@@ -112,6 +112,11 @@ def _bed_seconds(scene, control) -> float:
     return BED_STRETCHES * control.settle_time / scene.resolved.timestep * per_step
 
 
+def _medium(density_ratio: float) -> str:
+    """``bed load`` below :data:`sedtrans.paper.BED_LOAD_MAX_S`, else ``saltation``."""
+    return "bed load" if float(density_ratio) < paper.BED_LOAD_MAX_S else "saltation"
+
+
 def cost_factors(timing: Path) -> dict:
     """Measured over estimated engine time (:func:`write_timing`'s CSV) per sweep and per
     medium (``bed load``, ``saltation``: the density ratio in the run's name against
@@ -123,8 +128,7 @@ def cost_factors(timing: Path) -> dict:
     with open(timing, newline="") as fh:
         for r in csv.DictReader(fh):
             m = re.match(r"s([0-9.eE+-]+)_", r["run"])
-            medium = () if not m else ("bed load",) if float(m[1]) < paper.BED_LOAD_MAX_S else ("saltation",)
-            for key in (r["sweep"], *medium):
+            for key in (r["sweep"], *([_medium(m[1])] if m else [])):
                 a = sums.setdefault(key, [0.0, 0.0])
                 a[0] += float(r["engine_seconds"])
                 a[1] += float(r["estimate_seconds"])
@@ -157,8 +161,7 @@ def estimate(specs: dict, store: Path, cores: int, archive_root: Path | None = N
             out[name] = (0, 0.0)
             archived.append(name)
             continue
-        medium = "bed load" if float(spec.fixed.get("density_ratio", 2.0)) < paper.BED_LOAD_MAX_S else "saltation"
-        factor = measured.get(name, measured.get(medium, 1.0))
+        factor = measured.get(name, measured.get(_medium(spec.fixed.get("density_ratio", 2.0)), 1.0))
         for e in sweep.entries(spec):
             d = e.directory(Path(store) / name)
             if (d / "result.h5").exists():
@@ -779,8 +782,7 @@ def pool_coverage(rows, confidence: float = 0.95) -> list[dict]:
     pooled: dict = {}
     for r in rows:
         s, w, n = float(r["density_ratio"]), float(r["window"]), int(r["windows"])
-        p = pooled.setdefault(("bed load" if s < paper.BED_LOAD_MAX_S else "saltation", w), {"scenes": 0, "windows": 0, "after": 0.0,
-                                                                          "before": 0.0, "ratio": []})
+        p = pooled.setdefault((_medium(s), w), {"scenes": 0, "windows": 0, "after": 0.0, "before": 0.0, "ratio": []})
         p["scenes"] += 1
         p["windows"] += n
         p["after"] += n * float(r["after"])
