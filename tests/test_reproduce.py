@@ -327,6 +327,78 @@ def test_comparison_lines_count_the_moves_and_give_both_verdicts():
             "here agrees (within 0.036: 30%) (setup of threshold).") in lines
 
 
+OLD_REPORT = """# An old report
+
+| result | Fig. | paper | ours | runs (box, averaging, seeds) | verdict |
+|---|---|---|---|---|---|
+| beta of q_sat, s = 2 | 5a | 1.5 | 1.93 ± 0.12 | box 100 x 1 d; 7 runs | differs: ours/paper = 1.28, 3.6 sigma |
+| \\|u\\| change over the air runs | 13 | about 0 | 1.12 | box 100 x 1 d | differs: u_bar changes by 112% (>= 30%) |
+| mean T_ex (sqrt(d/g)) | 14c | 70 | — | 2 runs | not measured: too short |
+
+Where the paper's values come from:
+
+- `exponent_water`: Fig. 5a: q_sat ~ Theta^(3/2) in water
+- `u_change_air`: Fig. 13: u_bar roughly constant in air
+- `exchange_time`: Fig. 14c: T_ex = 70 sqrt(d/g)
+
+## Figures
+"""
+
+
+def test_parse_report_reads_the_columns_by_name_and_pairs_each_row_with_its_key():
+    rows = reproduce.parse_report(OLD_REPORT)
+    assert [(r["key"], r["figure"], r["paper"]) for r in rows] == [
+        ("exponent_water", "5a", "1.5"), ("u_change_air", "13", "about 0"), ("exchange_time", "14c", "70")]
+    assert (rows[0]["ours"], rows[0]["error"], rows[0]["setup"]) == (1.93, 0.12, "box 100 x 1 d; 7 runs")
+    assert rows[1]["what"] == "|u| change over the air runs" and rows[1]["ours"] == 1.12 and math.isnan(rows[1]["error"])
+    assert math.isnan(rows[2]["ours"]) and rows[2]["verdict"] == "not measured: too short"
+
+
+def test_parse_report_refuses_rows_and_keys_that_do_not_pair_up():
+    with pytest.raises(ValueError, match="3 table rows against 2 keys listed under the table"):
+        reproduce.parse_report(OLD_REPORT.replace("- `exchange_time`", "- exchange_time"))
+    with pytest.raises(ValueError, match="no headline table"):
+        reproduce.parse_report("# a report without a table\n")
+
+
+def test_the_kept_legacy_table_is_the_report_issue_28_read_under_todays_keys():
+    """reproduce/store/legacy/e8dc7d4.csv: the 20 rows of REPRODUCTION.md at e8dc7d4, of which
+    that report says 12 agree; each under keys of today's rows (sedtrans.paper.PAPER), the
+    fitted water exponent under both rows that replace it."""
+    rows = reproduce.legacy_rows(reproduce.legacy_path())
+    with open(reproduce.legacy_path(), newline="") as fh:
+        old = {r["legacy_key"]: r["verdict"] for r in csv.DictReader(ln for ln in fh if not ln.startswith("#"))}
+    assert len(old) == 20 and sum(v.startswith("agrees") for v in old.values()) == 12
+    assert {r.key for r in rows} <= set(paper.PAPER) and len({r.key for r in rows}) == len(rows) == 21
+    beta = [r for r in rows if r.ours == 1.93]
+    assert sorted(r.key for r in beta) == ["flux_linearity_water", "local_exponent_water"] and beta[0].caveat
+
+
+def test_write_legacy_remakes_the_kept_table_from_git(tmp_path):
+    try:
+        out = reproduce.write_legacy(reproduce.LEGACY_COMMIT, tmp_path / "legacy.csv")
+    except Exception as exc:   # a clone without that commit (shallow): nothing to remake it from
+        pytest.skip(f"git show {reproduce.LEGACY_COMMIT}:REPRODUCTION.md: {exc}")
+    assert out.read_bytes() == reproduce.legacy_path().read_bytes()
+
+
+def test_legacy_lines_list_the_changed_definitions_and_show_todays_description(tmp_path):
+    legacy = tmp_path / "legacy.csv"
+    legacy.write_text("# kept\n" + ",".join(reproduce.LEGACY_COLUMNS) + "\n"
+                      'threshold,threshold_old,5a,the old threshold,0.12,0.2,0.01,box 100,"differs: ours/paper = 1.67",'
+                      "then the zero of the lowest runs\n")
+    lines = reproduce.legacy_lines([_row("threshold", "agrees (within 0.036: 30%)", 0.13, 0.01)], legacy)
+    assert "- `threshold`: then the zero of the lowest runs." in lines
+    assert "| the threshold | 5a | 0.2 ± 0.01 | differs | 0.13 ± 0.01 | agrees | differs → agrees |" in lines
+    assert not any("the old threshold" in ln for ln in lines)
+
+
+def test_the_legacy_table_is_beside_the_full_campaigns_report_only(monkeypatch, tmp_path):
+    monkeypatch.setattr(reproduce, "archive_dir", lambda c: tmp_path / c)
+    assert reproduce.default_legacy(tmp_path / "full") == reproduce.legacy_path()
+    assert reproduce.default_legacy(tmp_path / "quick") is None and reproduce.default_legacy(TINY) is None
+
+
 @pytest.fixture
 def no_figures(monkeypatch):
     """The report's markdown without rendering its figures (their bytes: tests/test_archive.py)."""
@@ -392,7 +464,7 @@ def test_report_takes_its_reference_from_the_command_line(monkeypatch, tmp_path,
     another store or none; the line it prints names the reference."""
     seen = {}
 
-    def fake(store, output, figure_dir, notes=None, reference=None):
+    def fake(store, output, figure_dir, notes=None, reference=None, legacy=None):
         seen.update(store=store, reference=reference)
         return output
 

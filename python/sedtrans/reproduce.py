@@ -9,6 +9,8 @@
     python -m sedtrans.reproduce quick --estimate   # only the estimated run time
     python -m sedtrans.reproduce timing     # the finished runs' engine time into the archive's timing.csv
     python -m sedtrans.reproduce diagnose   # the rows that differ, on each bed and leaving each run out
+    python -m sedtrans.reproduce legacy     # the table issue 28 read (REPRODUCTION.md at e8dc7d4) kept as
+                                            # reproduce/store/legacy/e8dc7d4.csv, which the full report sets beside
     python -m sedtrans.reproduce coverage   # reproduce/coverage/*.toml -> results/reproduce-coverage, then
                                             # the coverage of the error bars (coverage.md, coverage.png)
 
@@ -43,6 +45,7 @@ sweep file sets them.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import heapq
 import math
 import re
@@ -66,7 +69,8 @@ __all__ = ["CAMPAIGNS", "ARCHIVED", "BED_STRETCHES", "campaign_specs", "run_seco
            "write_report", "coverage", "write_coverage", "pool_coverage", "plot_coverage", "COVERAGE_WINDOWS", "COVERAGE_REST",
            "COVERAGE_COLUMNS", "TIMING_COLUMNS", "run_timing", "write_timing", "timing_lines",
            "setup_lines", "notes_path", "DIAGNOSIS_COLUMNS", "diagnose", "diagnosis_lines",
-           "exchange_lag_lines", "main"]
+           "exchange_lag_lines", "LEGACY_COMMIT", "LEGACY_KEYS", "LEGACY_COLUMNS", "parse_report", "legacy_path",
+           "write_legacy", "legacy_rows", "default_legacy", "legacy_lines", "main"]
 
 #: The campaigns: name -> (folder of sweep files, store).  ``coverage``: long runs whose
 #: windows test the error bars (:func:`coverage`).
@@ -582,6 +586,154 @@ def comparison_lines(comparison: list[dict], reference_name: str) -> list[str]:
     return lines
 
 
+# ---- the table issue 28 read ---------------------------------------------------------
+
+#: The report the paper-size campaign's is also set beside: REPRODUCTION.md at this commit, the
+#: table issue 28 read (``make reproduce-quick`` at 207f4bf, 2026-12-15: 100 d boxes, one seed,
+#: the analysis's definitions of then; 12 of 20 agree).  Its table is kept as data,
+#: ``reproduce/store/legacy/<commit>.csv`` (:func:`write_legacy`), so that a report never reads git history.
+LEGACY_COMMIT = "e8dc7d4"
+
+#: The rows of that table whose definition has changed since: its key -> (the key(s) of today's rows
+#: that replace it, how the definition changed).  Every other key of that table is today's, with its definition.
+LEGACY_KEYS = {
+    "exponent_water": (("local_exponent_water", "flux_linearity_water"),
+                       "then a fitted exponent beta against 3/2, Theta_d fixed from the lowest runs; now the local "
+                       "exponent against Eq. 40 at our mu's, and the linearity of q_sat/sqrt(Theta) (Eq. 41)"),
+    "exponent_air": (("flux_linearity_air",), "then a fitted exponent beta against 1; now the linearity of q_sat in "
+                                              "Theta (Eq. 46)"),
+    "threshold_water": (("threshold_water",), "then the zero of q_sat/sqrt(Theta) through the lowest runs; now Eq. 40 "
+                                              "fitted to every moving run"),
+    "threshold_air": (("threshold_air",), "then the zero of q_sat through the four lowest runs; now the flux law with "
+                                          "a free zero fitted to every moving run"),
+    "focal_air": (("focal_air",), "then any rise of z0 with u_* (ln z0 linear in 1/u_*); now a crossing of the u(z) "
+                                  "profiles that Eq. 47 places"),
+    "focal_water": (("focal_water",), "as for air"),
+    "u_slope_water": (("ubar_log_slope_water",), "then a slope > 0 of u_bar in sqrt(Theta/Theta_d); now the log-slope "
+                                                 "d ln u_bar / d ln u_* against Eq. 38's on the same points"),
+    "u_change_air": (("ubar_log_slope_air",), "then (max - min)/mean of u_bar over every air run; now the log-slope "
+                                              "d ln u_bar / d ln u_* over 1 < sqrt(Theta/Theta_d) <= 2"),
+}
+
+#: The columns of a legacy table (:func:`write_legacy`, :func:`legacy_rows`).
+LEGACY_COLUMNS = ("key", "legacy_key", "figure", "what", "paper", "ours", "error", "setup", "verdict", "change")
+
+
+def _split_row(line: str) -> list[str]:
+    """The cells of a markdown table row (a pipe escaped as ``\\|`` stays in its cell)."""
+    return [c.strip().replace("\\|", "|") for c in re.split(r"(?<!\\)\|", line.strip().strip("|"))]
+
+
+def _number(cell: str) -> tuple[float, float]:
+    """A table cell "v ± e", "v" or "—" as (v, e), NaN where absent."""
+    m = re.fullmatch(r"([-+0-9.eE]+)(?: ± ([-+0-9.eE]+))?", cell.strip())
+    if m is None:
+        return math.nan, math.nan
+    return float(m.group(1)), float(m.group(2)) if m.group(2) else math.nan
+
+
+def parse_report(text: str) -> list[dict]:
+    """The headline table of a REPRODUCTION.md, each row with its key.
+
+    Columns are read by their header's names (``result``, ``Fig.``, ``paper``, ``ours``, the
+    one starting ``runs``, ``verdict``); the keys are the list under the table (each line
+    starting "- `key`"), in the table's order.  Raises ValueError when the report has no
+    such table, or when its rows and keys do not pair up.
+    """
+    lines = text.splitlines()
+    head = next((i for i, ln in enumerate(lines) if ln.startswith("| result | Fig. |")), None)
+    if head is None:
+        raise ValueError("no headline table (a line starting '| result | Fig. |')")
+    names = _split_row(lines[head])
+    col = {n: names.index(n) for n in ("result", "Fig.", "paper", "ours", "verdict")}
+    col["runs"] = next(i for i, n in enumerate(names) if n.startswith("runs"))
+    rows, i = [], head + 2
+    while i < len(lines) and lines[i].startswith("|"):
+        rows.append(_split_row(lines[i]))
+        i += 1
+    keys = []
+    for ln in lines[i:]:
+        if ln.startswith("## "):
+            break
+        m = re.match(r"- `(\w+)`", ln)
+        if m and m.group(1) not in keys:
+            keys.append(m.group(1))
+    if len(keys) != len(rows):
+        raise ValueError(f"{len(rows)} table rows against {len(keys)} keys listed under the table")
+    out = []
+    for key, cells in zip(keys, rows):
+        ours, err = _number(cells[col["ours"]])
+        out.append({"key": key, "figure": cells[col["Fig."]], "what": cells[col["result"]],
+                    "paper": cells[col["paper"]], "ours": ours, "error": err, "setup": cells[col["runs"]],
+                    "verdict": cells[col["verdict"]]})
+    return out
+
+
+def legacy_path(commit: str = LEGACY_COMMIT) -> Path:
+    return repo_root() / "reproduce" / "store" / "legacy" / f"{commit}.csv"
+
+
+def write_legacy(commit: str = LEGACY_COMMIT, path: Path | None = None) -> Path:
+    """Keep the headline table of REPRODUCTION.md at ``commit`` (``git show``) as CSV, each row
+    under today's key(s) (:data:`LEGACY_KEYS`: a row whose definition changed is written once
+    per key that replaces it, with the change)."""
+    import csv
+    import subprocess
+    text = subprocess.run(["git", "show", f"{commit}:REPRODUCTION.md"], cwd=repo_root(), check=True,
+                          capture_output=True, text=True).stdout
+    path = Path(path) if path is not None else legacy_path(commit)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "w", newline="") as fh:
+        fh.write(f"# the headline table of REPRODUCTION.md at {commit}, kept by "
+                 f"python -m sedtrans.reproduce legacy {commit}\n")
+        wr = csv.DictWriter(fh, fieldnames=LEGACY_COLUMNS, lineterminator="\n")
+        wr.writeheader()
+        for r in parse_report(text):
+            keys, change = LEGACY_KEYS.get(r["key"], ((r["key"],), ""))
+            for key in keys:
+                wr.writerow({**r, "key": key, "legacy_key": r["key"], "change": change,
+                             "ours": f"{r['ours']:.6g}", "error": f"{r['error']:.6g}"})
+    return path
+
+
+def legacy_rows(path: Path) -> list:
+    """The rows of a legacy table (:func:`write_legacy`) as :class:`sedtrans.paper.Headline`,
+    each under today's key; a changed definition in its ``caveat``."""
+    import csv
+    with open(path, newline="") as fh:
+        body = [ln for ln in fh if not ln.startswith("#")]
+    return [paper.Headline(key=r["key"], figure=r["figure"], what=r["what"], paper=math.nan,
+                           ours=float(r["ours"]), error=float(r["error"]), setup=r["setup"], verdict=r["verdict"],
+                           paper_text=r["paper"], caveat=r["change"])
+            for r in csv.DictReader(body)]
+
+
+def default_legacy(store) -> Path | None:
+    """The legacy table a report sets beside its own when none is named: the table issue 28
+    read (:data:`LEGACY_COMMIT`), for the paper-size campaign's store or archive only; else None."""
+    path = legacy_path()
+    full = (archive_dir("full"), repo_root() / CAMPAIGNS["full"][1])
+    return path if path.exists() and any(_same_store(store, s) for s in full) else None
+
+
+def legacy_lines(rows, path: Path) -> list[str]:
+    """The section of a report setting ``rows`` beside the legacy table at ``path``: the
+    definitions that changed, then :func:`comparison_lines`."""
+    today = {r.key: r.what for r in rows}
+    # today's description on both sides: the old one is of a definition that may have changed (listed first)
+    old = [dataclasses.replace(r, what=today.get(r.key, r.what)) for r in legacy_rows(path)]
+    name = f"REPRODUCTION.md at {path.stem}"
+    changed = {}
+    for r in old:
+        if r.caveat:
+            changed.setdefault(r.caveat, []).append(r.key)
+    out = [f"The results above beside the table of `{name}` (`{_shown(path)}`), which issue 28 read: the quick "
+           "campaign of then, in 100 d boxes, with the analysis's definitions of then. Where a definition has "
+           "changed, its row stands beside today's row(s) that replace it:", ""]
+    out += [f"- {', '.join(f'`{k}`' for k in keys)}: {change}." for change, keys in changed.items()]
+    return out + [""] + comparison_lines(compare_rows(rows, old), name)
+
+
 def notes_path(store) -> Path | None:
     """The hand-written notes of a campaign's report, ``reproduce/notes/<campaign>.md``, when
     ``store`` is that campaign's archive or its store under ``results/``; else None (a report
@@ -615,7 +767,7 @@ def _reference_title(reference: Path) -> str:
 
 
 def write_report(store: Path, output: Path, figure_dir: Path, notes: Path | None = None,
-                 reference: Path | None = None) -> Path:
+                 reference: Path | None = None, legacy: Path | None = None) -> Path:
     """Write ``output`` (REPRODUCTION.md) and the figures into ``figure_dir`` from ``store``
     (a campaign store or its archive).  Every byte of the report is a function of the
     store, the code and ``notes``: the store is named relative to the repository root (its
@@ -623,7 +775,8 @@ def write_report(store: Path, output: Path, figure_dir: Path, notes: Path | None
     and no date is written, so a campaign's report and one regenerated from its archive are
     the same file.  With ``reference``, another store (the same store is ignored), the
     report's rows are set beside the reference's (:func:`compare_rows`) in a section of
-    their own, a function of the two stores."""
+    their own, a function of the two stores; with ``legacy``, a table kept by
+    :func:`write_legacy`, beside that table too (:func:`legacy_lines`)."""
     import matplotlib
     matplotlib.use("Agg")
     store, output, figure_dir = Path(store), Path(output), Path(figure_dir)
@@ -674,6 +827,9 @@ def write_report(store: Path, output: Path, figure_dir: Path, notes: Path | None
                   "above): each side's value and the class of its verdict (agrees, differs, not measured). A verdict "
                   "*moved* when its class changed.", ""]
         lines += comparison_lines(compare_rows(rows, paper.headlines(ref_st)), name)
+    if legacy is not None:
+        lines += ["", f"## Beside the table issue 28 read (REPRODUCTION.md at {Path(legacy).stem})", ""]
+        lines += legacy_lines(rows, Path(legacy))
     lines += ["", "## How the runs were made", ""] + setup_lines(st)
     if (store / "timing.csv").exists():
         lines += ["", "## What the campaign cost", ""] + timing_lines(store / "timing.csv")
@@ -881,7 +1037,7 @@ def write_coverage(store, output: Path, figure: Path, confidence: float = 0.95, 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m sedtrans.reproduce", description=__doc__.split("\n\n")[0])
-    p.add_argument("what", choices=("quick", "full", "coverage", "report", "archive", "timing", "diagnose"))
+    p.add_argument("what", choices=("quick", "full", "coverage", "report", "archive", "timing", "diagnose", "legacy"))
     p.add_argument("campaign", nargs="?", choices=ARCHIVED,
                    help="archive, timing: the campaign whose store is read (default full)")
     p.add_argument("--store", help="the store (default: the campaign's, or for report the default store of "
@@ -927,7 +1083,12 @@ def main(argv=None) -> int:
         return 0
     if args.what == "report":
         store = Path(args.store) if args.store else paper.default_store()
-        _report(store, output, figure_dir, notes_path(store), reference)
+        _report(store, output, figure_dir, notes_path(store), reference, default_legacy(store))
+        return 0
+    if args.what == "legacy":
+        path = write_legacy()
+        print(f"legacy: the headline table of REPRODUCTION.md at {LEGACY_COMMIT} into {_shown(path)} "
+              f"({len(legacy_rows(path))} rows under today's keys)")
         return 0
     if args.what == "timing":
         campaign = args.campaign or "full"
@@ -986,13 +1147,15 @@ def main(argv=None) -> int:
         if len(missing) == len(every):
             print(f"report: none of the sweeps is in the archive {_shown(kept)}: no report")
             return 1
-        _report(kept, output, figure_dir, notes_path(kept), reference)
+        _report(kept, output, figure_dir, notes_path(kept), reference, default_legacy(kept))
     return 1 if failed else 0
 
 
-def _report(store: Path, output: Path, figure_dir: Path, notes: Path | None, reference: Path | None) -> None:
-    beside = f", beside {_shown(reference)}" if reference is not None and not _same_store(reference, store) else ""
-    print(f"report: {write_report(store, output, figure_dir, notes, reference)} (figures in {figure_dir}){beside}")
+def _report(store: Path, output: Path, figure_dir: Path, notes: Path | None, reference: Path | None,
+            legacy: Path | None = None) -> None:
+    beside = [_shown(x) for x in (reference, legacy) if x is not None and not _same_store(x, store)]
+    print(f"report: {write_report(store, output, figure_dir, notes, reference, legacy)} (figures in {figure_dir})"
+          + (f", beside {' and '.join(beside)}" if beside else ""))
 
 
 def _write_table(path: Path, rows: list[dict], columns, what: str, store=None) -> None:
