@@ -9,7 +9,7 @@
     python -m sedtrans.reproduce quick --estimate   # only the estimated run time
     python -m sedtrans.reproduce timing     # the finished runs' engine time into the archive's timing.csv
     python -m sedtrans.reproduce diagnose   # the rows that differ, on each bed and leaving each run out
-    python -m sedtrans.reproduce legacy     # the table issue 28 read (REPRODUCTION.md at e8dc7d4) kept as
+    python -m sedtrans.reproduce legacy     # the earlier report's table (REPRODUCTION.md at e8dc7d4) kept as
                                             # reproduce/store/legacy/e8dc7d4.csv, which the full report sets beside
     python -m sedtrans.reproduce coverage   # reproduce/coverage/*.toml -> results/reproduce-coverage, then
                                             # the coverage of the error bars (coverage.md, coverage.png)
@@ -727,8 +727,8 @@ def legacy_lines(rows, path: Path) -> list[str]:
     for r in old:
         if r.caveat:
             changed.setdefault(r.caveat, []).append(r.key)
-    out = [f"The results above beside the table of `{name}` (`{_shown(path)}`), which issue 28 read: the quick "
-           "campaign of then, in 100 d boxes, with the analysis's definitions of then. Where a definition has "
+    out = [f"The results above beside the table of `{name}` (`{_shown(path)}`), which this campaign was planned "
+           "against: the quick campaign of then, in 100 d boxes, with the analysis's definitions of then. Where a definition has "
            "changed, its row stands beside today's row(s) that replace it:", ""]
     out += [f"- {', '.join(f'`{k}`' for k in keys)}: {change}." for change, keys in changed.items()]
     return out + [""] + comparison_lines(compare_rows(rows, old), name)
@@ -828,7 +828,7 @@ def write_report(store: Path, output: Path, figure_dir: Path, notes: Path | None
                   "*moved* when its class changed.", ""]
         lines += comparison_lines(compare_rows(rows, paper.headlines(ref_st)), name)
     if legacy is not None:
-        lines += ["", f"## Beside the table issue 28 read (REPRODUCTION.md at {Path(legacy).stem})", ""]
+        lines += ["", f"## Beside the earlier report (REPRODUCTION.md at {Path(legacy).stem})", ""]
         lines += legacy_lines(rows, Path(legacy))
     lines += ["", "## How the runs were made", ""] + setup_lines(st)
     if (store / "timing.csv").exists():
