@@ -427,3 +427,33 @@ def test_saturation_time_of_the_bed_load_model():
     """Eq. 51 at s = 2, μ_d = 1, μ_s = 6: u_d = √(4·6·1/1.5) = 4, T_sat = √6·4/(1.5·4) = 1.633."""
     assert an.threshold_velocity(6.0, 2.0) == pytest.approx(4.0)
     assert an.saturation_time(1.0, 6.0, 2.0) == pytest.approx(math.sqrt(6) * 4 / 6.0, rel=1e-12)
+
+
+# ---- Fig. 6: the trend of the threshold with the density ratio ---------------------
+
+def _threshold_curves(s, td, te):
+    s, td, te = (np.asarray(v, float) for v in (s, td, te))
+    up = td > 2 * te
+    return {"density_ratio": s, "threshold": td, "threshold_err": te, "trend": an.power_law_fit(s[up], td[up], te[up])}
+
+
+def test_threshold_endpoints_give_the_papers_exponent_from_its_two_values():
+    """0.12 at s = 2 and 0.004 at 2000 (Sec. III.B): a = ln(1/30)/ln(1000) = -0.4924, whatever
+    Θ_d does between (0.11 at s = 20: not a power law, which the note's local exponents show);
+    the error is the two relative errors (5%, 10%) in quadrature over ln(1000)."""
+    from sedtrans import paper
+    ends = paper.threshold_endpoints(_threshold_curves([2, 20, 2000], [0.12, 0.11, 0.004], [0.006, 0.005, 0.0004]))
+    assert ends["exponent"] == pytest.approx(math.log(0.004 / 0.12) / math.log(1000), rel=1e-12)
+    assert ends["exponent"] == pytest.approx(-0.4924, abs=1e-4)
+    assert ends["error"] == pytest.approx(math.hypot(0.05, 0.1) / math.log(1000), rel=1e-12)
+    assert "between neighbouring s: 2-20: -0.04, 20-2000: -0.72" in ends["note"] and ends["reason"] == ""
+
+
+@pytest.mark.parametrize("s,td,te,missing", [([2, 20], [0.12, 0.07], [0.01, 0.004], "2000"),
+                                             ([2, 2000], [0.12, 2.7e-18], [0.01, 0.0025], "2000"),
+                                             ([2, 2000], [0.084, 0.004], [0.1, 0.0005], "2")])
+def test_threshold_endpoints_need_both_ends_above_twice_their_error(s, td, te, missing):
+    from sedtrans import paper
+    ends = paper.threshold_endpoints(_threshold_curves(s, td, te))
+    assert math.isnan(ends["exponent"]) and math.isnan(ends["error"])
+    assert ends["reason"] == f"needs Theta_d at s = 2 and 2000, each above 2 sigma: not at s = {missing}"

@@ -36,7 +36,7 @@ from .results import SweepTable, read_result, read_store
 from .paths import archive_dir, repo_root
 from .units import viscosity
 
-__all__ = ["PAPER", "KINDS", "PaperValue", "Headline", "verdict", "default_store", "load", "by_density_ratio",
+__all__ = ["PAPER", "KINDS", "PaperValue", "Headline", "THRESHOLD_ENDS", "threshold_endpoints", "verdict", "default_store", "load", "by_density_ratio",
            "moving", "threshold", "smooth_wall", "static_bed_roughness", "flux_curves", "transport_layers",
            "friction", "roughness", "run_roughness", "focal_crossing", "exchange", "headlines", "setup",
            "run_plateau", "run_vertical_energy", "run_exchange_decay", "exchange_by_lag", "EXCHANGE_LAG_SCAN",
@@ -132,7 +132,10 @@ PAPER = {
         0.004, "Sec. III.B: Theta_d = 0.004 at s = 2000; ours the flux law with a free zero fitted to every moving run",
         "stated", "the paper states no error; 50%, kept from before", tolerance=0.5),
     "threshold_trend": PaperValue(
-        -0.49, "Fig. 6: Theta_d falls with s (the exponent of the power law through 0.12 at s = 2 and 0.004 at 2000)",
+        -0.49, "Fig. 6: Theta_d 'decreases rapidly with the density ratio'; the paper quotes Theta_d at s = 2 and 2000 "
+        "only (Sec. III.B), and -0.49 is the exponent through those two, ln(0.004/0.12)/ln(1000); ours the same "
+        "two-point exponent through our Theta_d at s = 2 and 2000 (a power law fitted to every density ratio in the "
+        "note: Fig. 6's points are not quoted, so its shape is not a paper value)",
         "stated", "derived from two stated numbers over three decades of s; 30%, kept from before", tolerance=0.3),
     "lambda_water": PaperValue(
         0.75, "Sec. III.C: lambda 'from about d/2 to d' in water", "stated",
@@ -508,12 +511,65 @@ def _model_exponent(shields, shields_threshold: float, velocity_ratio: float):
     return analysis.flux_exponent(shields, q, None, shields_threshold, min_ratio=FLUX_LAW_MIN_RATIO)["exponent"]
 
 
+#: The density ratios the paper quotes Θ_d at (Sec. III.B): the ends of the Θ_d ∝ s^a row.
+THRESHOLD_ENDS = (2.0, 2000.0)
+
+
+def _above_zero(value, error) -> np.ndarray:
+    """Where a threshold is distinct from zero, more than 2 sigma above it: its logarithm (Fig.
+    6's axes, the Θ_d ∝ s^a rows) is then defined within its error."""
+    value, error = np.asarray(value, float), np.asarray(error, float)
+    return np.isfinite(value) & (value > 0) & ~(2 * error >= value)
+
+
+def threshold_endpoints(curves: dict) -> dict:
+    """The exponent a of Θ_d ∝ s^a through our Θ_d at the two density ratios the paper
+    quotes (:data:`THRESHOLD_ENDS`), as the paper's −0.49 is made from its two values.
+
+    Returns
+    -------
+    dict
+        ``exponent`` a = ln(Θ_d(s₂)/Θ_d(s₁)) / ln(s₂/s₁) and its ``error``
+        √((σ₁/Θ₁)² + (σ₂/Θ₂)²) / ln(s₂/s₁) (NaN with a ``reason`` when either end is
+        unmeasured); ``note``: the power law fitted to every measured density ratio and the
+        two-point exponent between neighbouring ones, which say whether Θ_d(s) is a power law.
+    """
+    s, td, te = curves["density_ratio"], curves["threshold"], curves["threshold_err"]
+    ok = _above_zero(td, te)
+    at = {float(x): (float(v), float(e)) for x, v, e, k in zip(s, td, te, ok) if k}
+    zero = [f"{float(x):g} ({float(v):.2g} +- {float(e):.2g})" for x, v, e, k in zip(s, td, te, ok)
+            if np.isfinite(v) and not k]
+    lo, hi = THRESHOLD_ENDS
+    steps = sorted(at)
+    parts = []
+    tr = curves["trend"]
+    if tr.ok:
+        parts.append(f"a power law through every density ratio with Theta_d above 2 sigma: a = {tr['exponent']:.3g} +- "
+                     f"{tr.error('exponent'):.2g}" + (f" (chi2_red = {tr.chi2_red:.2g})" if np.isfinite(tr.chi2_red)
+                                                       else ""))
+    if len(steps) > 1:
+        parts.append("between neighbouring s: " + ", ".join(
+            f"{a:g}-{b:g}: {math.log(at[b][0] / at[a][0]) / math.log(b / a):.2f}" for a, b in zip(steps, steps[1:])))
+    if zero:
+        parts.append(f"Theta_d within 2 sigma of zero at s = {', '.join(zero)}")
+    note = "; ".join(parts)
+    if lo not in at or hi not in at:
+        missing = " and ".join(f"{x:g}" for x in (lo, hi) if x not in at)
+        return {"exponent": math.nan, "error": math.nan, "note": note,
+                "reason": f"needs Theta_d at s = {lo:g} and {hi:g}, each above 2 sigma: not at s = {missing}"}
+    (t1, e1), (t2, e2) = at[lo], at[hi]
+    span = math.log(hi / lo)
+    err = math.hypot(e1 / t1, e2 / t2) / span if np.isfinite(e1) and np.isfinite(e2) else math.nan
+    return {"exponent": math.log(t2 / t1) / span, "error": err, "note": note, "reason": ""}
+
+
 def flux_curves(store=None) -> dict:
     """Figs. 5-6: per density ratio, the moving runs, Θ_d (:func:`threshold`), the flux law
     read as the paper reads it over Θ ≥ :data:`FLUX_LAW_MIN_RATIO` Θ_d: the linearity of
     q_sat/√Θ (s ≤ 10, Eq. 41) or of q_sat (above, Eq. 46) (:func:`analysis.flux_linearity`)
     and the local exponent β of q_sat ∝ Θ^(β−1)(Θ − Θ_d) (:func:`analysis.flux_exponent`);
-    the model curve (the Θ_d fit); and the trend of Θ_d with s (:func:`analysis.power_law_fit`)."""
+    the model curve (the Θ_d fit); and the trend of Θ_d with s (:func:`analysis.power_law_fit`
+    over the thresholds more than 2 sigma above zero)."""
     out = {}
     for s, t in by_density_ratio(store).items():
         th = threshold(t, s)
@@ -532,7 +588,8 @@ def flux_curves(store=None) -> dict:
     s = np.array(list(out))
     td = np.array([v["threshold"]["shields_threshold"] for v in out.values()])
     tde = np.array([v["threshold"].error("shields_threshold") for v in out.values()])
-    trend = analysis.power_law_fit(s, td, tde) if len(s) else analysis.power_law_fit([], [])
+    up = _above_zero(td, tde)
+    trend = analysis.power_law_fit(s[up], td[up], tde[up]) if len(s) else analysis.power_law_fit([], [])
     return {"by_s": out, "trend": trend, "density_ratio": s, "threshold": td, "threshold_err": tde}
 
 
@@ -835,9 +892,10 @@ def headlines(store=None) -> list[Headline]:
         add(key, fig, what, th["shields_threshold"], th.error("shields_threshold"), setup(c["table"]),
             reason=th.reason, caveat=f"beta = {th['exponent']:.3g} +- {th.error('exponent'):.2g}"
             if "exponent" in th.values and th.ok else "")
-    tr = curves["trend"]
-    add("threshold_trend", "6", "exponent of Theta_d ~ s^a over the density ratios", tr["exponent"],
-        tr.error("exponent"), f"{np.isfinite(curves['threshold']).sum()} density ratio(s)", reason=tr.reason)
+    ends = threshold_endpoints(curves)
+    add("threshold_trend", "6", "exponent of Theta_d ~ s^a through s = 2 and 2000", ends["exponent"],
+        ends["error"], f"{np.isfinite(curves['threshold']).sum()} density ratio(s)", reason=ends["reason"],
+        caveat=ends["note"])
 
     # Figs. 7-8: the transport layer
     if water is not None:

@@ -606,6 +606,8 @@ LEGACY_KEYS = {
                                               "fitted to every moving run"),
     "threshold_air": (("threshold_air",), "then the zero of q_sat through the four lowest runs; now the flux law with "
                                           "a free zero fitted to every moving run"),
+    "threshold_trend": (("threshold_trend",), "then a power law fitted to every density ratio; now the exponent "
+                                              "through Theta_d at s = 2 and 2000, as the paper's -0.49 is made"),
     "focal_air": (("focal_air",), "then any rise of z0 with u_* (ln z0 linear in 1/u_*); now a crossing of the u(z) "
                                   "profiles that Eq. 47 places"),
     "focal_water": (("focal_water",), "as for air"),
