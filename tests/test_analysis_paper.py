@@ -3,6 +3,7 @@ degenerate cases, which give NaN with a reason (never a wrong number)."""
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -457,3 +458,29 @@ def test_threshold_endpoints_need_both_ends_above_twice_their_error(s, td, te, m
     ends = paper.threshold_endpoints(_threshold_curves(s, td, te))
     assert math.isnan(ends["exponent"]) and math.isnan(ends["error"])
     assert ends["reason"] == f"needs Theta_d at s = 2 and 2000, each above 2 sigma: not at s = {missing}"
+
+
+def _walk(shields, grains):
+    from sedtrans.results import SweepTable
+    n = len(shields)
+    return SweepTable(Path("walk"), {"shields": np.asarray(shields, float), "n": np.asarray(grains, float) / 1000.0,
+                                     "length": np.full(n, 1000.0), "width": np.ones(n),
+                                     "transport": np.asarray(grains, float) >= 1.0}, {})
+
+
+@pytest.mark.parametrize("shields,grains,bracket", [
+    ([0.047, 0.058, 0.068, 0.078, 0.12], [0, 0, 0.1, 12.8, 60], (0.068, 0.078)),
+    ([0.12, 0.13, 0.14, 0.2], [0, 3.0, 0.2, 40], (0.12, 0.13)),     # a second bed stopping at 0.14 does not count
+    ([0.14, 0.2], [18, 40], (math.nan, 0.14)),
+    ([0.05, 0.1], [0, 0.5], (0.1, math.nan))])
+def test_walk_bracket_is_the_highest_stopped_run_below_the_lowest_moving_one(shields, grains, bracket):
+    from sedtrans import paper
+    got = paper.walk_bracket(_walk(shields, grains))
+    assert got == pytest.approx(bracket, nan_ok=True)
+
+
+def test_walk_bracket_text_names_the_lowest_moving_run_and_its_grains():
+    from sedtrans import paper
+    assert paper.walk_bracket_text(_walk([0.068, 0.078, 0.12], [0.1, 12.8, 60])) == (
+        "the moving branch transports down to Theta = 0.078 (12.8 moving grains in the box) and stops at 0.068")
+    assert paper.walk_bracket_text(_walk([0.05], [0.2])) == "no run of the moving branch transports"

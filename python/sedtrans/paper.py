@@ -36,7 +36,7 @@ from .results import SweepTable, read_result, read_store
 from .paths import archive_dir, repo_root
 from .units import viscosity
 
-__all__ = ["PAPER", "KINDS", "PaperValue", "Headline", "THRESHOLD_ENDS", "threshold_endpoints", "verdict", "default_store", "load", "by_density_ratio",
+__all__ = ["PAPER", "KINDS", "PaperValue", "Headline", "THRESHOLD_ENDS", "threshold_endpoints", "walk_bracket", "walk_bracket_text", "verdict", "default_store", "load", "by_density_ratio",
            "moving", "threshold", "smooth_wall", "static_bed_roughness", "flux_curves", "transport_layers",
            "friction", "roughness", "run_roughness", "focal_crossing", "exchange", "headlines", "setup",
            "run_plateau", "run_vertical_energy", "run_exchange_decay", "exchange_by_lag", "EXCHANGE_LAG_SCAN",
@@ -321,6 +321,31 @@ def by_density_ratio(store=None, branch: str = "moving") -> dict:
     return out
 
 
+def walk_bracket(table: SweepTable) -> tuple[float, float]:
+    """Where the moving branch stops, which no fit enters: the highest Θ that does not
+    transport below the lowest that does (:data:`MIN_MOVING_GRAINS`), and that lowest; NaN
+    for a side without a run.  ``table`` as :func:`by_density_ratio` gives it (the moving
+    branch of every bed: a bed that stops above another's lowest moving run does not count)."""
+    moves = np.asarray(table["transport"], bool)
+    th = np.asarray(table["shields"], float)
+    if not moves.any():
+        return (float(np.nanmax(th)) if len(th) else math.nan), math.nan
+    low = float(th[moves].min())
+    below = th[~moves & (th < low)]
+    return (float(below.max()) if len(below) else math.nan), low
+
+
+def walk_bracket_text(table: SweepTable) -> str:
+    """:func:`walk_bracket` as the threshold rows' note says it."""
+    stopped, low = walk_bracket(table)
+    if not np.isfinite(low):
+        return "no run of the moving branch transports"
+    i = int(np.flatnonzero(np.asarray(table["shields"]) == low)[0])
+    grains = float(table["n"][i] * table["length"][i] * table["width"][i])
+    return (f"the moving branch transports down to Theta = {low:.3g} ({grains:.3g} moving grains in the box)"
+            + (f" and stops at {stopped:.3g}" if np.isfinite(stopped) else ", its lowest run"))
+
+
 def threshold(table: SweepTable, density_ratio: float) -> analysis.Fit:
     """Θ_d of one density ratio from a joint fit to every moving run that transports, which
     does not depend on which runs are the lowest: Eq. 40 for s ≤ :data:`BED_LOAD_MAX_S`
@@ -552,6 +577,10 @@ def threshold_endpoints(curves: dict) -> dict:
             f"{a:g}-{b:g}: {math.log(at[b][0] / at[a][0]) / math.log(b / a):.2f}" for a, b in zip(steps, steps[1:])))
     if zero:
         parts.append(f"Theta_d within 2 sigma of zero at s = {', '.join(zero)}")
+    brackets = [(x, walk_bracket(v["table"])) for x, v in curves.get("by_s", {}).items()]
+    brackets = [f"s = {x:g}: {a:.3g}-{b:.3g}" for x, (a, b) in brackets if np.isfinite(a) and np.isfinite(b)]
+    if brackets:
+        parts.append(f"where the moving branches stop (no fit; Theta stopped-moving): {', '.join(brackets)}")
     note = "; ".join(parts)
     if lo not in at or hi not in at:
         missing = " and ".join(f"{x:g}" for x in (lo, hi) if x not in at)
@@ -889,9 +918,10 @@ def headlines(store=None) -> list[Headline]:
             add(key, fig, what, math.nan, math.nan, "no runs", reason=no_runs)
             continue
         th = c["threshold"]
+        notes = [f"beta = {th['exponent']:.3g} +- {th.error('exponent'):.2g}"] \
+            if "exponent" in th.values and th.ok else []
         add(key, fig, what, th["shields_threshold"], th.error("shields_threshold"), setup(c["table"]),
-            reason=th.reason, caveat=f"beta = {th['exponent']:.3g} +- {th.error('exponent'):.2g}"
-            if "exponent" in th.values and th.ok else "")
+            reason=th.reason, caveat="; ".join(notes + [walk_bracket_text(c["table"])]))
     ends = threshold_endpoints(curves)
     add("threshold_trend", "6", "exponent of Theta_d ~ s^a through s = 2 and 2000", ends["exponent"],
         ends["error"], f"{np.isfinite(curves['threshold']).sum()} density ratio(s)", reason=ends["reason"],
