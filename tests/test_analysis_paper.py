@@ -484,3 +484,27 @@ def test_walk_bracket_text_names_the_lowest_moving_run_and_its_grains():
     assert paper.walk_bracket_text(_walk([0.068, 0.078, 0.12], [0.1, 12.8, 60])) == (
         "the moving branch transports down to Theta = 0.078 (12.8 moving grains in the box) and stops at 0.068")
     assert paper.walk_bracket_text(_walk([0.05], [0.2])) == "no run of the moving branch transports"
+
+
+def _flux_table(shields, q):
+    from sedtrans.results import SweepTable
+    th, q = np.asarray(shields, float), np.asarray(q, float)
+    return SweepTable(Path("flux"), {"shields": th, "q_sat": q, "q_sat_err": 0.01 * q,
+                                     "transport": np.ones(len(th), bool)}, {})
+
+
+def test_a_convex_flux_without_a_threshold_gives_none():
+    """q_sat = 5 Θ^1.6 (no zero above 0; the full store's s = 1000 runs grow so, 0.011-0.3):
+    the flux law's free zero goes to its bound, and is refused as a threshold."""
+    from sedtrans import paper
+    th = paper.threshold(_flux_table([0.011, 0.017, 0.1, 0.3], 5.0 * np.array([0.011, 0.017, 0.1, 0.3]) ** 1.6),
+                         1000.0)
+    assert not th.ok and "is within 2 sigma of 0: the runs do not fix it" in th.reason
+
+
+def test_a_linear_flux_above_its_threshold_gives_it_back():
+    """q_sat = 2.5 (Θ − 0.004) (Eq. 46's form) on Θ = 0.005-0.3 with 1% errors: Θ_d = 0.004."""
+    from sedtrans import paper
+    shields = np.array([0.005, 0.007, 0.01, 0.02, 0.05, 0.1, 0.3])
+    th = paper.threshold(_flux_table(shields, 2.5 * (shields - 0.004)), 2000.0)
+    assert th.ok and th["shields_threshold"] == pytest.approx(0.004, rel=1e-3)

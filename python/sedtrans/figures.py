@@ -10,6 +10,7 @@ figures against Θ − Θ_d or √(Θ/Θ_d) show the runs that transport (:data:
 from __future__ import annotations
 
 import math
+import textwrap
 from pathlib import Path
 
 import matplotlib.pyplot as plt
@@ -30,7 +31,9 @@ def _panels(n: int, width: float = 4.2, height: float = 3.4):
 
 
 def _empty(ax, text):
-    ax.text(0.5, 0.5, text, ha="center", va="center", transform=ax.transAxes, fontsize=8, wrap=True)
+    """Why a panel is empty, wrapped to the panel's width (matplotlib's own wrap uses the figure's)."""
+    width = max(12, int(ax.get_position().width * ax.figure.get_figwidth() * 72 / 5))   # ~5 pt per character at 8 pt
+    ax.text(0.5, 0.5, textwrap.fill(text, width), ha="center", va="center", transform=ax.transAxes, fontsize=7)
 
 
 def _finish(fig, ax, xlabel: str, ylabel: str | None = None, legend_size: int = 6):

@@ -22,6 +22,7 @@ Rules used throughout (each stated where it is used):
 """
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 import os
@@ -356,8 +357,15 @@ def threshold(table: SweepTable, density_ratio: float) -> analysis.Fit:
     t = table.select(table["transport"])
     if density_ratio <= BED_LOAD_MAX_S:
         phi = float(np.nanmean(t["phi_bed"])) if len(t) else 0.57
-        return analysis.fit_bed_load_flux(t["shields"], t["q_sat"], t["q_sat_err"], phi_bed=phi)
-    return analysis.fit_flux_law(t["shields"], t["q_sat"], t["q_sat_err"])
+        fit = analysis.fit_bed_load_flux(t["shields"], t["q_sat"], t["q_sat_err"], phi_bed=phi)
+    else:
+        fit = analysis.fit_flux_law(t["shields"], t["q_sat"], t["q_sat_err"])
+    v, e = fit.values.get("shields_threshold", math.nan), fit.errors.get("shields_threshold", math.nan)
+    if fit.ok and not _above_zero(v, e):
+        # a zero at its bound (or within its error of it) is the law's other parameters taking its place
+        return dataclasses.replace(fit, reason=f"the fitted zero {v:.2g} +- {e:.2g} is within 2 sigma of 0: the "
+                                               "runs do not fix it (the law's zero and exponent trade off)")
+    return fit
 
 
 # ---- what the report reads of a run beyond its summary and profiles -----------------
@@ -605,15 +613,25 @@ def flux_curves(store=None) -> dict:
         tr = t.select(t["transport"])
         td, tde = th["shields_threshold"], th.error("shields_threshold")
         bed_load = s <= BED_LOAD_MAX_S
-        if th.ok:
+        start, start_note = FLUX_LAW_MIN_RATIO * td, ""
+        if not th.ok:
+            # Θ ≥ 2 Θ_d holds on every run above twice the lowest moving one, whatever Θ_d is
+            low = walk_bracket(t)[1]
+            start = FLUX_LAW_MIN_RATIO * low
+            start_note = (f"Theta_d not measured: over Theta >= {FLUX_LAW_MIN_RATIO:g} x {low:.3g}, the lowest moving "
+                          "run (an upper bound of Theta_d)")
+        if np.isfinite(start):
             lin = analysis.flux_linearity(tr["shields"], tr["q_sat"], tr["q_sat_err"], 1.5 if bed_load else 1.0,
-                                          FLUX_LAW_MIN_RATIO * td)
+                                          start)
+        else:
+            lin = analysis.failed_fit("", ("slope_change", "zero", "amplitude"), 0, f"no threshold: {th.reason}")
+        if th.ok:
             exp = analysis.flux_exponent(tr["shields"], tr["q_sat"], tr["q_sat_err"], td, tde,
                                          min_ratio=FLUX_LAW_MIN_RATIO)
         else:
-            lin = analysis.failed_fit("", ("slope_change", "zero", "amplitude"), 0, f"no threshold: {th.reason}")
             exp = analysis.failed_fit("", ("exponent",), 0, f"no threshold: {th.reason}")
-        out[s] = {"table": t, "threshold": th, "linearity": lin, "exponent": exp, "model": th}
+        out[s] = {"table": t, "threshold": th, "linearity": lin, "exponent": exp, "model": th,
+                  "range_from": start, "range_note": start_note}
     s = np.array(list(out))
     td = np.array([v["threshold"]["shields_threshold"] for v in out.values()])
     tde = np.array([v["threshold"].error("shields_threshold") for v in out.values()])
@@ -801,10 +819,9 @@ def exchange_by_lag(store=None, lags=EXCHANGE_LAG_SCAN) -> list[dict]:
 
 def _used_shields(c: dict) -> np.ndarray:
     """The Θ of the transporting runs the flux law is read on (Θ ≥ FLUX_LAW_MIN_RATIO Θ_d)."""
-    t, th = c["table"], c["threshold"]
+    t, start = c["table"], c["range_from"]
     tr = t.select(t["transport"] & (t["q_sat"] > 0))
-    return np.sort(tr["shields"][tr["shields"] >= FLUX_LAW_MIN_RATIO * th["shields_threshold"]]) if th.ok else \
-        np.empty(0)
+    return np.sort(tr["shields"][tr["shields"] >= start]) if np.isfinite(start) else np.empty(0)
 
 
 def _few_grains(density_ratios, grains) -> str:
@@ -876,9 +893,10 @@ def headlines(store=None) -> list[Headline]:
         add("flux_linearity_water", "5a", "relative change of the slope of q_sat/sqrt(Theta) over Theta >= 2 Theta_d",
             lin["slope_change"], lin.error("slope_change"), setup(water["table"]), reason=lin.reason,
             band=abs(eq40["slope_change"]) if eq40 is not None and eq40.ok else 0.0,
-            caveat=(f"the line's zero (Eq. 41's Theta_d): {lin['zero']:.3g} +- {lin.error('zero'):.2g}; Eq. 40 with the "
-                    f"paper's values bends it by {eq40['slope_change']:.3g} on the same Theta"
-                    if lin.ok and eq40 is not None else ""))
+            caveat="; ".join(x for x in (
+                water["range_note"], f"the line's zero (Eq. 41's Theta_d): {lin['zero']:.3g} +- {lin.error('zero'):.2g}; "
+                f"Eq. 40 with the paper's values bends it by {eq40['slope_change']:.3g} on the same Theta"
+                if lin.ok and eq40 is not None else "") if x))
         th, mu = water["threshold"], fr[2.0]["fit"] if 2.0 in fr else None
         exp = water["exponent"]
         model, model_err, why = math.nan, math.nan, exp.reason
@@ -907,7 +925,8 @@ def headlines(store=None) -> list[Headline]:
         lin = air["linearity"]
         add("flux_linearity_air", "5b", "relative change of the slope of q_sat over Theta >= 2 Theta_d, s = 2000",
             lin["slope_change"], lin.error("slope_change"), setup(air["table"]), reason=lin.reason,
-            caveat=f"the line's zero: {lin['zero']:.3g} +- {lin.error('zero'):.2g}" if lin.ok else "")
+            caveat="; ".join(x for x in (air["range_note"], f"the line's zero: {lin['zero']:.3g} +- "
+                                                           f"{lin.error('zero'):.2g}" if lin.ok else "") if x))
     else:
         add("flux_linearity_air", "5b", "the flux law, s = 2000", math.nan, math.nan, "no runs", reason=no_runs)
 
@@ -920,7 +939,8 @@ def headlines(store=None) -> list[Headline]:
         th = c["threshold"]
         notes = [f"beta = {th['exponent']:.3g} +- {th.error('exponent'):.2g}"] \
             if "exponent" in th.values and th.ok else []
-        add(key, fig, what, th["shields_threshold"], th.error("shields_threshold"), setup(c["table"]),
+        add(key, fig, what, th["shields_threshold"] if th.ok else math.nan,
+            th.error("shields_threshold") if th.ok else math.nan, setup(c["table"]),
             reason=th.reason, caveat="; ".join(notes + [walk_bracket_text(c["table"])]))
     ends = threshold_endpoints(curves)
     add("threshold_trend", "6", "exponent of Theta_d ~ s^a through s = 2 and 2000", ends["exponent"],
