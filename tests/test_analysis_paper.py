@@ -508,3 +508,14 @@ def test_a_linear_flux_above_its_threshold_gives_it_back():
     shields = np.array([0.005, 0.007, 0.01, 0.02, 0.05, 0.1, 0.3])
     th = paper.threshold(_flux_table(shields, 2.5 * (shields - 0.004)), 2000.0)
     assert th.ok and th["shields_threshold"] == pytest.approx(0.004, rel=1e-3)
+
+
+def test_threshold_scale_is_the_fit_when_it_measures_else_the_middle_of_the_walks_stop():
+    from sedtrans import paper
+    walk = _walk([0.0067, 0.0084, 0.011, 0.017, 0.1], [0.01, 0.99, 7.3, 18, 150])
+    good = an.Fit("f", {"shields_threshold": 0.0078}, {"shields_threshold": 0.0005}, 4)
+    assert paper.threshold_scale(walk, good) == (0.0078, "")
+    bad = an.failed_fit("f", ("shields_threshold",), 4, "the fitted zero 1.5e-20 +- 0.0035 is within 2 sigma of 0")
+    scale, note = paper.threshold_scale(walk, bad)
+    assert scale == pytest.approx(0.5 * (0.0084 + 0.011)) and "the middle of where the moving branch stops" in note
+    assert math.isnan(paper.threshold_scale(_walk([0.011, 0.1], [7.3, 150]), bad)[0])

@@ -86,8 +86,7 @@ def fig2(data: dict | None = None):
 
 def _middle_run(c):
     t = c["table"]
-    th = c["threshold"]
-    td = th["shields_threshold"] if th.ok else float(np.nanmin(t["shields"]))
+    td = c["scale"] if np.isfinite(c["scale"]) else float(np.nanmin(t["shields"]))
     i = analysis.select_by_ratio(t["shields"], td, [math.sqrt(2.0)])
     return t.result(i[0]) if i else None
 
@@ -202,11 +201,10 @@ def fig6(store=None, curves=None):
 
 
 def _profiles_at_ratios(c, draw, ax, label_unit=""):
-    t, th = c["table"], c["threshold"]
-    if not th.ok:
+    t, th, td = c["table"], c["threshold"], c["scale"]
+    if not np.isfinite(td):
         _empty(ax, f"no threshold: {th.reason}")
         return
-    td = th["shields_threshold"]
     for k, i in enumerate(analysis.select_by_ratio(t["shields"], td, RATIOS)):
         r = t.result(i)
         draw(ax, r, td, f"C{k}", f"√(Θ/Θ_d) = {math.sqrt(t['shields'][i] / td):.2f}")
@@ -242,10 +240,9 @@ def fig7(store=None, curves=None):
 
     fig, drawn = _profile_figure(curves, draw, r"$\vartheta/\sqrt{(s-1)gd}$", (6, 200), insets=True)
     for inset, s, c in drawn:
-        t, th = c["table"], c["threshold"]
-        t = t.select(t["transport"])
-        if th.ok:
-            inset.plot(analysis.shear_velocity_ratio(t["shields"], th["shields_threshold"]), t["lambda"], "ko", ms=4)
+        t = c["table"].select(c["table"]["transport"])
+        if np.isfinite(c["scale"]):
+            inset.plot(analysis.shear_velocity_ratio(t["shields"], c["scale"]), t["lambda"], "ko", ms=4)
         inset.set_xlabel(r"$\sqrt{\Theta/\Theta_d}$")
         inset.set_ylabel(r"$\lambda/d$")
     fig.tight_layout()
@@ -294,12 +291,12 @@ def fig10(store=None, curves=None):
 
     fig, drawn = _profile_figure(curves, draw, r"$u/u_{*d}$", (10, 100), insets=True)
     for inset, s, c in drawn:
-        t, th = c["table"], c["threshold"]
-        if th.ok and th["shields_threshold"] > 0:  # a fit can place Theta_d at or below zero
+        t, td = c["table"], c["scale"]
+        if np.isfinite(td) and td > 0:
             x, um = [], []
             for i in np.nonzero(t["transport"])[0]:
                 r = t.result(int(i))
-                x.append(math.sqrt(t["shields"][i] / th["shields_threshold"]))
+                x.append(math.sqrt(t["shields"][i] / td))
                 um.append(analysis.velocity_at_max_transport(r.grain_profiles["z"], r.grain_profiles["flux_density"],
                                                              r.profiles["z"], r.profiles["u"])[1])
             inset.plot(x, um, "ko", ms=4)
@@ -352,11 +349,10 @@ def fig13(store=None, curves=None):
     fr = paper.friction(store, curves)
     fig, (ax,) = _panels(1, 5.0, 3.8)
     for k, (s, c) in enumerate(curves["by_s"].items()):
-        th = c["threshold"]
-        if not th.ok:
+        if not np.isfinite(c["scale"]):
             continue
         t = c["table"].select(c["table"]["transport"])
-        x = analysis.shear_velocity_ratio(t["shields"], th["shields_threshold"])
+        x = analysis.shear_velocity_ratio(t["shields"], c["scale"])
         ax.plot(x, t["u_bar"] / math.sqrt(s - 1), "o", color=f"C{k}", ms=4, label=f"s = {s:g}")
         uf = fr[s]["fit"].extra["u_fit"]
         if s == 2.0 and np.isfinite(uf["slope"]):

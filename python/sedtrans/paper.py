@@ -37,7 +37,7 @@ from .results import SweepTable, read_result, read_store
 from .paths import archive_dir, repo_root
 from .units import viscosity
 
-__all__ = ["PAPER", "KINDS", "PaperValue", "Headline", "THRESHOLD_ENDS", "threshold_endpoints", "walk_bracket", "walk_bracket_text", "verdict", "default_store", "load", "by_density_ratio",
+__all__ = ["PAPER", "KINDS", "PaperValue", "Headline", "THRESHOLD_ENDS", "threshold_endpoints", "walk_bracket", "walk_bracket_text", "threshold_scale", "verdict", "default_store", "load", "by_density_ratio",
            "moving", "threshold", "smooth_wall", "static_bed_roughness", "flux_curves", "transport_layers",
            "friction", "roughness", "run_roughness", "focal_crossing", "exchange", "headlines", "setup",
            "run_plateau", "run_vertical_energy", "run_exchange_decay", "exchange_by_lag", "EXCHANGE_LAG_SCAN",
@@ -347,6 +347,22 @@ def walk_bracket_text(table: SweepTable) -> str:
             + (f" and stops at {stopped:.3g}" if np.isfinite(stopped) else ", its lowest run"))
 
 
+def threshold_scale(table: SweepTable, fit: analysis.Fit) -> tuple[float, str]:
+    """The Θ_d that places a run at a multiple of the threshold (λ and ⟨w²⟩ at 2 Θ_d, ū over a
+    range of √(Θ/Θ_d)), and what it is: the fitted Θ_d (:func:`threshold`) when it is a
+    measurement; else the middle of where the moving branch stops (:func:`walk_bracket`), which
+    holds the flux's zero to within the grid and the one-grain criterion, said in the note;
+    else NaN.  It is never the value of a Θ_d row."""
+    if fit.ok:
+        return float(fit["shields_threshold"]), ""
+    stopped, low = walk_bracket(table)
+    if not (np.isfinite(stopped) and np.isfinite(low)):
+        return math.nan, ""
+    mid = 0.5 * (stopped + low)
+    return mid, (f"Theta_d not measured by the fit: runs placed with Theta_d = {mid:.3g}, the middle of where the "
+                 f"moving branch stops ({stopped:.3g}-{low:.3g})")
+
+
 def threshold(table: SweepTable, density_ratio: float) -> analysis.Fit:
     """Θ_d of one density ratio from a joint fit to every moving run that transports, which
     does not depend on which runs are the lowest: Eq. 40 for s ≤ :data:`BED_LOAD_MAX_S`
@@ -630,8 +646,9 @@ def flux_curves(store=None) -> dict:
                                          min_ratio=FLUX_LAW_MIN_RATIO)
         else:
             exp = analysis.failed_fit("", ("exponent",), 0, f"no threshold: {th.reason}")
+        scale, scale_note = threshold_scale(t, th)
         out[s] = {"table": t, "threshold": th, "linearity": lin, "exponent": exp, "model": th,
-                  "range_from": start, "range_note": start_note}
+                  "range_from": start, "range_note": start_note, "scale": scale, "scale_note": scale_note}
     s = np.array(list(out))
     td = np.array([v["threshold"]["shields_threshold"] for v in out.values()])
     tde = np.array([v["threshold"].error("shields_threshold") for v in out.values()])
@@ -649,22 +666,25 @@ def transport_layers(store=None, curves: dict | None = None) -> dict:
     """Figs. 7-8: λ at Θ ≈ 2 Θ_d against s, its scaling at large s
     (:func:`analysis.transport_layer_scaling`), and ⟨w²⟩ over the moving grains of the same
     run (:func:`run_vertical_energy`: u > √(gd)/2, Sec. V.B),
-    with the number of moving grains n A of each run (:data:`MIN_PROFILE_GRAINS`)."""
+    with the number of moving grains n A of each run (:data:`MIN_PROFILE_GRAINS`); the run is
+    placed by :func:`threshold_scale`, and ``scale_notes`` lists (s, note) where that is not
+    the fitted Θ_d."""
     curves = curves or flux_curves(store)
-    rows = []
+    rows, notes = [], []
     for s, c in curves["by_s"].items():
-        th = c["threshold"]
-        if not th.ok:
+        if not np.isfinite(c["scale"]):
             continue
         t = c["table"]
-        i = analysis.select_by_ratio(t["shields"], th["shields_threshold"], [math.sqrt(2.0)])
+        i = analysis.select_by_ratio(t["shields"], c["scale"], [math.sqrt(2.0)])
         if not i:
             continue
         w2, w2e, _ = run_vertical_energy(t.result(i[0]))
         rows.append((s, t["lambda"][i[0]], w2, w2e, _moving_count(t, i[0])))
+        if c["scale_note"]:
+            notes.append((s, f"s = {s:g}: {c['scale_note']} (the run at Theta = {t['shields'][i[0]]:.3g})"))
     s_arr, lam, w2, w2e, grains = (np.array(v, float) for v in zip(*rows)) if rows else [np.empty(0)] * 5
     return {"density_ratio": s_arr, "lambda": lam, "w2": w2, "w2_err": w2e, "moving_grains": grains,
-            "scaling": analysis.transport_layer_scaling(s_arr, lam)}
+            "scaling": analysis.transport_layer_scaling(s_arr, lam), "scale_notes": notes}
 
 
 def _log_slope_range(x):
@@ -692,15 +712,16 @@ def friction(store=None, curves: dict | None = None) -> dict:
         tr = t.select(t["transport"])
         f = analysis.friction_coefficients(tr["shields"], tr["n"], tr["n_err"], tr["u_bar"], tr["u_bar_err"], s,
                                            shields_threshold=td)
-        if td is not None and td > 0:
-            x = analysis.shear_velocity_ratio(tr["shields"], td)
+        if np.isfinite(c["scale"]) and c["scale"] > 0:
+            x = analysis.shear_velocity_ratio(tr["shields"], c["scale"])
             r = _log_slope_range(x)
             slope = analysis.power_law_fit(x[r], tr["u_bar"][r], tr["u_bar_err"][r])
             model = _eq38_log_slope(x[r]) if r.sum() >= 2 else math.nan
         else:
             slope = analysis.failed_fit("", ("exponent", "prefactor"), 0, "no threshold")
             model = math.nan
-        out[s] = {"fit": f, "log_slope": slope, "eq38_log_slope": model, "threshold": td}
+        out[s] = {"fit": f, "log_slope": slope, "eq38_log_slope": model, "threshold": td,
+                  "scale_note": c["scale_note"]}
     return out
 
 
@@ -969,7 +990,8 @@ def headlines(store=None) -> list[Headline]:
     big = layers["density_ratio"] >= 100.0
     add("lambda_exponent", "8", "exponent of lambda ~ s^b for s >= 100 (at Theta = 2 Theta_d)", sc["exponent"],
         sc.error("exponent"), f"{int(big.sum())} density ratio(s)", reason=sc.reason,
-        caveat=_few_grains(layers["density_ratio"][big], layers["moving_grains"][big]))
+        caveat="; ".join(x for x in [_few_grains(layers["density_ratio"][big], layers["moving_grains"][big])]
+                         + [n for x, n in layers["scale_notes"] if x >= 100.0] if x))
     hop = (layers["density_ratio"] >= 10.0) & np.isfinite(layers["w2"]) & (layers["w2"] > 0)
     ratio = layers["lambda"][hop] / layers["w2"][hop]
     ok = np.isfinite(ratio) & (ratio > 0)
@@ -977,7 +999,8 @@ def headlines(store=None) -> list[Headline]:
     gme = gm * float(np.std(np.log(ratio[ok]), ddof=1)) / math.sqrt(ok.sum()) if ok.sum() > 1 else math.nan
     add("hop_height", "8", "lambda g/<w^2> over the moving grains (u > sqrt(gd)/2), s >= 10, at Theta = 2 Theta_d",
         gm, gme, f"{int(ok.sum())} density ratio(s)", reason="no density ratio >= 10 with moving grains",
-        caveat=_few_grains(layers["density_ratio"][hop], layers["moving_grains"][hop]))
+        caveat="; ".join(x for x in [_few_grains(layers["density_ratio"][hop], layers["moving_grains"][hop])]
+                         + [n for x, n in layers["scale_notes"] if x >= 10.0] if x))
 
     # Figs. 10-11: the focal point
     rough = roughness(st)
@@ -1011,7 +1034,8 @@ def headlines(store=None) -> list[Headline]:
         add(key, "13", f"d ln u_bar / d ln u_* over {span}, s = {s:g}", ls["exponent"], ls.error("exponent"),
             setup(by_s[s]["table"]) + f"; {ls.n_points} run(s) in range", reason=ls.reason or "no run in range",
             paper=eq38 if key.endswith("water") else None, band=0.5 * eq38 if np.isfinite(eq38) else 0.0,
-            caveat=f"Eq. 38 (mu_s = 6 mu_d) on the same points: {eq38:.3g}")
+            caveat="; ".join(x for x in (f"Eq. 38 (mu_s = 6 mu_d) on the same points: {eq38:.3g}", f["scale_note"])
+                             if x))
     if 2.0 in fr:
         add("mu_ratio", "13", "mu_s/mu_d from u_bar (Eq. 38), s = 2", fr[2.0]["fit"]["mu_ratio"],
             fr[2.0]["fit"].error("mu_ratio"), setup(by_s[2.0]["table"]), reason=fr[2.0]["fit"].reason)
