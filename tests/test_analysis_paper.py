@@ -482,7 +482,7 @@ def test_walk_bracket_is_the_highest_stopped_run_below_the_lowest_moving_one(shi
 def test_walk_bracket_text_names_the_lowest_moving_run_and_its_grains():
     from sedtrans import paper
     assert paper.walk_bracket_text(_walk([0.068, 0.078, 0.12], [0.1, 12.8, 60])) == (
-        "the moving branch transports down to Theta = 0.078 (12.8 moving grains in the box) and stops at 0.068")
+        "the moving branch transports down to Theta = 0.078 (12.8 moving grains in the box) and stops at 0.068 (0.1)")
     assert paper.walk_bracket_text(_walk([0.05], [0.2])) == "no run of the moving branch transports"
 
 

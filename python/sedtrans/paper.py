@@ -325,7 +325,9 @@ def by_density_ratio(store=None, branch: str = "moving") -> dict:
 def walk_bracket(table: SweepTable) -> tuple[float, float]:
     """Where the moving branch stops, which no fit enters: the highest Θ that does not
     transport below the lowest that does (:data:`MIN_MOVING_GRAINS`), and that lowest; NaN
-    for a side without a run.  ``table`` as :func:`by_density_ratio` gives it (the moving
+    for a side without a run.  A run below one moving grain counts as stopped although its
+    flux need not be zero, so the flux's zero can lie below the bracket (s = 1000 of the full
+    store: 0.99 grains and q_sat = 5e-4 at 0.0084).  ``table`` as :func:`by_density_ratio` gives it (the moving
     branch of every bed: a bed that stops above another's lowest moving run does not count)."""
     moves = np.asarray(table["transport"], bool)
     th = np.asarray(table["shields"], float)
@@ -341,10 +343,13 @@ def walk_bracket_text(table: SweepTable) -> str:
     stopped, low = walk_bracket(table)
     if not np.isfinite(low):
         return "no run of the moving branch transports"
-    i = int(np.flatnonzero(np.asarray(table["shields"]) == low)[0])
-    grains = float(table["n"][i] * table["length"][i] * table["width"][i])
-    return (f"the moving branch transports down to Theta = {low:.3g} ({grains:.3g} moving grains in the box)"
-            + (f" and stops at {stopped:.3g}" if np.isfinite(stopped) else ", its lowest run"))
+    def grains(theta):
+        i = int(np.flatnonzero(np.asarray(table["shields"]) == theta)[0])
+        return float(table["n"][i] * table["length"][i] * table["width"][i])
+
+    # below one moving grain a run counts as stopped, though its flux need not be zero: the zero can lie below it
+    return (f"the moving branch transports down to Theta = {low:.3g} ({grains(low):.3g} moving grains in the box)"
+            + (f" and stops at {stopped:.3g} ({grains(stopped):.2g})" if np.isfinite(stopped) else ", its lowest run"))
 
 
 def threshold_scale(table: SweepTable, fit: analysis.Fit) -> tuple[float, str]:
