@@ -502,3 +502,22 @@ def test_the_exchange_time_of_one_exponential_does_not_depend_on_the_lags_fitted
         assert r["exchange_time"] == pytest.approx(synthetic.TRUTH["exchange_time"], rel=0.35), r
     lines = reproduce.exchange_lag_lines(rows)
     assert lines[0].startswith("| Θ | record | lags ≤ 100 |") and lines[0].endswith("| all lags |")
+
+
+def test_the_hop_height_by_average_holds_the_rows_own_average_first(store):
+    """The number average over u > sqrt(gd)/2 is the row's own (transport_layers), NaN where
+    that is NaN (s = 2000 of the synthetic store); every average is listed for each s; an
+    archive, which keeps no snapshots, is refused by name."""
+    rows = paper.hop_height_by_average(store)
+    layers = paper.transport_layers(store)
+    own = {r["density_ratio"]: r["ratio"] for r in rows if r["average"] == "by number, u > 0.5"}
+    expected = {float(s): float(lam / w2) for s, lam, w2 in zip(layers["density_ratio"], layers["lambda"], layers["w2"])
+                if s >= 10}
+    assert own.keys() == expected.keys() and len(own) >= 2
+    assert all(own[s] == pytest.approx(expected[s], rel=1e-12, nan_ok=True) for s in own)
+    assert {r["average"] for r in rows} == {f"by number, u > {c:g}" for c in paper.HOP_AVERAGE_SPEEDS} | {
+        "by flux, u > 0.5"}
+    lines = reproduce.hop_lines(rows)
+    assert lines[0].startswith("| <w^2> averaged | s = ") and len(lines) == 2 + len(paper.HOP_AVERAGE_SPEEDS) + 1
+    with pytest.raises(ValueError, match="a compact copy keeps no snapshots"):
+        paper.hop_height_by_average(TINY)

@@ -37,7 +37,7 @@ from .results import SweepTable, read_result, read_store
 from .paths import archive_dir, repo_root
 from .units import viscosity
 
-__all__ = ["PAPER", "KINDS", "PaperValue", "Headline", "THRESHOLD_ENDS", "threshold_endpoints", "walk_bracket", "walk_bracket_text", "threshold_scale", "verdict", "default_store", "load", "by_density_ratio",
+__all__ = ["PAPER", "KINDS", "PaperValue", "Headline", "THRESHOLD_ENDS", "threshold_endpoints", "walk_bracket", "walk_bracket_text", "threshold_scale", "HOP_AVERAGE_SPEEDS", "hop_height_by_average", "verdict", "default_store", "load", "by_density_ratio",
            "moving", "threshold", "smooth_wall", "static_bed_roughness", "flux_curves", "transport_layers",
            "friction", "roughness", "run_roughness", "focal_crossing", "exchange", "headlines", "setup",
            "run_plateau", "run_vertical_energy", "run_exchange_decay", "exchange_by_lag", "EXCHANGE_LAG_SCAN",
@@ -838,6 +838,47 @@ def exchange_by_lag(store=None, lags=EXCHANGE_LAG_SCAN) -> list[dict]:
             out.append({"shields": float(t["shields"][i]), "max_lag": float(top), "record": float(d["record"]),
                         "exchange_time": f["exchange_time"], "exchange_time_err": f.error("exchange_time"),
                         "ratio": f["ratio"] if f.ok else math.nan})
+    return out
+
+
+#: The averages of w² the hop-height diagnosis compares (:func:`hop_height_by_average`): the
+#: grains faster than each of these u (√(gd)), by number (the row's is the first, Sec. V.B's
+#: criterion), and by flux (weighted by u) over the first.
+HOP_AVERAGE_SPEEDS = (0.5, 1.0, 2.0, 4.0)
+
+
+def hop_height_by_average(store=None) -> list[dict]:
+    """λ g/⟨w²⟩ of Fig. 8 on the run each density ratio s ≥ 10 places at 2 Θ_d
+    (:func:`threshold_scale`), with ⟨w²⟩ averaged in each way the paper's words allow (it
+    says "the average squared vertical velocity" and not over which grains): by number over
+    the grains faster than each of :data:`HOP_AVERAGE_SPEEDS`, and weighted by u over the
+    first.  Needs the runs' snapshots (a store, not an archive); one dict per (s, average):
+    ``density_ratio``, ``shields``, ``average``, ``w2``, ``lambda``, ``ratio``, ``grains``
+    (moving per snapshot)."""
+    curves = flux_curves(store)
+    out = []
+    for s, c in curves["by_s"].items():
+        if s < 10.0 or not np.isfinite(c["scale"]):
+            continue
+        t = c["table"]
+        i = analysis.select_by_ratio(t["shields"], c["scale"], [math.sqrt(2.0)])
+        if not i:
+            continue
+        r = t.result(i[0])
+        if r.compact:
+            raise ValueError(f"{r.path}: a compact copy keeps no snapshots: diagnose the hop height on the campaign's "
+                             "store (--store results/reproduce)")
+        snap = r.snapshots()
+        vx, vz = np.asarray(snap["vx"], float), np.asarray(snap["vz"], float)
+        lam = float(t["lambda"][i[0]])
+        row = {"density_ratio": s, "shields": float(t["shields"][i[0]]), "lambda": lam}
+        for cut in HOP_AVERAGE_SPEEDS:
+            w2, _, grains = analysis.moving_vertical_energy(snap["t"], vx, vz, threshold=cut)
+            out.append({**row, "average": f"by number, u > {cut:g}", "w2": w2, "ratio": lam / w2, "grains": grains})
+        fast = vx > HOP_AVERAGE_SPEEDS[0]
+        w2 = float(np.sum(vz ** 2 * vx * fast) / np.sum(vx * fast)) if fast.any() else math.nan
+        out.append({**row, "average": f"by flux, u > {HOP_AVERAGE_SPEEDS[0]:g}", "w2": w2, "ratio": lam / w2,
+                    "grains": float(fast.sum(axis=1).mean())})
     return out
 
 

@@ -69,7 +69,7 @@ __all__ = ["CAMPAIGNS", "ARCHIVED", "BED_STRETCHES", "campaign_specs", "run_seco
            "write_report", "coverage", "write_coverage", "pool_coverage", "plot_coverage", "COVERAGE_WINDOWS", "COVERAGE_REST",
            "COVERAGE_COLUMNS", "TIMING_COLUMNS", "run_timing", "write_timing", "timing_lines",
            "setup_lines", "notes_path", "DIAGNOSIS_COLUMNS", "diagnose", "diagnosis_lines",
-           "exchange_lag_lines", "LEGACY_COMMIT", "LEGACY_KEYS", "LEGACY_COLUMNS", "parse_report", "legacy_path",
+           "exchange_lag_lines", "hop_lines", "LEGACY_COMMIT", "LEGACY_KEYS", "LEGACY_COLUMNS", "parse_report", "legacy_path",
            "write_legacy", "legacy_rows", "default_legacy", "legacy_lines", "main"]
 
 #: The campaigns: name -> (folder of sweep files, store).  ``coverage``: long runs whose
@@ -408,6 +408,18 @@ def exchange_lag_lines(rows: list[dict]) -> list[str]:
         mine = {r["max_lag"]: r for r in rows if r["shields"] == th}
         cells = [_fmt(mine[x]["exchange_time"], mine[x]["exchange_time_err"]) if x in mine else "—" for x in tops]
         out.append(f"| {th:g} | {next(iter(mine.values()))['record']:.0f} | " + " | ".join(cells) + " |")
+    return out
+
+
+def hop_lines(rows: list[dict]) -> list[str]:
+    """:func:`sedtrans.paper.hop_height_by_average` as a table: a row per average, a column per density ratio."""
+    ss = sorted({r["density_ratio"] for r in rows})
+    out = ["| <w^2> averaged | " + " | ".join(f"s = {s:g} (Theta {next(r['shields'] for r in rows if r['density_ratio'] == s):g})"
+                                             for s in ss) + " |", "|---|" + "---|" * len(ss)]
+    for avg in dict.fromkeys(r["average"] for r in rows):
+        mine = {r["density_ratio"]: r for r in rows if r["average"] == avg}
+        out.append(f"| {avg} | " + " | ".join(f"{mine[s]['ratio']:.3g} ({mine[s]['grains']:.3g} grains)" if s in mine
+                                               else "—" for s in ss) + " |")
     return out
 
 
@@ -1082,6 +1094,12 @@ def main(argv=None) -> int:
         if any(r["key"] == "exchange_time" for r in rows):
             print("\nT_ex (Eq. 54) against the longest lag fitted (inf: all, up to half the record):\n")
             print("\n".join(exchange_lag_lines(paper.exchange_by_lag(store))))
+        if any(r["key"] == "hop_height" for r in rows):
+            print("\nlambda g/<w^2> at 2 Theta_d against how <w^2> is averaged (u in sqrt(gd)):\n")
+            try:
+                print("\n".join(hop_lines(paper.hop_height_by_average(store))))
+            except ValueError as exc:
+                print(f"not computed: {exc}")
         return 0
     if args.what == "report":
         store = Path(args.store) if args.store else paper.default_store()
