@@ -37,7 +37,9 @@ from .results import SweepTable, read_result, read_store
 from .paths import archive_dir, repo_root
 from .units import viscosity
 
-__all__ = ["PAPER", "KINDS", "PaperValue", "Headline", "THRESHOLD_ENDS", "threshold_endpoints", "walk_bracket", "walk_bracket_text", "threshold_scale", "HOP_AVERAGE_SPEEDS", "hop_height_by_average", "verdict", "default_store", "load", "by_density_ratio",
+__all__ = ["PAPER", "KINDS", "PaperValue", "Headline", "THRESHOLD_ENDS", "threshold_endpoints", "walk_bracket",
+           "walk_bracket_text", "threshold_scale", "HOP_AVERAGE_SPEEDS", "hop_height_by_average", "verdict",
+           "default_store", "load", "by_density_ratio",
            "moving", "threshold", "smooth_wall", "static_bed_roughness", "flux_curves", "transport_layers",
            "friction", "roughness", "run_roughness", "focal_crossing", "exchange", "headlines", "setup",
            "run_plateau", "run_vertical_energy", "run_exchange_decay", "exchange_by_lag", "EXCHANGE_LAG_SCAN",
@@ -343,6 +345,7 @@ def walk_bracket_text(table: SweepTable) -> str:
     stopped, low = walk_bracket(table)
     if not np.isfinite(low):
         return "no run of the moving branch transports"
+
     def grains(theta):
         i = int(np.flatnonzero(np.asarray(table["shields"]) == theta)[0])
         return float(table["n"][i] * table["length"][i] * table["width"][i])
