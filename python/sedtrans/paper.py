@@ -347,8 +347,7 @@ def walk_bracket_text(table: SweepTable) -> str:
         return "no run of the moving branch transports"
 
     def grains(theta):
-        i = int(np.flatnonzero(np.asarray(table["shields"]) == theta)[0])
-        return float(table["n"][i] * table["length"][i] * table["width"][i])
+        return _moving_count(table, int(np.flatnonzero(np.asarray(table["shields"]) == theta)[0]))
 
     # below one moving grain a run counts as stopped, though its flux need not be zero: the zero can lie below it
     return (f"the moving branch transports down to Theta = {low:.3g} ({grains(low):.3g} moving grains in the box)"
@@ -670,6 +669,14 @@ def _moving_count(table: SweepTable, i: int) -> float:
     return float(table["n"][i] * table["length"][i] * table["width"][i])
 
 
+def _run_at_twice_threshold(c: dict) -> list[int]:
+    """[the index of the run nearest Θ = 2 Θ_d] of a density ratio of :func:`flux_curves`,
+    placed by :func:`threshold_scale`; [] without a scale or a run."""
+    if not np.isfinite(c["scale"]):
+        return []
+    return analysis.select_by_ratio(c["table"]["shields"], c["scale"], [math.sqrt(2.0)])
+
+
 def transport_layers(store=None, curves: dict | None = None) -> dict:
     """Figs. 7-8: λ at Θ ≈ 2 Θ_d against s, its scaling at large s
     (:func:`analysis.transport_layer_scaling`), and ⟨w²⟩ over the moving grains of the same
@@ -680,10 +687,7 @@ def transport_layers(store=None, curves: dict | None = None) -> dict:
     curves = curves or flux_curves(store)
     rows, notes = [], []
     for s, c in curves["by_s"].items():
-        if not np.isfinite(c["scale"]):
-            continue
-        t = c["table"]
-        i = analysis.select_by_ratio(t["shields"], c["scale"], [math.sqrt(2.0)])
+        t, i = c["table"], _run_at_twice_threshold(c)
         if not i:
             continue
         w2, w2e, _ = run_vertical_energy(t.result(i[0]))
@@ -861,10 +865,7 @@ def hop_height_by_average(store=None) -> list[dict]:
     curves = flux_curves(store)
     out = []
     for s, c in curves["by_s"].items():
-        if s < 10.0 or not np.isfinite(c["scale"]):
-            continue
-        t = c["table"]
-        i = analysis.select_by_ratio(t["shields"], c["scale"], [math.sqrt(2.0)])
+        t, i = c["table"], _run_at_twice_threshold(c) if s >= 10.0 else []
         if not i:
             continue
         r = t.result(i[0])
