@@ -133,6 +133,12 @@ def fig3_4(store=None, curves=None):
     return fig
 
 
+def _value_text(fit, name: str) -> str:
+    """A fitted value with its error for a title, or "not measured" where the fit has none."""
+    v = fit[name] if fit.ok else math.nan
+    return f"{v:.2f} ± {fit.error(name):.2f}" if np.isfinite(v) else "not measured"
+
+
 def fig5(store=None, curves=None):
     """Fig. 5: q_sat/√Θ against Θ in water, q_sat against Θ in air; the fits of Eq. 40 and of
     the flux law with a free zero (:func:`paper.threshold`), the up branch (open), and
@@ -173,9 +179,8 @@ def fig5(store=None, curves=None):
             a.axvline(thd["shields_threshold"], color="0.6", lw=0.8, ls="-.")
         a.set_xlabel(r"$\Theta$")
         a.set_ylabel(r"$q_{sat}/\sqrt{\Theta}$" if water else r"$q_{sat}$")
-        lin = c["linearity"]
-        a.set_title(f"s = {s:g}: slope change over Θ ≥ 2Θ_d {lin['slope_change']:.2f} ± "
-                    f"{lin.error('slope_change'):.2f}; β = {c['exponent']['exponent']:.2f}", fontsize=8)
+        a.set_title(f"s = {s:g}: slope change over Θ ≥ 2Θ_d {_value_text(c['linearity'], 'slope_change')}; "
+                    f"β = {_value_text(c['exponent'], 'exponent')}", fontsize=8)
         a.set_ylim(0, 1.3 * float(np.nanmax(t["q_sat"] / scale)) if np.nanmax(t["q_sat"]) > 0 else 1)
         a.legend(fontsize=6, frameon=False)
     fig.tight_layout()
@@ -183,12 +188,19 @@ def fig5(store=None, curves=None):
 
 
 def fig6(store=None, curves=None):
-    """Fig. 6: Θ_d against ρ_p/ρ_f, with the paper's two quoted values."""
+    """Fig. 6: Θ_d against ρ_p/ρ_f, with the paper's two quoted values: the fitted Θ_d where
+    it is more than 2 sigma above zero (a refused zero has no place on a log axis), and at
+    every s the bracket where the walk down stops (:func:`paper.walk_bracket`, no fit)."""
     curves = curves or paper.flux_curves(store)
     fig, (ax,) = _panels(1, 5.0, 3.8)
     s, td, te = curves["density_ratio"], curves["threshold"], curves["threshold_err"]
-    ok = np.isfinite(td)
-    ax.errorbar(s[ok], td[ok], te[ok], fmt="ko", ms=4, label="ours")
+    ok = paper._above_zero(td, te)
+    ax.errorbar(s[ok], td[ok], te[ok], fmt="ko", ms=4, label="ours (flux law's zero)")
+    brackets = [(x, *paper.walk_bracket(curves["by_s"][x]["table"])) for x in s]
+    brackets = [(x, lo, hi) for x, lo, hi in brackets if np.isfinite(lo) and np.isfinite(hi)]
+    for k, (x, lo, hi) in enumerate(brackets):
+        ax.plot([x, x], [lo, hi], "-", color="0.55", lw=4, alpha=0.6, solid_capstyle="butt",
+                label="where the walk stops (stopped to moving)" if k == 0 else None)
     ax.plot([2, 2000], [0.12, 0.004], "rs", mfc="none", label="paper (Sec. III.B)")
     tr = curves["trend"]
     if tr.ok:
