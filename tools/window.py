@@ -10,6 +10,7 @@ from the final state of a moving run at higher Shields number (a bed at rest doe
 start near threshold in air), on two to six beds (seeds, PLAN), and tabulates the results.
 
     python tools/window.py run --out DIR [--jobs 2]    # 44 runs and 10 start runs (resumable), ~45 min on 2 cores
+    python tools/window.py run --out DIR --length 1000 # the paper's box: 6 runs and 2 start runs
     python tools/window.py summary --out DIR --csv reproduce/window/runs.csv \
         --compare reproduce/window/summary.csv [--fixed-from air=160]
 
@@ -68,7 +69,11 @@ STOP_FLUX = 1e-4
 PLAN = [("air", 0.03, [1, 2], None), ("water", 0.14, [1, 2], None), ("air", 0.03, [3, 4], None),
         ("water", 0.14, [3, 4], None), ("air", 0.05, [1, 2], None), ("air", 0.03, [1, 2], [30]),
         ("air", 0.03, [5, 6], [1, 270]), ("air", 0.05, [3, 4], [1, 270])]
-LENGTH = 100.0  # d: the quick campaign's box (the paper's: 1000 d)
+#: PLANS[box length in d]: the runs in the quick campaign's box (100 d) and in the paper's
+#: (1000 d: ten times the grains, so one bed, at a Shields number of each medium's moving
+#: branch near threshold: air 0.02 with ~28 moving grains, water 0.14 with ~18).
+PLANS = {100.0: PLAN, 1000.0: [("water", 0.14, [1], None), ("air", 0.02, [1], [1, 90])]}
+LENGTH = 100.0  # d: the box of this invocation (--length), a key of PLANS
 COMPARED = ("q_fix", "u_bar_fix", "lambda", "n_fix", "q_sat")
 FIELDS = ["q_sat", "n", "u_bar", "lambda", "z_bar", "w2"]
 
@@ -95,7 +100,7 @@ def scene_args(medium: str, shields: float, seed: int) -> list[str]:
 def run_all(out: Path, jobs: int) -> None:
     """Every run of PLAN, ``jobs`` at a time, each after its bed's start run (made once)."""
     out.mkdir(parents=True, exist_ok=True)
-    locks = {(m, s): threading.Lock() for m, _, seeds, _ in PLAN for s in seeds}
+    locks = {(m, s): threading.Lock() for m, _, seeds, _ in PLANS[LENGTH] for s in seeds}
 
     def one(m: str, th: float, w: float, seed: int) -> int:
         spec, d = MEDIA[m], run_dir(out, m, th, w, seed)
@@ -111,7 +116,7 @@ def run_all(out: Path, jobs: int) -> None:
                      "--start-from", str(start_dir(out, m, seed)), "--out", str(d)], Path(str(d) + ".log"))
 
     with ThreadPoolExecutor(jobs) as pool:
-        tasks = [pool.submit(one, m, th, w, seed) for m, th, seeds, windows in PLAN for seed in seeds
+        tasks = [pool.submit(one, m, th, w, seed) for m, th, seeds, windows in PLANS[LENGTH] for seed in seeds
                  for w in windows or MEDIA[m]["windows"]]
         failed = sum(f.result() != 0 for f in tasks)
     if failed:
@@ -149,7 +154,7 @@ def fixed_window(res, t0: float) -> dict:
 def summarize(out: Path, csv_path: Path | None) -> list[dict]:
     from sedtrans.results import read_result
     rows = []
-    for m, th, seeds, windows in PLAN:
+    for m, th, seeds, windows in PLANS[LENGTH]:
         spec = MEDIA[m]
         for w in windows or spec["windows"]:
             for seed in seeds:
@@ -225,15 +230,21 @@ def write_csv(path: Path, rows: list[dict], what: str, commits=()) -> None:
 
 
 def main(argv=None) -> None:
+    global LENGTH
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("what", choices=["run", "summary"])
     ap.add_argument("--out", type=Path, required=True, help="directory of the runs (never committed)")
     ap.add_argument("--jobs", type=int, default=2, help="concurrent runs (default 2)")
     ap.add_argument("--csv", type=Path, help="table of the runs to write")
     ap.add_argument("--compare", type=Path, help="table of the windows compared to write")
+    ap.add_argument("--length", type=float, default=LENGTH,
+                    help=f"box length in d, one of {sorted(PLANS)} (default {LENGTH:g}); each has its plan (PLANS)")
     ap.add_argument("--fixed-from", action="append", default=[], metavar="MEDIUM=T",
                     help="start of the common window of a medium (sqrt(d/g)), instead of FIXED_FROM")
     a = ap.parse_args(argv)
+    if a.length not in PLANS:
+        sys.exit(f"--length {a.length:g}: no plan for that box; one of {sorted(PLANS)}")
+    LENGTH = a.length
     for item in a.fixed_from:
         medium, _, t0 = item.partition("=")
         if medium not in FIXED_FROM:
