@@ -504,6 +504,27 @@ def test_the_exchange_time_of_one_exponential_does_not_depend_on_the_lags_fitted
     assert lines[0].startswith("| Θ | record | lags ≤ 100 |") and lines[0].endswith("| all lags |")
 
 
+def test_mu_ratio_of_a_straight_u_bar_does_not_depend_on_the_range_fitted(store):
+    """The synthetic store's ū is Eq. 38, a line in sqrt(Theta/Theta_d) (blended with 4% of a
+    constant at s = 2, which keeps it a line): every range of the scan then gives the
+    whole-range ratio, the row's own, to round-off; the scan holds the row's fit (every
+    run) and says why a range without a line has no ratio."""
+    rows = paper.mu_ratio_by_range(store)
+    assert [(r["low"], r["high"]) for r in rows] == list(paper.MU_RATIO_RANGES)
+    row = next(h for h in paper.headlines(store) if h.key == "mu_ratio")
+    whole = next(r for r in rows if r["low"] <= 1.0 and math.isinf(r["high"]))
+    assert whole["mu_ratio"] == pytest.approx(row.ours, rel=1e-12)
+    fitted = [r for r in rows if r["runs"] >= 2]
+    assert len(fitted) >= 5
+    for r in fitted:
+        assert r["mu_ratio"] == pytest.approx(whole["mu_ratio"], rel=1e-6), r
+    lines = reproduce.mu_ratio_lines(rows)
+    assert lines[0] == "| sqrt(Theta/Theta_d) | runs | mu_s/mu_d |" and "| every run |" in "\n".join(lines)
+    few = paper.mu_ratio_by_range(store, ranges=((5.0, math.inf),))
+    assert few[0]["runs"] == 0 and math.isnan(few[0]["mu_ratio"]) and "the line needs 2" in few[0]["reason"]
+    assert paper.mu_ratio_by_range(store, density_ratio=7.0) == []
+
+
 def test_the_hop_height_by_average_holds_the_rows_own_average_first(store):
     """The number average over u > sqrt(gd)/2 is the row's own (transport_layers), NaN where
     that is NaN (s = 2000 of the synthetic store); every average is listed for each s; an

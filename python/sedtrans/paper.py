@@ -38,7 +38,7 @@ from .paths import archive_dir, repo_root
 from .units import viscosity
 
 __all__ = ["PAPER", "KINDS", "PaperValue", "Headline", "THRESHOLD_ENDS", "threshold_endpoints", "walk_bracket",
-           "walk_bracket_text", "threshold_scale", "HOP_AVERAGE_SPEEDS", "hop_height_by_average", "verdict",
+           "walk_bracket_text", "threshold_scale", "HOP_AVERAGE_SPEEDS", "hop_height_by_average", "MU_RATIO_RANGES", "mu_ratio_by_range", "verdict",
            "default_store", "load", "by_density_ratio",
            "moving", "threshold", "smooth_wall", "static_bed_roughness", "flux_curves", "transport_layers",
            "friction", "roughness", "run_roughness", "focal_crossing", "exchange", "headlines", "setup",
@@ -883,6 +883,37 @@ def hop_height_by_average(store=None) -> list[dict]:
         w2 = float(np.sum(vz ** 2 * vx * fast) / np.sum(vx * fast)) if fast.any() else math.nan
         out.append({**row, "average": f"by flux, u > {HOP_AVERAGE_SPEEDS[0]:g}", "w2": w2, "ratio": lam / w2,
                     "grains": float(fast.sum(axis=1).mean())})
+    return out
+
+
+#: The ranges of √(Θ/Θ_d) over which :func:`mu_ratio_by_range` fits Eq. 38's line: the low
+#: part, growing, every run, and the high part, shrinking.
+MU_RATIO_RANGES = ((1.0, 1.3), (1.0, 1.45), (1.0, 1.6), (1.0, math.inf), (1.2, math.inf), (1.35, math.inf),
+                   (1.5, math.inf))
+
+
+def mu_ratio_by_range(store=None, density_ratio: float = 2.0, ranges=MU_RATIO_RANGES) -> list[dict]:
+    """μ_s/μ_d of Eq. 38 (:func:`analysis.friction_coefficients`, the ``mu_ratio`` row) fitted
+    to the moving runs of one density ratio within each range of √(Θ/Θ_d) (Θ_d the row's
+    fit) in turn.  The ratio is read from the line's intercept at √(Θ/Θ_d) = 0, an
+    extrapolation: where ū is a line in √(Θ/Θ_d) every range gives the same ratio, and where
+    it bends the ratio follows the range.  One dict per range: ``low``, ``high``, ``runs``,
+    ``mu_ratio``, ``mu_ratio_err``, ``reason`` (why there is no ratio); [] without a
+    threshold."""
+    c = flux_curves(store)["by_s"].get(float(density_ratio))
+    if c is None or not c["threshold"].ok:
+        return []
+    td = c["threshold"]["shields_threshold"]
+    t = c["table"]
+    tr = t.select(t["transport"])
+    x = np.sqrt(np.asarray(tr["shields"], float) / td)
+    out = []
+    for lo, hi in ranges:
+        m = (x > lo) & (x <= hi) if lo > 1.0 else (x <= hi)
+        f = analysis.friction_coefficients(tr["shields"][m], tr["n"][m], tr["n_err"][m], tr["u_bar"][m],
+                                           tr["u_bar_err"][m], density_ratio, shields_threshold=td)
+        out.append({"low": lo, "high": hi, "runs": int(m.sum()), "mu_ratio": f["mu_ratio"] if f.ok else math.nan,
+                    "mu_ratio_err": f.error("mu_ratio") if f.ok else math.nan, "reason": f.reason})
     return out
 
 

@@ -69,7 +69,7 @@ __all__ = ["CAMPAIGNS", "ARCHIVED", "BED_STRETCHES", "campaign_specs", "run_seco
            "write_report", "coverage", "write_coverage", "pool_coverage", "plot_coverage", "COVERAGE_WINDOWS", "COVERAGE_REST",
            "COVERAGE_COLUMNS", "TIMING_COLUMNS", "run_timing", "write_timing", "timing_lines",
            "setup_lines", "notes_path", "DIAGNOSIS_COLUMNS", "diagnose", "diagnosis_lines",
-           "exchange_lag_lines", "hop_lines", "LEGACY_COMMIT", "LEGACY_KEYS", "LEGACY_COLUMNS", "parse_report", "legacy_path",
+           "exchange_lag_lines", "hop_lines", "mu_ratio_lines", "LEGACY_COMMIT", "LEGACY_KEYS", "LEGACY_COLUMNS", "parse_report", "legacy_path",
            "write_legacy", "legacy_rows", "default_legacy", "legacy_lines", "main"]
 
 #: The campaigns: name -> (folder of sweep files, store).  ``coverage``: long runs whose
@@ -420,6 +420,18 @@ def hop_lines(rows: list[dict]) -> list[str]:
         mine = {r["density_ratio"]: r for r in rows if r["average"] == avg}
         out.append(f"| {avg} | " + " | ".join(f"{mine[s]['ratio']:.3g} ({mine[s]['grains']:.3g} grains)" if s in mine
                                                else "—" for s in ss) + " |")
+    return out
+
+
+def mu_ratio_lines(rows: list[dict]) -> list[str]:
+    """:func:`sedtrans.paper.mu_ratio_by_range` as a table: one row per range of √(Θ/Θ_d)."""
+    out = ["| sqrt(Theta/Theta_d) | runs | mu_s/mu_d |", "|---|---|---|"]
+    for r in rows:
+        lo, hi = r["low"], r["high"]
+        rng = ("every run" if lo <= 1.0 and not np.isfinite(hi) else f"≤ {hi:g}" if lo <= 1.0
+               else f"> {lo:g}" if not np.isfinite(hi) else f"{lo:g} – {hi:g}")
+        val = _fmt(r["mu_ratio"], r["mu_ratio_err"]) if np.isfinite(r["mu_ratio"]) else f"— ({r['reason']})"
+        out.append(f"| {rng} | {r['runs']} | {val} |")
     return out
 
 
@@ -1094,6 +1106,9 @@ def main(argv=None) -> int:
         if any(r["key"] == "exchange_time" for r in rows):
             print("\nT_ex (Eq. 54) against the longest lag fitted (inf: all, up to half the record):\n")
             print("\n".join(exchange_lag_lines(paper.exchange_by_lag(store))))
+        if any(r["key"] == "mu_ratio" for r in rows):
+            print("\nmu_s/mu_d (Eq. 38) at s = 2 against the range of sqrt(Theta/Theta_d) its line is fitted over:\n")
+            print("\n".join(mu_ratio_lines(paper.mu_ratio_by_range(store))))
         if any(r["key"] == "hop_height" for r in rows):
             print("\nlambda g/<w^2> at 2 Theta_d against how <w^2> is averaged (u in sqrt(gd)):\n")
             try:
