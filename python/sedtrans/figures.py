@@ -194,7 +194,7 @@ def fig6(store=None, curves=None):
     curves = curves or paper.flux_curves(store)
     fig, (ax,) = _panels(1, 5.0, 3.8)
     s, td, te = curves["density_ratio"], curves["threshold"], curves["threshold_err"]
-    ok = paper._above_zero(td, te)
+    ok = paper.above_zero(td, te)
     ax.errorbar(s[ok], td[ok], te[ok], fmt="ko", ms=4, label="ours (flux law's zero)")
     brackets = [(x, *paper.walk_bracket(curves["by_s"][x]["table"])) for x in s]
     brackets = [(x, lo, hi) for x, lo, hi in brackets if np.isfinite(lo) and np.isfinite(hi)]

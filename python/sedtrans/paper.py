@@ -38,7 +38,7 @@ from .paths import archive_dir, repo_root
 from .units import viscosity
 
 __all__ = ["PAPER", "KINDS", "PaperValue", "Headline", "THRESHOLD_ENDS", "threshold_endpoints", "walk_bracket",
-           "walk_bracket_text", "threshold_scale", "HOP_AVERAGE_SPEEDS", "hop_height_by_average", "MU_RATIO_RANGES", "mu_ratio_by_range", "verdict",
+           "walk_bracket_text", "threshold_scale", "HOP_AVERAGE_SPEEDS", "hop_height_by_average", "MU_RATIO_RANGES", "above_zero", "mu_ratio_by_range", "verdict",
            "default_store", "load", "by_density_ratio",
            "moving", "threshold", "smooth_wall", "static_bed_roughness", "flux_curves", "transport_layers",
            "friction", "roughness", "run_roughness", "focal_crossing", "exchange", "headlines", "setup",
@@ -384,7 +384,7 @@ def threshold(table: SweepTable, density_ratio: float) -> analysis.Fit:
     else:
         fit = analysis.fit_flux_law(t["shields"], t["q_sat"], t["q_sat_err"])
     v, e = fit.values.get("shields_threshold", math.nan), fit.errors.get("shields_threshold", math.nan)
-    if fit.ok and not _above_zero(v, e):
+    if fit.ok and not above_zero(v, e):
         # a zero at its bound (or within its error of it) is the law's other parameters taking its place
         return dataclasses.replace(fit, reason=f"the fitted zero {v:.2g} +- {e:.2g} is within 2 sigma of 0: the "
                                                "runs do not fix it (the law's zero and exponent trade off)")
@@ -571,7 +571,7 @@ def _model_exponent(shields, shields_threshold: float, velocity_ratio: float):
 THRESHOLD_ENDS = (2.0, 2000.0)
 
 
-def _above_zero(value, error) -> np.ndarray:
+def above_zero(value, error) -> np.ndarray:
     """Where a threshold is distinct from zero, more than 2 sigma above it: its logarithm (Fig.
     6's axes, the Θ_d ∝ s^a rows) is then defined within its error."""
     value, error = np.asarray(value, float), np.asarray(error, float)
@@ -591,7 +591,7 @@ def threshold_endpoints(curves: dict) -> dict:
         two-point exponent between neighbouring ones, which say whether Θ_d(s) is a power law.
     """
     s, td, te = curves["density_ratio"], curves["threshold"], curves["threshold_err"]
-    ok = _above_zero(td, te)
+    ok = above_zero(td, te)
     at = {float(x): (float(v), float(e)) for x, v, e, k in zip(s, td, te, ok) if k}
     zero = [f"{float(x):g} ({float(v):.2g} +- {float(e):.2g})" for x, v, e, k in zip(s, td, te, ok)
             if np.isfinite(v) and not k]
@@ -659,7 +659,7 @@ def flux_curves(store=None) -> dict:
     s = np.array(list(out))
     td = np.array([v["threshold"]["shields_threshold"] for v in out.values()])
     tde = np.array([v["threshold"].error("shields_threshold") for v in out.values()])
-    up = _above_zero(td, tde)
+    up = above_zero(td, tde)
     trend = analysis.power_law_fit(s[up], td[up], tde[up]) if len(s) else analysis.power_law_fit([], [])
     return {"by_s": out, "trend": trend, "density_ratio": s, "threshold": td, "threshold_err": tde}
 
