@@ -71,7 +71,7 @@ PLAN = [("air", 0.03, [1, 2], None), ("water", 0.14, [1, 2], None), ("air", 0.03
         ("air", 0.03, [5, 6], [1, 270]), ("air", 0.05, [3, 4], [1, 270])]
 #: PLANS[box length in d]: the runs in the quick campaign's box (100 d) and in the paper's
 #: (1000 d: ten times the grains, so one bed, at a Shields number of each medium's moving
-#: branch near threshold: air 0.02 with ~28 moving grains, water 0.14 with ~18).
+#: branch near threshold: air 0.02 with ~28 moving grains, water 0.14 with 18-26).
 PLANS = {100.0: PLAN, 1000.0: [("water", 0.14, [1], None), ("air", 0.02, [1], [1, 90])]}
 LENGTH = 100.0  # d: the box of this invocation (--length), a key of PLANS
 COMPARED = ("q_fix", "u_bar_fix", "lambda", "n_fix", "q_sat")
@@ -98,7 +98,7 @@ def scene_args(medium: str, shields: float, seed: int) -> list[str]:
 
 
 def run_all(out: Path, jobs: int) -> None:
-    """Every run of PLAN, ``jobs`` at a time, each after its bed's start run (made once)."""
+    """Every run of PLANS[LENGTH], ``jobs`` at a time, each after its bed's start run (made once)."""
     out.mkdir(parents=True, exist_ok=True)
     locks = {(m, s): threading.Lock() for m, _, seeds, _ in PLANS[LENGTH] for s in seeds}
 

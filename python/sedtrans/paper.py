@@ -886,9 +886,10 @@ def hop_height_by_average(store=None) -> list[dict]:
     return out
 
 
-#: The ranges of √(Θ/Θ_d) over which :func:`mu_ratio_by_range` fits Eq. 38's line: the low
-#: part, growing, every run, and the high part, shrinking.
-MU_RATIO_RANGES = ((1.0, 1.3), (1.0, 1.45), (1.0, 1.6), (1.0, math.inf), (1.2, math.inf), (1.35, math.inf),
+#: The ranges (low, high] of √(Θ/Θ_d) over which :func:`mu_ratio_by_range` fits Eq. 38's
+#: line: the low part, growing (low 0: from the lowest moving run), every run, and the high
+#: part, shrinking.
+MU_RATIO_RANGES = ((0.0, 1.3), (0.0, 1.45), (0.0, 1.6), (0.0, math.inf), (1.2, math.inf), (1.35, math.inf),
                    (1.5, math.inf))
 
 
@@ -909,7 +910,7 @@ def mu_ratio_by_range(store=None, density_ratio: float = 2.0, ranges=MU_RATIO_RA
     x = np.sqrt(np.asarray(tr["shields"], float) / td)
     out = []
     for lo, hi in ranges:
-        m = (x > lo) & (x <= hi) if lo > 1.0 else (x <= hi)
+        m = (x > lo) & (x <= hi)
         f = analysis.friction_coefficients(tr["shields"][m], tr["n"][m], tr["n_err"][m], tr["u_bar"][m],
                                            tr["u_bar_err"][m], density_ratio, shields_threshold=td)
         out.append({"low": lo, "high": hi, "runs": int(m.sum()), "mu_ratio": f["mu_ratio"] if f.ok else math.nan,

@@ -428,7 +428,7 @@ def mu_ratio_lines(rows: list[dict]) -> list[str]:
     out = ["| sqrt(Theta/Theta_d) | runs | mu_s/mu_d |", "|---|---|---|"]
     for r in rows:
         lo, hi = r["low"], r["high"]
-        rng = ("every run" if lo <= 1.0 and not np.isfinite(hi) else f"≤ {hi:g}" if lo <= 1.0
+        rng = ("every run" if lo == 0 and not np.isfinite(hi) else f"≤ {hi:g}" if lo == 0
                else f"> {lo:g}" if not np.isfinite(hi) else f"{lo:g} – {hi:g}")
         val = _fmt(r["mu_ratio"], r["mu_ratio_err"]) if np.isfinite(r["mu_ratio"]) else f"— ({r['reason']})"
         out.append(f"| {rng} | {r['runs']} | {val} |")
