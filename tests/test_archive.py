@@ -307,3 +307,25 @@ def test_a_campaign_s_report_takes_that_campaign_s_notes_only(tmp_path):
     assert reproduce.notes_path(root / "results" / "reproduce") == root / "reproduce" / "notes" / "full.md"
     assert reproduce.notes_path(TINY) is None and reproduce.notes_path(tmp_path) is None
     assert (root / "reproduce" / "notes" / "quick.md").exists()
+
+
+def test_only_the_default_store_s_campaign_writes_the_root_report(tmp_path, monkeypatch):
+    root = repo_root()
+    monkeypatch.delenv("SEDTRANS_STORE", raising=False)
+    full, quick = root / "reproduce" / "store" / "full", root / "reproduce" / "store" / "quick"
+    assert paper.default_store() == full          # the paper-size archive is complete
+    assert reproduce.campaign_report_paths(full, tmp_path) == (root / "REPRODUCTION.md", root / "reproduce" / "figures")
+    assert reproduce.campaign_report_paths(quick, tmp_path) == (tmp_path / "REPRODUCTION.md", tmp_path / "figures")
+    monkeypatch.setenv("SEDTRANS_STORE", str(quick))
+    assert reproduce.campaign_report_paths(quick, tmp_path)[0] == root / "REPRODUCTION.md"
+    assert reproduce.campaign_report_paths(full, tmp_path)[0] == tmp_path / "REPRODUCTION.md"
+
+
+def test_the_notes_links_are_rewritten_for_the_report_at_the_root():
+    root = repo_root()
+    text = ("see [a](../../docs/x.md#part), [the\n  table](../window/README.md), [u](https://x.org/a.md), "
+            "[here](#below) and [abs](/tmp/y.md)")
+    got = reproduce.relinked(text, root / "reproduce" / "notes", root)
+    assert got == ("see [a](docs/x.md#part), [the\n  table](reproduce/window/README.md), [u](https://x.org/a.md), "
+                   "[here](#below) and [abs](/tmp/y.md)")
+    assert reproduce.relinked(got, root, root) == got      # from the root to the root: unchanged

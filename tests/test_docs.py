@@ -21,10 +21,11 @@ import gendocs  # noqa: E402
 
 #: Every page whose links must resolve.
 LINKED = sorted({*ROOT.glob("docs/*.md"), ROOT / "README.md", ROOT / "REPRODUCTION.md", ROOT / "CHANGELOG.md",
-                 ROOT / "fix_rans_column" / "README.md"})
+                 ROOT / "fix_rans_column" / "README.md", *ROOT.glob("reproduce/notes/*.md")})
 #: Reference pages: what is true now, with no commit, date, session or issue in them (history
 #: goes to CHANGELOG.md and docs/archive.md).
-REFERENCE = [p for p in LINKED if p.name not in ("CHANGELOG.md", "archive.md", "REPRODUCTION.md")]
+REFERENCE = [p for p in LINKED if p.name not in ("CHANGELOG.md", "archive.md", "REPRODUCTION.md")
+             and p.parent.name != "notes"]   # a campaign's notes are about its runs, which they may name
 #: The pattern of the project's before-stop check: a 7-10 digit hex word with a letter and a
 #: digit (a commit), an ISO date, "session N", "issue N", "the issue's".
 HISTORY = re.compile(r"\b(?=[0-9a-f]*[a-f])(?=[0-9a-f]*[0-9])[0-9a-f]{7,10}\b|20[0-9]{2}-[01][0-9]-[0-3][0-9]"

@@ -48,6 +48,7 @@ import argparse
 import dataclasses
 import heapq
 import math
+import os
 import re
 import sys
 import time
@@ -68,7 +69,7 @@ __all__ = ["CAMPAIGNS", "ARCHIVED", "BED_STRETCHES", "campaign_specs", "run_seco
            "VERDICTS", "verdict_class", "compare_rows", "comparison_lines", "default_reference",
            "write_report", "coverage", "write_coverage", "pool_coverage", "plot_coverage", "COVERAGE_WINDOWS", "COVERAGE_REST",
            "COVERAGE_COLUMNS", "TIMING_COLUMNS", "run_timing", "write_timing", "timing_lines",
-           "setup_lines", "notes_path", "DIAGNOSIS_COLUMNS", "diagnose", "diagnosis_lines",
+           "setup_lines", "notes_path", "relinked", "campaign_report_paths", "DIAGNOSIS_COLUMNS", "diagnose", "diagnosis_lines",
            "exchange_lag_lines", "hop_lines", "mu_ratio_lines", "LEGACY_COMMIT", "LEGACY_KEYS", "LEGACY_COLUMNS", "parse_report", "legacy_path",
            "write_legacy", "legacy_rows", "default_legacy", "legacy_lines", "main"]
 
@@ -862,9 +863,27 @@ def write_report(store: Path, output: Path, figure_dir: Path, notes: Path | None
     lines += ["", "## Figures", ""]
     lines += [f"![{p.stem}]({rel / p.name})" for p in pngs]
     if notes is not None and Path(notes).exists():
-        lines += ["", "## Notes", "", Path(notes).read_text().strip()]
+        text = relinked(Path(notes).read_text().strip(), Path(notes).parent, output.parent)
+        lines += ["", "## Notes", "", text]
     output.write_text("\n".join(lines) + "\n")
     return output
+
+
+#: A Markdown link's target: ``](target)`` or ``](target#anchor)``.
+_LINK = re.compile(r"\]\((?P<target>[^)\s#]+)(?P<anchor>#[^)\s]*)?\)")
+
+
+def relinked(text: str, source_dir: Path, target_dir: Path) -> str:
+    """``text`` (Markdown written in ``source_dir``) with its relative link targets rewritten
+    to point at the same files from ``target_dir``: the notes of ``reproduce/notes/`` read
+    from the report at the repository root.  URLs (``scheme:``) and absolute paths are kept."""
+    def fix(m: re.Match) -> str:
+        target = m["target"]
+        if re.match(r"[A-Za-z][A-Za-z0-9+.-]*:", target) or target.startswith("/"):
+            return m[0]
+        moved = os.path.relpath(Path(source_dir).resolve() / target, Path(target_dir).resolve())
+        return f"]({Path(moved).as_posix()}{m['anchor'] or ''})"
+    return _LINK.sub(fix, text)
 
 
 # ---- the coverage of the error bars -------------------------------------------------
@@ -1079,7 +1098,8 @@ def main(argv=None) -> int:
     p.add_argument("--table", default=None, help="coverage: also write its rows as CSV there and the pooled figure "
                                                  "beside it as .png (e.g. reproduce/coverage/campaign-full.csv, which "
                                                  "the docs are made from)")
-    p.add_argument("--output", default=None, help="the report (default REPRODUCTION.md at the repository root)")
+    p.add_argument("--output", default=None, help="the report (default REPRODUCTION.md at the repository root; a campaign's "
+                   "own report goes there only when its archive is the default store, else into its store)")
     p.add_argument("--reference", default=None,
                    help="the store whose results the report sets beside its own (default: the quick campaign's "
                         "archive when it holds every quick sweep and is not the report's store; none: no comparison)")
@@ -1182,8 +1202,20 @@ def main(argv=None) -> int:
         if len(missing) == len(every):
             print(f"report: none of the sweeps is in the archive {_shown(kept)}: no report")
             return 1
-        _report(kept, output, figure_dir, notes_path(kept), reference, default_legacy(kept))
+        out, figs = (output, figure_dir) if args.output else campaign_report_paths(kept, store)
+        _report(kept, out, figs, notes_path(kept), reference, default_legacy(kept))
     return 1 if failed else 0
+
+
+def campaign_report_paths(archive_root: Path, store: Path) -> tuple[Path, Path]:
+    """Where a campaign writes its report (the markdown, the figures' folder): the repository's
+    ``REPRODUCTION.md`` and ``reproduce/figures`` when its archive is the default store
+    (:func:`sedtrans.paper.default_store`: the paper-size archive once complete), else
+    ``REPRODUCTION.md`` and ``figures`` in the campaign's ``store``, so that a smoke run or a
+    campaign under way never replaces the default store's report."""
+    if _same_store(archive_root, paper.default_store()):
+        return repo_root() / "REPRODUCTION.md", repo_root() / "reproduce" / "figures"
+    return Path(store) / "REPRODUCTION.md", Path(store) / "figures"
 
 
 def _report(store: Path, output: Path, figure_dir: Path, notes: Path | None, reference: Path | None,
