@@ -196,11 +196,12 @@ def fig6(store=None, curves=None):
     s, td, te = curves["density_ratio"], curves["threshold"], curves["threshold_err"]
     ok = paper.above_zero(td, te)
     ax.errorbar(s[ok], td[ok], te[ok], fmt="ko", ms=4, label="ours (flux law's zero)")
-    brackets = [(x, *paper.walk_bracket(curves["by_s"][x]["table"])) for x in s]
-    brackets = [(x, lo, hi) for x, lo, hi in brackets if np.isfinite(lo) and np.isfinite(hi)]
-    for k, (x, lo, hi) in enumerate(brackets):
-        ax.plot([x, x], [lo, hi], "-", color="0.55", lw=4, alpha=0.6, solid_capstyle="butt",
-                label="where the walk stops (stopped to moving)" if k == 0 else None)
+    label = "where the walk stops (stopped to moving)"
+    for x in s:
+        lo, hi = paper.walk_bracket(curves["by_s"][x]["table"])
+        if np.isfinite(lo) and np.isfinite(hi):
+            ax.plot([x, x], [lo, hi], "-", color="0.55", lw=4, alpha=0.6, solid_capstyle="butt", label=label)
+            label = None
     ax.plot([2, 2000], [0.12, 0.004], "rs", mfc="none", label="paper (Sec. III.B)")
     tr = curves["trend"]
     if tr.ok:

@@ -69,7 +69,7 @@ __all__ = ["CAMPAIGNS", "ARCHIVED", "BED_STRETCHES", "campaign_specs", "run_seco
            "VERDICTS", "verdict_class", "compare_rows", "comparison_lines", "default_reference",
            "write_report", "coverage", "write_coverage", "pool_coverage", "plot_coverage", "COVERAGE_WINDOWS", "COVERAGE_REST",
            "COVERAGE_COLUMNS", "TIMING_COLUMNS", "run_timing", "write_timing", "timing_lines",
-           "setup_lines", "notes_path", "relinked", "campaign_report_paths", "DIAGNOSIS_COLUMNS", "diagnose", "diagnosis_lines",
+           "setup_lines", "notes_path", "relinked", "campaign_report_paths", "report_paths", "DIAGNOSIS_COLUMNS", "diagnose", "diagnosis_lines",
            "exchange_lag_lines", "hop_lines", "mu_ratio_lines", "LEGACY_COMMIT", "LEGACY_KEYS", "LEGACY_COLUMNS", "parse_report", "legacy_path",
            "write_legacy", "legacy_rows", "default_legacy", "legacy_lines", "main"]
 
@@ -1113,8 +1113,7 @@ def main(argv=None) -> int:
     if args.reference is not None and args.what in ("archive", "coverage"):
         p.error(f"--reference ({args.reference}) goes with a report: report, quick or full")
     root = repo_root()
-    output = Path(args.output) if args.output else root / "REPRODUCTION.md"
-    figure_dir = output.parent / "reproduce" / "figures" if args.output is None else output.parent / "figures"
+    output, figure_dir = report_paths(args.output)
     reference = None if args.reference == "none" else Path(args.reference) if args.reference else default_reference()
     if args.what == "diagnose":
         store = Path(args.store) if args.store else paper.default_store()
@@ -1213,9 +1212,16 @@ def campaign_report_paths(archive_root: Path, store: Path) -> tuple[Path, Path]:
     (:func:`sedtrans.paper.default_store`: the paper-size archive once complete), else
     ``REPRODUCTION.md`` and ``figures`` in the campaign's ``store``, so that a smoke run or a
     campaign under way never replaces the default store's report."""
-    if _same_store(archive_root, paper.default_store()):
+    return report_paths() if _same_store(archive_root, paper.default_store()) else \
+        report_paths(Path(store) / "REPRODUCTION.md")
+
+
+def report_paths(output=None) -> tuple[Path, Path]:
+    """A report's markdown and its figures' folder: ``output`` and ``figures/`` beside it, or
+    by default the repository's ``REPRODUCTION.md`` and ``reproduce/figures``."""
+    if output is None:
         return repo_root() / "REPRODUCTION.md", repo_root() / "reproduce" / "figures"
-    return Path(store) / "REPRODUCTION.md", Path(store) / "figures"
+    return Path(output), Path(output).parent / "figures"
 
 
 def _report(store: Path, output: Path, figure_dir: Path, notes: Path | None, reference: Path | None,
